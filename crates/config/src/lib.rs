@@ -1,0 +1,518 @@
+//! Run configuration: every parameter of a swarm run, as data, checked once.
+//!
+//! A [`Config`] holds the paper's Table I parameters and the project's
+//! choices (SPEC §1-§3). It is built from defaults, then a TOML file, then
+//! command-line overrides, and [`Config::validate`] checks every condition
+//! once, before anything runs:
+//!
+//! * `n >= 2`, `n <=` [`MAX_AGENTS`] and `n <=` the number of grid points of
+//!   the start cube;
+//! * `T > 0`, `1 <= N <=` [`MAX_HORIZON`], `duration > 0`;
+//! * `l < dlow < dbar - 2 vbar T` (the paper's validity condition, §III);
+//! * `r_cl > dbar`, and `r_cl - 2 N vbar T > dlow`, which guarantees that an
+//!   agent outside a cluster cannot reach `dlow` within one horizon, so the
+//!   collision constraint only needs the cluster members (SPEC §3);
+//! * `vbar, wbar > 0`, angle bounds `0 < phi_max, theta_max < pi/2`,
+//!   `psi_max > 0`, `0 < far_field_weight <= 1`; every number finite.
+//!
+//! A failed check is a [`ConfigError`] naming the key and the bad value.
+
+use serde::{Deserialize, Serialize};
+use std::fmt;
+use std::str::FromStr;
+
+/// Largest swarm the message contract carries.
+pub const MAX_AGENTS: usize = 256;
+/// Longest horizon the message contract carries; the exhaustive solver
+/// enumerates 13^N sequences, so N = 6 (4.8 M) is the practical top.
+pub const MAX_HORIZON: usize = 6;
+
+macro_rules! named_enum {
+    ($(#[$m:meta])* $name:ident { $($(#[$vm:meta])* $variant:ident => $text:literal),+ $(,)? }) => {
+        $(#[$m])*
+        #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+        pub enum $name { $($(#[$vm])* #[serde(rename = $text)] $variant),+ }
+
+        impl $name {
+            /// Every value, in declaration order.
+            pub const ALL: &'static [$name] = &[$($name::$variant),+];
+            /// The name used in TOML, on the command line and in outputs.
+            pub fn as_str(self) -> &'static str {
+                match self { $($name::$variant => $text),+ }
+            }
+        }
+
+        impl fmt::Display for $name {
+            fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result { f.write_str(self.as_str()) }
+        }
+
+        impl FromStr for $name {
+            type Err = ConfigError;
+            fn from_str(s: &str) -> Result<Self, ConfigError> {
+                match s {
+                    $($text => Ok($name::$variant),)+
+                    _ => Err(ConfigError::Invalid {
+                        key: stringify!($name).to_lowercase(),
+                        value: s.to_string(),
+                        reason: format!(
+                            "expected one of: {}",
+                            [$($text),+].join(", ")
+                        ),
+                    }),
+                }
+            }
+        }
+    };
+}
+
+named_enum!(
+    /// Which controller flies the swarm (SPEC §3).
+    Strategy {
+        /// Distributed switching MPC, the paper's proposal (eq. 16).
+        Dsmpc => "dsmpc",
+        /// Centralised switching MPC over all agents (eq. 10), one agent switches at a time.
+        Csmpc => "csmpc",
+        /// Distributed CLF baseline: horizon 1, no predictions exchanged (Remark 3.1).
+        Dclf => "dclf",
+    }
+);
+
+named_enum!(
+    /// Which mode sequences a local solver may choose from (paper §IV.1).
+    Policy {
+        /// All 13^N sequences.
+        Full => "full",
+        /// At most one mode change along the horizon.
+        SingleSwitch => "single-switch",
+        /// One mode held for the whole horizon.
+        Constant => "constant",
+        /// Hold, +-forward, +-vertical, +-yaw only.
+        Nonholonomic => "nonholonomic",
+    }
+);
+
+named_enum!(
+    /// Which implementation of the local solver runs (both give the same plans).
+    SolverKind {
+        /// Prefix-sharing search with exact pruning.
+        Fast => "fast",
+        /// Plain enumeration of every sequence: the reference.
+        Exhaustive => "exhaustive",
+    }
+);
+
+named_enum!(
+    /// How the coordinator paces steps (SPEC §5).
+    Clock {
+        /// Each step waits for every plan: deterministic.
+        Lockstep => "lockstep",
+        /// A step every T of wall time; late plans are replaced.
+        Realtime => "realtime",
+    }
+);
+
+named_enum!(
+    /// What agent i assumes of a lower-index cluster member j < i, whose plan
+    /// for this step does not exist yet (paper §IV.2).
+    LowerIndex {
+        /// j holds still over the horizon (the paper's choice).
+        Hold => "hold",
+        /// j repeats its previous plan shifted by one step, then holds.
+        ShiftedPlan => "shifted-plan",
+    }
+);
+
+named_enum!(
+    /// How agents outside the cluster enter the local cost (SPEC §3).
+    FarField {
+        /// Held still at their measured position, summarised to second order.
+        Held => "held",
+        /// Left out: the literal eq. 15 (an ablation).
+        None => "none",
+    }
+);
+
+named_enum!(
+    /// The index criterion that orders the sequential solves (Remark 4.1).
+    SolveOrder {
+        /// Agent n first, then n-1, ..., 1 (paper Fig. 2).
+        Descending => "descending",
+        /// Agent 1 first.
+        Ascending => "ascending",
+        /// Farthest from the barycentre first.
+        OutsideIn => "outside-in",
+        /// Nearest to the barycentre first.
+        InsideOut => "inside-out",
+    }
+);
+
+/// Every parameter of a run. Field names are the TOML keys.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Config {
+    /// Number of UAVs n.
+    pub agents: usize,
+    /// Seed of the initial condition; it fully determines a run.
+    pub seed: u64,
+    /// Simulated time (s).
+    pub duration_s: f64,
+    /// Controller.
+    pub strategy: Strategy,
+    /// Switching policy of the local solvers.
+    pub policy: Policy,
+    /// Local solver implementation.
+    pub solver: SolverKind,
+    /// Clock of the multi-process run.
+    pub clock: Clock,
+    /// Frame length l (m).
+    pub frame_length: f64,
+    /// Linear mode speed vbar (m/s).
+    pub vbar: f64,
+    /// Angular mode speed wbar (rad/s).
+    pub wbar: f64,
+    /// Reference distance dbar (m); default 3.5 l.
+    pub dbar: f64,
+    /// Distance lower bound dlow (m); default 2 l.
+    pub dlow: f64,
+    /// Cluster radius r_cl (m); default 4 l.
+    pub r_cl: f64,
+    /// Prediction horizon N.
+    pub horizon: usize,
+    /// Sampling time T (s).
+    pub dt: f64,
+    /// Bound on |phi| (rad).
+    pub phi_max: f64,
+    /// Bound on |theta| (rad).
+    pub theta_max: f64,
+    /// Bound on |psi| (rad).
+    pub psi_max: f64,
+    /// Assumption about lower-index cluster members.
+    pub lower_index: LowerIndex,
+    /// Far-field term.
+    pub far_field: FarField,
+    /// Weight w in (0, 1] of the far pairs' terms.
+    pub far_field_weight: f64,
+    /// Order of the sequential solves.
+    pub solve_order: SolveOrder,
+    /// Pitch of the start grid (m).
+    pub init_pitch: f64,
+    /// Half side of the start cube (m): the grid spans [-h, h]^3.
+    pub init_half_width: f64,
+}
+
+impl Default for Config {
+    /// The paper's Table I with the project's decisions (SPEC §1).
+    fn default() -> Self {
+        let l = 0.225;
+        Config {
+            agents: 20,
+            seed: 1,
+            duration_s: 100.0,
+            strategy: Strategy::Dsmpc,
+            policy: Policy::Full,
+            solver: SolverKind::Fast,
+            clock: Clock::Lockstep,
+            frame_length: l,
+            vbar: 0.1,
+            wbar: 0.2,
+            dbar: 3.5 * l,
+            dlow: 2.0 * l,
+            r_cl: 4.0 * l,
+            horizon: 3,
+            dt: 0.01,
+            phi_max: std::f64::consts::FRAC_PI_6,
+            theta_max: std::f64::consts::FRAC_PI_6,
+            psi_max: std::f64::consts::PI,
+            lower_index: LowerIndex::Hold,
+            far_field: FarField::Held,
+            far_field_weight: 1.0,
+            solve_order: SolveOrder::Descending,
+            init_pitch: 1.0,
+            init_half_width: 3.0,
+        }
+    }
+}
+
+/// Why a configuration was refused.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ConfigError {
+    /// The TOML text did not parse, or named a key that does not exist.
+    Toml {
+        /// Where the text came from.
+        origin: String,
+        /// The parser's message (it names the key or the line).
+        message: String,
+    },
+    /// A parameter has a value outside its domain.
+    Invalid {
+        /// The TOML key / flag name.
+        key: String,
+        /// The bad value as given.
+        value: String,
+        /// The condition it breaks.
+        reason: String,
+    },
+    /// The configuration file could not be read.
+    Io {
+        /// The path.
+        path: String,
+        /// The operating system's message.
+        message: String,
+    },
+}
+
+impl fmt::Display for ConfigError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            ConfigError::Toml { origin, message } => {
+                write!(f, "invalid configuration in {origin}: {}", message.trim_end())
+            }
+            ConfigError::Invalid { key, value, reason } => {
+                write!(f, "invalid value for `{key}`: {value} ({reason})")
+            }
+            ConfigError::Io { path, message } => write!(f, "cannot read configuration file {path}: {message}"),
+        }
+    }
+}
+
+impl std::error::Error for ConfigError {}
+
+fn invalid(key: &str, value: impl fmt::Display, reason: impl Into<String>) -> ConfigError {
+    ConfigError::Invalid { key: key.to_string(), value: value.to_string(), reason: reason.into() }
+}
+
+impl Config {
+    /// Parse TOML text on top of the defaults (every key optional, unknown keys refused).
+    /// The result is not yet validated.
+    pub fn from_toml_str(text: &str, origin: &str) -> Result<Config, ConfigError> {
+        toml::from_str::<Config>(text)
+            .map_err(|e| ConfigError::Toml { origin: origin.to_string(), message: e.to_string() })
+    }
+
+    /// Read and parse a TOML file (not yet validated).
+    pub fn from_toml_file(path: &std::path::Path) -> Result<Config, ConfigError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| ConfigError::Io { path: path.display().to_string(), message: e.to_string() })?;
+        Config::from_toml_str(&text, &path.display().to_string())
+    }
+
+    /// The configuration as TOML (round-trips through [`Config::from_toml_str`]).
+    pub fn to_toml_string(&self) -> String {
+        toml::to_string(self).unwrap_or_else(|e| format!("# could not render configuration: {e}\n"))
+    }
+
+    /// Set one parameter by its TOML key from a string (the `--set key=value` flag).
+    pub fn set(&mut self, key: &str, value: &str) -> Result<(), ConfigError> {
+        let mut table = match toml::Value::try_from(&*self) {
+            Ok(toml::Value::Table(t)) => t,
+            _ => return Err(invalid(key, value, "internal: configuration is not a table")),
+        };
+        let old = table.get(key).ok_or_else(|| invalid(key, value, "no such parameter"))?;
+        let new = match old {
+            toml::Value::Integer(_) => value
+                .parse::<i64>()
+                .map(toml::Value::Integer)
+                .map_err(|_| invalid(key, value, "expected a whole number"))?,
+            toml::Value::Float(_) => value
+                .parse::<f64>()
+                .map(toml::Value::Float)
+                .map_err(|_| invalid(key, value, "expected a number"))?,
+            _ => toml::Value::String(value.to_string()),
+        };
+        table.insert(key.to_string(), new);
+        let cfg: Config = toml::Value::Table(table)
+            .try_into()
+            .map_err(|e: toml::de::Error| invalid(key, value, e.to_string().trim().to_string()))?;
+        *self = cfg;
+        Ok(())
+    }
+
+    /// Number of simulated steps, `round(duration / T)`.
+    pub fn steps(&self) -> u64 {
+        (self.duration_s / self.dt).round() as u64
+    }
+
+    /// Points of the start grid inside the cube, per axis.
+    pub fn grid_points_per_axis(&self) -> usize {
+        ((2.0 * self.init_half_width / self.init_pitch) + 1e-9).floor() as usize + 1
+    }
+
+    /// Check every condition of SPEC §1-§3 (see the crate doc).
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let floats: [(&str, f64); 13] = [
+            ("duration_s", self.duration_s),
+            ("frame_length", self.frame_length),
+            ("vbar", self.vbar),
+            ("wbar", self.wbar),
+            ("dbar", self.dbar),
+            ("dlow", self.dlow),
+            ("r_cl", self.r_cl),
+            ("dt", self.dt),
+            ("phi_max", self.phi_max),
+            ("theta_max", self.theta_max),
+            ("psi_max", self.psi_max),
+            ("far_field_weight", self.far_field_weight),
+            ("init_pitch", self.init_pitch),
+        ];
+        for (k, v) in floats {
+            if !v.is_finite() {
+                return Err(invalid(k, v, "must be a finite number"));
+            }
+        }
+        if !self.init_half_width.is_finite() || self.init_half_width <= 0.0 {
+            return Err(invalid("init_half_width", self.init_half_width, "must be > 0"));
+        }
+        if self.agents < 2 {
+            return Err(invalid("agents", self.agents, "a swarm needs n >= 2"));
+        }
+        if self.agents > MAX_AGENTS {
+            return Err(invalid("agents", self.agents, format!("at most {MAX_AGENTS} agents are supported")));
+        }
+        if self.dt <= 0.0 {
+            return Err(invalid("dt", self.dt, "the sampling time T must be > 0"));
+        }
+        if self.horizon < 1 {
+            return Err(invalid("horizon", self.horizon, "the horizon N must be >= 1"));
+        }
+        if self.horizon > MAX_HORIZON {
+            return Err(invalid("horizon", self.horizon, format!("at most {MAX_HORIZON} steps are supported")));
+        }
+        if self.duration_s <= 0.0 {
+            return Err(invalid("duration_s", self.duration_s, "must be > 0"));
+        }
+        if self.steps() < 1 {
+            return Err(invalid("duration_s", self.duration_s, "shorter than one sampling time"));
+        }
+        if self.frame_length <= 0.0 {
+            return Err(invalid("frame_length", self.frame_length, "must be > 0"));
+        }
+        if self.vbar <= 0.0 {
+            return Err(invalid("vbar", self.vbar, "must be > 0"));
+        }
+        if self.wbar <= 0.0 {
+            return Err(invalid("wbar", self.wbar, "must be > 0"));
+        }
+        if self.dbar <= 0.0 {
+            return Err(invalid("dbar", self.dbar, "must be > 0"));
+        }
+        let upper = self.dbar - 2.0 * self.vbar * self.dt;
+        if !(self.dlow > self.frame_length && self.dlow < upper) {
+            return Err(invalid(
+                "dlow",
+                self.dlow,
+                format!("must satisfy l < dlow < dbar - 2 vbar T, i.e. {} < dlow < {upper}", self.frame_length),
+            ));
+        }
+        if self.r_cl <= self.dbar {
+            return Err(invalid("r_cl", self.r_cl, format!("the cluster radius must exceed dbar = {}", self.dbar)));
+        }
+        let reach = self.r_cl - 2.0 * self.horizon as f64 * self.vbar * self.dt;
+        if reach <= self.dlow {
+            return Err(invalid(
+                "r_cl",
+                self.r_cl,
+                format!("r_cl - 2 N vbar T = {reach} must exceed dlow = {}", self.dlow),
+            ));
+        }
+        let half_pi = std::f64::consts::FRAC_PI_2;
+        if !(self.phi_max > 0.0 && self.phi_max < half_pi) {
+            return Err(invalid("phi_max", self.phi_max, "must be in (0, pi/2)"));
+        }
+        if !(self.theta_max > 0.0 && self.theta_max < half_pi) {
+            return Err(invalid("theta_max", self.theta_max, "must be in (0, pi/2) (R_w is singular at pi/2)"));
+        }
+        if self.psi_max <= 0.0 {
+            return Err(invalid("psi_max", self.psi_max, "must be > 0"));
+        }
+        if !(self.far_field_weight > 0.0 && self.far_field_weight <= 1.0) {
+            return Err(invalid("far_field_weight", self.far_field_weight, "must be in (0, 1]"));
+        }
+        if self.init_pitch <= 0.0 {
+            return Err(invalid("init_pitch", self.init_pitch, "must be > 0"));
+        }
+        if self.init_pitch <= self.dlow {
+            return Err(invalid("init_pitch", self.init_pitch, format!("start points must be farther apart than dlow = {}", self.dlow)));
+        }
+        let points = self.grid_points_per_axis().pow(3);
+        if self.agents > points {
+            return Err(invalid(
+                "agents",
+                self.agents,
+                format!("the start grid has only {points} points (init_pitch {}, init_half_width {})", self.init_pitch, self.init_half_width),
+            ));
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_valid_and_match_table_1() {
+        let c = Config::default();
+        c.validate().unwrap();
+        assert!((c.dbar - 0.7875).abs() < 1e-15);
+        assert!((c.dlow - 0.45).abs() < 1e-15);
+        assert!((c.r_cl - 0.9).abs() < 1e-15);
+        assert_eq!(c.steps(), 10_000);
+        assert_eq!(c.grid_points_per_axis(), 7);
+    }
+
+    #[test]
+    fn toml_round_trips() {
+        let mut c = Config::default();
+        c.agents = 7;
+        c.policy = Policy::SingleSwitch;
+        c.lower_index = LowerIndex::ShiftedPlan;
+        let back = Config::from_toml_str(&c.to_toml_string(), "test").unwrap();
+        assert_eq!(back, c);
+    }
+
+    #[test]
+    fn unknown_key_is_refused_and_named() {
+        let e = Config::from_toml_str("agentz = 3\n", "f.toml").unwrap_err();
+        assert!(e.to_string().contains("agentz"), "{e}");
+    }
+
+    #[test]
+    fn unknown_strategy_is_refused_and_named() {
+        let e = Config::from_toml_str("strategy = \"xmpc\"\n", "f.toml").unwrap_err();
+        assert!(e.to_string().contains("xmpc"), "{e}");
+        let e = "xmpc".parse::<Strategy>().unwrap_err();
+        assert!(e.to_string().contains("xmpc") && e.to_string().contains("dsmpc"), "{e}");
+    }
+
+    #[test]
+    fn each_condition_names_its_value() {
+        let cases: Vec<(&str, &str, &str)> = vec![
+            ("agents", "1", "agents"),
+            ("dt", "0", "dt"),
+            ("dt", "-0.5", "dt"),
+            ("horizon", "0", "horizon"),
+            ("dlow", "0.2", "dlow"),
+            ("dlow", "0.787", "dlow"),
+            ("r_cl", "0.7", "r_cl"),
+            ("far_field_weight", "0", "far_field_weight"),
+            ("agents", "400", "agents"),
+        ];
+        for (k, v, name) in cases {
+            let mut c = Config::default();
+            c.set(k, v).unwrap();
+            let e = c.validate().unwrap_err();
+            let s = e.to_string();
+            assert!(s.contains(name) && s.contains(v.trim_start_matches('-')), "{k}={v}: {s}");
+        }
+    }
+
+    #[test]
+    fn set_rejects_unknown_key_and_bad_number() {
+        let mut c = Config::default();
+        assert!(c.set("nope", "1").unwrap_err().to_string().contains("nope"));
+        assert!(c.set("dt", "fast").unwrap_err().to_string().contains("fast"));
+        assert!(c.set("policy", "zigzag").unwrap_err().to_string().contains("zigzag"));
+        c.set("policy", "constant").unwrap();
+        assert_eq!(c.policy, Policy::Constant);
+    }
+}

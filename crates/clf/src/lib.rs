@@ -32,7 +32,11 @@ impl PairCost {
     /// A pair cost for reference `dbar` and lower bound `dlow < dbar`.
     pub fn new(dbar: f64, dlow: f64) -> PairCost {
         let g = dbar - dlow;
-        PairCost { dbar, dlow, scale: g * g }
+        PairCost {
+            dbar,
+            dlow,
+            scale: g * g,
+        }
     }
 
     /// The weight gamma of eq. 7. Defined for `d > dlow`; at or below
@@ -76,6 +80,37 @@ impl PairCost {
         } else {
             f64::NEG_INFINITY
         }
+    }
+
+    /// `d^2V/dd^2`: 1 above dbar; `s c (q - 3e) / q^4` below it, with
+    /// `c = dbar - dlow`, `s = c^2`, `q = d - dlow`. Decreasing on
+    /// `(dlow, dbar]`, so its largest value over an interval is at the low end.
+    #[inline]
+    pub fn second_derivative(&self, d: f64) -> f64 {
+        if d >= self.dbar {
+            1.0
+        } else if d > self.dlow {
+            let q = d - self.dlow;
+            let e = d - self.dbar;
+            let c = self.dbar - self.dlow;
+            self.scale * c * (q - 3.0 * e) / (q * q * q * q)
+        } else {
+            f64::INFINITY
+        }
+    }
+
+    /// A bound on the spectral norm of the Hessian of `p -> V(|p - q|)` over
+    /// all `p` with `|p - q|` in `[lo, hi]`, `lo > dlow`: the Hessian's
+    /// eigenvalues are `V''(d)` and `V'(d)/d`, and both magnitudes are
+    /// monotone on each side of dbar, so the ends of the interval bound them.
+    #[inline]
+    pub fn hessian_bound_over(&self, lo: f64, hi: f64) -> f64 {
+        let at = |d: f64| {
+            self.second_derivative(d)
+                .abs()
+                .max(self.derivative(d).abs() / d)
+        };
+        at(lo).max(at(hi))
     }
 
     /// Exact minimum of `V` over distances in `[lo, hi]`, from its shape
@@ -132,7 +167,11 @@ mod tests {
     fn gamma_is_continuous_at_dbar() {
         let c = paper();
         for eps in [1e-6, 1e-9, 1e-12] {
-            assert!((c.gamma(c.dbar - eps) - 1.0).abs() < 1e-5, "{}", c.gamma(c.dbar - eps));
+            assert!(
+                (c.gamma(c.dbar - eps) - 1.0).abs() < 1e-5,
+                "{}",
+                c.gamma(c.dbar - eps)
+            );
             assert_eq!(c.gamma(c.dbar + eps), 1.0);
         }
         assert_eq!(c.gamma(c.dbar), 1.0);
@@ -170,14 +209,50 @@ mod tests {
             let h = 1e-6;
             let fd = (c.value(d + h) - c.value(d - h)) / (2.0 * h);
             let an = c.derivative(d);
-            assert!((fd - an).abs() <= 1e-6 * (1.0 + an.abs()), "d={d}: fd {fd} vs {an}");
+            assert!(
+                (fd - an).abs() <= 1e-6 * (1.0 + an.abs()),
+                "d={d}: fd {fd} vs {an}"
+            );
+        }
+    }
+
+    #[test]
+    fn second_derivative_matches_finite_difference() {
+        let c = paper();
+        for d in [0.46, 0.5, 0.6, 0.7, 0.78, 0.8, 1.0, 2.0] {
+            let h = 1e-6;
+            let fd = (c.derivative(d + h) - c.derivative(d - h)) / (2.0 * h);
+            let an = c.second_derivative(d);
+            assert!(
+                (fd - an).abs() <= 1e-5 * (1.0 + an.abs()),
+                "d={d}: fd {fd} vs {an}"
+            );
+        }
+    }
+
+    #[test]
+    fn hessian_bound_covers_interval() {
+        let c = paper();
+        for (lo, hi) in [(0.46, 0.5), (0.7, 0.9), (1.0, 3.0)] {
+            let b = c.hessian_bound_over(lo, hi);
+            for k in 0..=1000 {
+                let d = lo + (hi - lo) * k as f64 / 1000.0;
+                assert!(c.second_derivative(d).abs() <= b * (1.0 + 1e-12));
+                assert!(c.derivative(d).abs() / d <= b * (1.0 + 1e-12));
+            }
         }
     }
 
     #[test]
     fn min_over_is_the_true_minimum_on_a_grid() {
         let c = paper();
-        for (lo, hi) in [(0.5, 0.6), (0.7, 0.9), (0.9, 1.2), (0.46, 0.787), (0.7876, 0.8)] {
+        for (lo, hi) in [
+            (0.5, 0.6),
+            (0.7, 0.9),
+            (0.9, 1.2),
+            (0.46, 0.787),
+            (0.7876, 0.8),
+        ] {
             let mut m = f64::INFINITY;
             for k in 0..=10000 {
                 let d = lo + (hi - lo) * k as f64 / 10000.0;

@@ -114,10 +114,22 @@ impl Mode {
     /// What the mode does (eq. 3).
     pub const fn kind(self) -> ModeKind {
         match self.0 {
-            2..=4 => ModeKind::Translate { axis: (self.0 - 2) as usize, positive: true },
-            5..=7 => ModeKind::Rotate { axis: (self.0 - 5) as usize, positive: true },
-            8..=10 => ModeKind::Translate { axis: (self.0 - 8) as usize, positive: false },
-            11..=13 => ModeKind::Rotate { axis: (self.0 - 11) as usize, positive: false },
+            2..=4 => ModeKind::Translate {
+                axis: (self.0 - 2) as usize,
+                positive: true,
+            },
+            5..=7 => ModeKind::Rotate {
+                axis: (self.0 - 5) as usize,
+                positive: true,
+            },
+            8..=10 => ModeKind::Translate {
+                axis: (self.0 - 8) as usize,
+                positive: false,
+            },
+            11..=13 => ModeKind::Rotate {
+                axis: (self.0 - 11) as usize,
+                positive: false,
+            },
             _ => ModeKind::Hold,
         }
     }
@@ -259,6 +271,53 @@ pub fn step_reference(x: &State, mode: Mode, params: &ModelParams) -> State {
     out
 }
 
+/// `R_v` and `R_w` evaluated once at one attitude, so that a search that
+/// expands many modes from the same state pays for the trigonometry once.
+/// [`Kinematics::step`] is bit-identical to [`step`].
+#[derive(Clone, Copy, Debug)]
+pub struct Kinematics {
+    rv: Matrix3<f64>,
+    rw: Matrix3<f64>,
+}
+
+impl Kinematics {
+    /// The rotation matrices at the attitude of `x`.
+    pub fn at(x: &State) -> Kinematics {
+        Kinematics {
+            rv: rot_v(x[3], x[4], x[5]),
+            rw: rot_w(x[3], x[4]),
+        }
+    }
+
+    /// Column `axis` of `R_v`: the world direction of body axis `axis`.
+    #[inline]
+    pub fn rv_column(&self, axis: usize) -> [f64; 3] {
+        [self.rv[(0, axis)], self.rv[(1, axis)], self.rv[(2, axis)]]
+    }
+
+    /// One Euler step from `x` (which must be the state this was built at).
+    #[inline]
+    pub fn step(&self, x: &State, mode: Mode, params: &ModelParams) -> State {
+        let mut out = *x;
+        match mode.kind() {
+            ModeKind::Hold => {}
+            ModeKind::Translate { axis, positive } => {
+                let s = if positive { params.vbar } else { -params.vbar };
+                for r in 0..3 {
+                    out[r] = x[r] + params.dt * (self.rv[(r, axis)] * s);
+                }
+            }
+            ModeKind::Rotate { axis, positive } => {
+                let s = if positive { params.wbar } else { -params.wbar };
+                for r in 0..3 {
+                    out[3 + r] = x[3 + r] + params.dt * (self.rw[(r, axis)] * s);
+                }
+            }
+        }
+        out
+    }
+}
+
 fn rot_v_column(phi: f64, theta: f64, psi: f64, axis: usize) -> [f64; 3] {
     let m = rot_v(phi, theta, psi);
     [m[(0, axis)], m[(1, axis)], m[(2, axis)]]
@@ -295,7 +354,9 @@ mod tests {
     use super::*;
 
     fn lcg(seed: &mut u64) -> f64 {
-        *seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        *seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         ((*seed >> 11) as f64) / ((1u64 << 53) as f64)
     }
 
@@ -318,9 +379,39 @@ mod tests {
     #[test]
     fn rot_v_is_zyx_composition() {
         let (phi, theta, psi) = (0.3_f64, -0.2_f64, 1.1_f64);
-        let rx = Matrix3::new(1.0, 0.0, 0.0, 0.0, phi.cos(), -phi.sin(), 0.0, phi.sin(), phi.cos());
-        let ry = Matrix3::new(theta.cos(), 0.0, theta.sin(), 0.0, 1.0, 0.0, -theta.sin(), 0.0, theta.cos());
-        let rz = Matrix3::new(psi.cos(), -psi.sin(), 0.0, psi.sin(), psi.cos(), 0.0, 0.0, 0.0, 1.0);
+        let rx = Matrix3::new(
+            1.0,
+            0.0,
+            0.0,
+            0.0,
+            phi.cos(),
+            -phi.sin(),
+            0.0,
+            phi.sin(),
+            phi.cos(),
+        );
+        let ry = Matrix3::new(
+            theta.cos(),
+            0.0,
+            theta.sin(),
+            0.0,
+            1.0,
+            0.0,
+            -theta.sin(),
+            0.0,
+            theta.cos(),
+        );
+        let rz = Matrix3::new(
+            psi.cos(),
+            -psi.sin(),
+            0.0,
+            psi.sin(),
+            psi.cos(),
+            0.0,
+            0.0,
+            0.0,
+            1.0,
+        );
         let err = (rz * ry * rx - rot_v(phi, theta, psi)).abs().max();
         assert!(err < 1e-15, "{err}");
     }
@@ -331,7 +422,17 @@ mod tests {
         let r = rot_w(std::f64::consts::FRAC_PI_6, std::f64::consts::FRAC_PI_4);
         let s3 = 3f64.sqrt();
         let s2 = 2f64.sqrt();
-        let want = Matrix3::new(1.0, 0.5, s3 / 2.0, 0.0, s3 / 2.0, -0.5, 0.0, 0.5 * s2, s3 / 2.0 * s2);
+        let want = Matrix3::new(
+            1.0,
+            0.5,
+            s3 / 2.0,
+            0.0,
+            s3 / 2.0,
+            -0.5,
+            0.0,
+            0.5 * s2,
+            s3 / 2.0 * s2,
+        );
         let err = (r - want).abs().max();
         assert!(err < 1e-12, "{err}");
         assert_eq!(rot_w(0.0, 0.0), Matrix3::identity());
@@ -370,11 +471,18 @@ mod tests {
                 (lcg(&mut s) - 0.5) * 1.0,
                 (lcg(&mut s) - 0.5) * 6.0,
             ];
+            let k = Kinematics::at(&x);
             for m in Mode::ALL {
                 let a = step(&x, m, &p);
+                let c = k.step(&x, m, &p);
+                assert_eq!(a.map(f64::to_bits), c.map(f64::to_bits));
                 let b = step_reference(&x, m, &p);
                 for r in 0..6 {
-                    assert_eq!(a[r].to_bits(), b[r].to_bits(), "mode {m} component {r}: {a:?} vs {b:?}");
+                    assert_eq!(
+                        a[r].to_bits(),
+                        b[r].to_bits(),
+                        "mode {m} component {r}: {a:?} vs {b:?}"
+                    );
                 }
             }
         }

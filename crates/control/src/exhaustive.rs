@@ -1,0 +1,123 @@
+//! The reference solver: every sequence of the policy, rolled out from scratch.
+//!
+//! Slow on purpose and obviously right: for each sequence in lexicographic
+//! order it integrates eq. 8 from `x_k`, checks the constraints of eq. 17 and
+//! sums `S_1 + ... + S_N`; the first strict minimum wins. The fast solver is
+//! held to return exactly this plan.
+
+use crate::policy::SwitchingPolicy;
+use crate::problem::{LocalProblem, Plan};
+use swarm_clf::SolveStatus;
+use swarm_model::{position, step, within_angle_bounds, Mode, State};
+
+/// Visit every sequence the policy admits, in lexicographic order.
+pub(crate) fn for_each_sequence(pb: &LocalProblem, f: &mut dyn FnMut(&[Mode])) {
+    fn rec(pb: &LocalProblem, prefix: &mut Vec<Mode>, f: &mut dyn FnMut(&[Mode])) {
+        if prefix.len() == pb.horizon {
+            f(prefix);
+            return;
+        }
+        for m in Mode::ALL {
+            if pb.policy.allows(prefix, m) {
+                prefix.push(m);
+                rec(pb, prefix, f);
+                prefix.pop();
+            }
+        }
+    }
+    let mut prefix = Vec::with_capacity(pb.horizon);
+    rec(pb, &mut prefix, f);
+}
+
+/// Roll a sequence out from `x_k`: its states, or `None` past an angle bound.
+pub(crate) fn rollout(pb: &LocalProblem, seq: &[Mode]) -> Option<Vec<State>> {
+    let mut x = pb.state;
+    let mut out = Vec::with_capacity(seq.len());
+    for &m in seq {
+        x = step(&x, m, &pb.model);
+        if !within_angle_bounds(&x, &pb.model) {
+            return None;
+        }
+        out.push(x);
+    }
+    Some(out)
+}
+
+/// Smallest predicted distance to a cluster member along a trajectory.
+pub(crate) fn min_distance(pb: &LocalProblem, states: &[State]) -> f64 {
+    states
+        .iter()
+        .enumerate()
+        .map(|(t, x)| pb.stage_min_distance(t + 1, &position(x)))
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// Cost of a trajectory, `+inf` if it breaks the distance constraint.
+pub(crate) fn trajectory_cost(pb: &LocalProblem, states: &[State]) -> f64 {
+    let cost = pb.pair_cost();
+    let mut acc = 0.0;
+    for (t, x) in states.iter().enumerate() {
+        match pb.stage_cost(&cost, t + 1, &position(x)) {
+            Some(c) => acc += c,
+            None => return f64::INFINITY,
+        }
+    }
+    acc
+}
+
+/// Solve by enumeration.
+pub fn solve_exhaustive(pb: &LocalProblem) -> Plan {
+    let mut best: Option<(f64, Vec<Mode>, Vec<State>)> = None;
+    for_each_sequence(pb, &mut |seq| {
+        let Some(states) = rollout(pb, seq) else {
+            return;
+        };
+        let c = trajectory_cost(pb, &states);
+        if c.is_finite() && best.as_ref().is_none_or(|b| c < b.0) {
+            best = Some((c, seq.to_vec(), states));
+        }
+    });
+    match best {
+        Some((cost, modes, predicted)) => {
+            let md = min_distance(pb, &predicted);
+            Plan {
+                modes,
+                predicted,
+                cost,
+                status: SolveStatus::Solved,
+                min_distance: md,
+            }
+        }
+        None => fallback(pb),
+    }
+}
+
+/// The infeasibility fallback shared by both solvers (SPEC §3): among the
+/// sequences that respect the angle bounds, the first that maximises the
+/// smallest predicted distance to a cluster member. If none respects the
+/// angle bounds (a state already outside them), hold still.
+pub fn fallback(pb: &LocalProblem) -> Plan {
+    let mut best: Option<(f64, Vec<Mode>, Vec<State>)> = None;
+    for_each_sequence(pb, &mut |seq| {
+        let Some(states) = rollout(pb, seq) else {
+            return;
+        };
+        let md = min_distance(pb, &states);
+        if best.as_ref().is_none_or(|b| md > b.0) {
+            best = Some((md, seq.to_vec(), states));
+        }
+    });
+    let (md, modes, predicted) = best.unwrap_or_else(|| {
+        let modes = vec![Mode::HOLD; pb.horizon];
+        let predicted = vec![pb.state; pb.horizon];
+        (min_distance(pb, &predicted), modes, predicted)
+    });
+    let cost = trajectory_cost(pb, &predicted);
+    Plan {
+        modes,
+        predicted,
+        cost,
+        status: SolveStatus::InfeasibleFallback,
+        min_distance: md,
+    }
+}

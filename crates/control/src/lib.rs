@@ -1,0 +1,38 @@
+//! The local switching MPC of the paper (§IV, eqs. 12-17) and the dCLF
+//! baseline (Remark 3.1).
+//!
+//! At step k agent i solves
+//!
+//! ```text
+//! min_{s in F}  J_i(s) = sum_{t=1..N} [ sum_{j in C_i} V(|p_t - q_{j,t}|) + w sum_{j not in C_i} V(|p_t - p_j(k)|) ]
+//! s.t.          x_t = x_{t-1} + T f(x_{t-1}, u(sigma_t))                       (eq. 8)
+//!               |p_t - q_{j,t}| > dlow  for j in C_i,  angle bounds             (eq. 17)
+//! ```
+//!
+//! with `C_i` the cluster of eq. 12, `V` the CLF pair term of eqs. 6-7, `F`
+//! the policy's sequence set (§IV.1), and `q_{j,t}` member j's published plan
+//! when j solves earlier (rank order, Fig. 2) or the lower-index assumption
+//! otherwise. The far field (`w > 0`, SPEC §3) makes `J_i` agent i's share
+//! of the centralised cost of eq. 9; `far_field = none` gives the literal
+//! eq. 15. dCLF is the same cost with `N = 1` and every member held still.
+//!
+//! Two solvers return the same plan: [`solve_exhaustive`] (reference) and
+//! [`solve_fast`] (tree search with exact pruning). A solve never fails: an
+//! infeasible problem yields the fallback plan with
+//! [`SolveStatus::InfeasibleFallback`].
+
+pub mod assemble;
+pub mod cluster;
+pub mod exhaustive;
+pub mod fast;
+pub mod policy;
+pub mod problem;
+
+pub use assemble::{model_params, Controller, StepView};
+pub use exhaustive::{fallback, solve_exhaustive};
+pub use fast::{solve_fast, solve_fast_with_stats, SearchStats};
+pub use policy::SwitchingPolicy;
+pub use problem::{
+    exact_far_field, FarFieldSummary, LocalProblem, NeighbourTrack, Plan, ProblemError,
+};
+pub use swarm_clf::SolveStatus;

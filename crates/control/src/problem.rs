@@ -1,0 +1,353 @@
+//! The local problem of agent i (eqs. 15-17 with the far field of SPEC §3).
+//!
+//! Agent i at measured state `x_k` chooses a mode sequence
+//! `s = (sigma_1 .. sigma_N)` from its policy's set. With
+//! `x_t = f_d(x_{t-1}, sigma_t)` (eq. 8) and `p_t` the position of `x_t`:
+//!
+//! ```text
+//! J_i(s) = sum_{t=1..N} S_t(p_t)
+//! S_t(p) = sum_{j in C_i} V(|p - q_{j,t}|)  +  F(p)
+//! F(p)   = w * sum_{j not in C_i} V(|p - p_j(k)|)        (far field, held still)
+//! subject to |p_t - q_{j,t}| > dlow for j in C_i, and the angle bounds, t = 1..N
+//! ```
+//!
+//! `q_{j,t}` is member j's predicted position at `k+t`: from its published plan
+//! when j solved before i, otherwise from the lower-index assumption. Agents
+//! outside the cluster cannot reach `dlow` within one horizon (the config
+//! checks `r_cl - 2 N vbar T > dlow`), so the constraint needs only `C_i`.
+//!
+//! `F` is summed once per step as its value, gradient and Hessian at `p_k`
+//! ([`FarFieldSummary`]): over the horizon `|p - p_k| <= N vbar T`, so the
+//! quadratic model is exact to third order. Both solvers score a sequence
+//! with the one function [`LocalProblem::stage_cost`], summed in step order.
+
+use serde::{Deserialize, Serialize};
+use swarm_clf::{PairCost, SolveStatus};
+use swarm_config::Policy;
+use swarm_model::{distance, Mode, ModelParams, State};
+
+/// A cluster member's predicted positions `q_{j,1} .. q_{j,N}`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct NeighbourTrack {
+    /// The member's agent index.
+    pub agent: usize,
+    /// Where the member is at `k+1 .. k+N`.
+    pub positions: Vec<[f64; 3]>,
+}
+
+/// Second-order summary of the far-field term around the agent's position.
+///
+/// `F(p_k + d) ~= w (value + gradient . d + d' H d / 2)`, the sums over the far
+/// agents of `V = (|p - p_j| - dbar)^2 / 2` and its derivatives (gamma = 1,
+/// since far agents are farther than `r_cl > dbar`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FarFieldSummary {
+    /// The expansion point `p_k`.
+    pub centre: [f64; 3],
+    /// Number of far agents summed.
+    pub count: usize,
+    /// Weight w in (0, 1].
+    pub weight: f64,
+    /// Sum of the far pair costs at `p_k`.
+    pub value: f64,
+    /// Their gradient at `p_k`.
+    pub gradient: [f64; 3],
+    /// Their Hessian at `p_k`: `[xx, xy, xz, yy, yz, zz]`.
+    pub hessian: [f64; 6],
+    /// True when every far agent is farther than dbar (the Hessian is then
+    /// positive semi-definite).
+    pub convex: bool,
+}
+
+impl FarFieldSummary {
+    /// No far field (the literal eq. 15, or an empty far set).
+    pub fn empty(centre: [f64; 3]) -> FarFieldSummary {
+        FarFieldSummary {
+            centre,
+            count: 0,
+            weight: 1.0,
+            value: 0.0,
+            gradient: [0.0; 3],
+            hessian: [0.0; 6],
+            convex: true,
+        }
+    }
+
+    /// Sum the far agents at `points` around `centre`.
+    pub fn from_points<'a>(
+        centre: [f64; 3],
+        points: impl IntoIterator<Item = &'a [f64; 3]>,
+        dbar: f64,
+        weight: f64,
+    ) -> FarFieldSummary {
+        let mut f = FarFieldSummary::empty(centre);
+        f.weight = weight;
+        for q in points {
+            let r = [centre[0] - q[0], centre[1] - q[1], centre[2] - q[2]];
+            let d = (r[0] * r[0] + r[1] * r[1] + r[2] * r[2]).sqrt();
+            if d <= 0.0 {
+                continue;
+            }
+            let e = d - dbar;
+            let n = [r[0] / d, r[1] / d, r[2] / d];
+            f.value += 0.5 * e * e;
+            for a in 0..3 {
+                f.gradient[a] += e * n[a];
+            }
+            // H = (dbar/d) n n' + (1 - dbar/d) I
+            let a1 = dbar / d;
+            let a0 = 1.0 - a1;
+            let idx = [(0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)];
+            for (h, &(u, v)) in idx.iter().enumerate() {
+                f.hessian[h] += a1 * n[u] * n[v] + if u == v { a0 } else { 0.0 };
+            }
+            if d <= dbar {
+                f.convex = false;
+            }
+            f.count += 1;
+        }
+        f
+    }
+
+    /// The quadratic model at `p`, weighted.
+    #[inline]
+    pub fn eval(&self, p: &[f64; 3]) -> f64 {
+        if self.count == 0 {
+            return 0.0;
+        }
+        let d = [
+            p[0] - self.centre[0],
+            p[1] - self.centre[1],
+            p[2] - self.centre[2],
+        ];
+        let h = &self.hessian;
+        let g = &self.gradient;
+        let quad = h[0] * d[0] * d[0]
+            + h[3] * d[1] * d[1]
+            + h[5] * d[2] * d[2]
+            + 2.0 * (h[1] * d[0] * d[1] + h[2] * d[0] * d[2] + h[4] * d[1] * d[2]);
+        self.weight * (self.value + (g[0] * d[0] + g[1] * d[1] + g[2] * d[2]) + 0.5 * quad)
+    }
+
+    /// Weighted gradient of the model at its centre.
+    pub fn gradient_at_centre(&self) -> [f64; 3] {
+        if self.count == 0 {
+            return [0.0; 3];
+        }
+        self.gradient.map(|g| self.weight * g)
+    }
+
+    /// A bound `m >= 0` with `d' (w H) d >= -m |d|^2` for all d.
+    pub fn curvature_deficit(&self) -> f64 {
+        if self.count == 0 || self.convex {
+            0.0
+        } else {
+            self.weight * self.hessian.iter().map(|v| v * v).sum::<f64>().sqrt() * 2.0
+        }
+    }
+
+    /// Bound on `|exact far sum - eval(p)|` for `|p - centre| <= radius`, given
+    /// the far points: the third-order Taylor remainder, with
+    /// `|D^3 V| <= 3 dbar / d^2` for one pair at distance d (> radius).
+    pub fn error_bound<'a>(
+        &self,
+        points: impl IntoIterator<Item = &'a [f64; 3]>,
+        dbar: f64,
+        radius: f64,
+    ) -> f64 {
+        let mut b = 0.0;
+        for q in points {
+            let d = distance(&self.centre, q) - radius;
+            if d <= 0.0 {
+                return f64::INFINITY;
+            }
+            b += 3.0 * dbar / (d * d) * radius.powi(3) / 6.0;
+        }
+        self.weight * b
+    }
+}
+
+/// The exact far-field sum (eq. 9's far pairs, weighted) at `p`; the
+/// reference [`FarFieldSummary`] is tested against.
+pub fn exact_far_field<'a>(
+    p: &[f64; 3],
+    points: impl IntoIterator<Item = &'a [f64; 3]>,
+    cost: &PairCost,
+    weight: f64,
+) -> f64 {
+    let mut s = 0.0;
+    for q in points {
+        s += cost.value(distance(p, q));
+    }
+    weight * s
+}
+
+/// Agent i's problem at step k: everything its solver needs and nothing more.
+/// Serialisable, so that `swarm solve FILE` can re-solve a dumped problem.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LocalProblem {
+    /// Agent index i (0-based).
+    pub agent: usize,
+    /// Step k.
+    pub step: u64,
+    /// Measured state `x_k`.
+    pub state: State,
+    /// Horizon N.
+    pub horizon: usize,
+    /// Switching policy.
+    pub policy: Policy,
+    /// Model parameters (T, vbar, wbar, angle bounds).
+    pub model: ModelParams,
+    /// Reference distance dbar.
+    pub dbar: f64,
+    /// Distance lower bound dlow.
+    pub dlow: f64,
+    /// Cluster members' predicted positions, ascending agent index.
+    pub neighbours: Vec<NeighbourTrack>,
+    /// Far field summary (count 0 when disabled).
+    pub far: FarFieldSummary,
+}
+
+/// A problem read from outside that cannot be solved as given.
+#[derive(Clone, Debug, PartialEq)]
+pub enum ProblemError {
+    /// Horizon outside `1..=MAX_HORIZON`.
+    Horizon(usize),
+    /// A neighbour track's length differs from the horizon.
+    TrackLength {
+        agent: usize,
+        len: usize,
+        horizon: usize,
+    },
+    /// A number that must be finite is not.
+    NotFinite(&'static str),
+    /// `dlow >= dbar` or a non-positive distance.
+    Distances { dbar: f64, dlow: f64 },
+}
+
+impl std::fmt::Display for ProblemError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            ProblemError::Horizon(h) => write!(
+                f,
+                "horizon {h} is outside 1..={}",
+                swarm_config::MAX_HORIZON
+            ),
+            ProblemError::TrackLength {
+                agent,
+                len,
+                horizon,
+            } => {
+                write!(
+                    f,
+                    "neighbour {agent} has {len} predicted positions, horizon is {horizon}"
+                )
+            }
+            ProblemError::NotFinite(what) => write!(f, "{what} is not finite"),
+            ProblemError::Distances { dbar, dlow } => {
+                write!(f, "need 0 < dlow < dbar, got dlow {dlow}, dbar {dbar}")
+            }
+        }
+    }
+}
+
+impl std::error::Error for ProblemError {}
+
+impl LocalProblem {
+    /// Check a problem that came from a file.
+    pub fn validate(&self) -> Result<(), ProblemError> {
+        if self.horizon == 0 || self.horizon > swarm_config::MAX_HORIZON {
+            return Err(ProblemError::Horizon(self.horizon));
+        }
+        if !(self.dlow > 0.0 && self.dlow < self.dbar && self.dbar.is_finite()) {
+            return Err(ProblemError::Distances {
+                dbar: self.dbar,
+                dlow: self.dlow,
+            });
+        }
+        if !self.state.iter().all(|v| v.is_finite()) {
+            return Err(ProblemError::NotFinite("state"));
+        }
+        let m = &self.model;
+        if ![m.dt, m.vbar, m.wbar, m.phi_max, m.theta_max, m.psi_max]
+            .iter()
+            .all(|v| v.is_finite() && *v > 0.0)
+        {
+            return Err(ProblemError::NotFinite("model parameter"));
+        }
+        for nb in &self.neighbours {
+            if nb.positions.len() != self.horizon {
+                return Err(ProblemError::TrackLength {
+                    agent: nb.agent,
+                    len: nb.positions.len(),
+                    horizon: self.horizon,
+                });
+            }
+            if !nb.positions.iter().flatten().all(|v| v.is_finite()) {
+                return Err(ProblemError::NotFinite("neighbour position"));
+            }
+        }
+        let f = &self.far;
+        let all = f
+            .centre
+            .iter()
+            .chain(&f.gradient)
+            .chain(&f.hessian)
+            .chain([&f.value, &f.weight]);
+        if !all.into_iter().all(|v| v.is_finite()) {
+            return Err(ProblemError::NotFinite("far field"));
+        }
+        Ok(())
+    }
+
+    /// The pair cost of eqs. 6-7 for this problem.
+    pub fn pair_cost(&self) -> PairCost {
+        PairCost::new(self.dbar, self.dlow)
+    }
+
+    /// Stage cost `S_t(p)` at predicted step `t` (1-based), or `None` when `p`
+    /// is within `dlow` of a cluster member (the constraint of eq. 17).
+    #[inline]
+    pub fn stage_cost(&self, cost: &PairCost, t: usize, p: &[f64; 3]) -> Option<f64> {
+        let mut s = 0.0;
+        for nb in &self.neighbours {
+            let d = distance(p, &nb.positions[t - 1]);
+            if d <= self.dlow {
+                return None;
+            }
+            s += cost.value(d);
+        }
+        Some(s + self.far.eval(p))
+    }
+
+    /// Smallest distance from `p` to a cluster member at step `t`.
+    pub fn stage_min_distance(&self, t: usize, p: &[f64; 3]) -> f64 {
+        self.neighbours
+            .iter()
+            .map(|nb| distance(p, &nb.positions[t - 1]))
+            .fold(f64::INFINITY, f64::min)
+    }
+}
+
+/// A solver's answer: the sequence, its predicted states, its cost, and
+/// whether it is an optimum or the infeasibility fallback.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Plan {
+    /// `sigma_1 .. sigma_N`; only the first is applied (receding horizon).
+    pub modes: Vec<Mode>,
+    /// `x_{k+1} .. x_{k+N}`.
+    pub predicted: Vec<State>,
+    /// `J_i` of the sequence (`+inf` for a fallback that collides).
+    pub cost: f64,
+    /// Solved or infeasible fallback.
+    pub status: SolveStatus,
+    /// Smallest predicted distance to a cluster member.
+    pub min_distance: f64,
+}
+
+impl Plan {
+    /// Predicted positions, for the agents that depend on this plan.
+    pub fn positions(&self) -> Vec<[f64; 3]> {
+        self.predicted.iter().map(|x| [x[0], x[1], x[2]]).collect()
+    }
+}

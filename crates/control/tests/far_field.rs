@@ -1,0 +1,82 @@
+//! The far-field summary against the exact sum: same argmin over the
+//! sequence set, and a value within the stated third-order bound.
+
+mod common;
+use common as random_problems;
+
+use swarm_clf::PairCost;
+use swarm_config::Policy;
+use swarm_control::{exact_far_field, policy::sequences, LocalProblem};
+use swarm_model::{position, step, Mode};
+
+/// The cost of a sequence with the far field either summarised or exact.
+fn cost(pb: &LocalProblem, seq: &[Mode], far: Option<&[[f64; 3]]>) -> Option<f64> {
+    let pc = PairCost::new(pb.dbar, pb.dlow);
+    let mut x = pb.state;
+    let mut acc = 0.0;
+    for (t, &m) in seq.iter().enumerate() {
+        x = step(&x, m, &pb.model);
+        let p = position(&x);
+        let mut s = 0.0;
+        for nb in &pb.neighbours {
+            let d = swarm_model::distance(&p, &nb.positions[t]);
+            if d <= pb.dlow {
+                return None;
+            }
+            s += pc.value(d);
+        }
+        s += match far {
+            None => pb.far.eval(&p),
+            Some(pts) => exact_far_field(&p, pts.iter(), &pc, pb.far.weight),
+        };
+        acc += s;
+    }
+    Some(acc)
+}
+
+#[test]
+fn summary_matches_exact_sum() {
+    let mut worst_ratio: f64 = 0.0;
+    let mut checked = 0;
+    for seed in 0..300 {
+        let (mut pb, pts) = random_problems::problem(seed + 10_000, 3, Policy::Full);
+        pb.state[3] = 0.0;
+        pb.state[4] = 0.0;
+        if pts.is_empty() {
+            continue;
+        }
+        let radius = 3.0 * pb.model.vbar * pb.model.dt;
+        let bound_per_step = pb.far.error_bound(pts.iter(), pb.dbar, radius);
+        let seqs = sequences(&Policy::Full, 3);
+        let mut best_a: Option<(f64, usize)> = None;
+        let mut best_e: Option<(f64, usize)> = None;
+        for (k, s) in seqs.iter().enumerate() {
+            let (Some(a), Some(e)) = (cost(&pb, s, None), cost(&pb, s, Some(&pts))) else {
+                continue;
+            };
+            let err = (a - e).abs();
+            let bound = 3.0 * bound_per_step + 1e-12 * e.abs();
+            assert!(
+                err <= bound,
+                "seed {seed}: |summary - exact| = {err} > bound {bound}"
+            );
+            worst_ratio = worst_ratio.max(err / bound);
+            if best_a.is_none_or(|b| a < b.0) {
+                best_a = Some((a, k));
+            }
+            if best_e.is_none_or(|b| e < b.0) {
+                best_e = Some((e, k));
+            }
+        }
+        if let (Some(a), Some(e)) = (best_a, best_e) {
+            assert_eq!(
+                a.1, e.1,
+                "seed {seed}: argmin differs ({:?} vs {:?})",
+                seqs[a.1], seqs[e.1]
+            );
+            checked += 1;
+        }
+    }
+    assert!(checked > 200);
+    eprintln!("far field: worst |error| / bound = {worst_ratio:.3e} over {checked} problems");
+}

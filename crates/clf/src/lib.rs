@@ -99,6 +99,38 @@ impl PairCost {
         }
     }
 
+    /// `d^3V/dd^3`: 0 above dbar; `s c (12 e - 6 q) / q^5` below it
+    /// (negative, with magnitude decreasing in d).
+    #[inline]
+    pub fn third_derivative(&self, d: f64) -> f64 {
+        if d >= self.dbar {
+            0.0
+        } else if d > self.dlow {
+            let q = d - self.dlow;
+            let e = d - self.dbar;
+            let c = self.dbar - self.dlow;
+            self.scale * c * (12.0 * e - 6.0 * q) / (q * q * q * q * q)
+        } else {
+            f64::NEG_INFINITY
+        }
+    }
+
+    /// A bound on the norm of the third-derivative tensor of
+    /// `p -> V(|p - q|)` for `|p - q|` in `[lo, hi]`, `lo > dlow`:
+    /// `|V3| + 6 |V2| / r + 6 |V1| / r^2` (V1, V2, V3 the first three
+    /// derivatives of V), each factor at its worst end: `|V3|` and `|V2|`
+    /// are largest at `lo`, `|V1|` at an end, `1/r` at `lo`.
+    #[inline]
+    pub fn third_order_bound_over(&self, lo: f64, hi: f64) -> f64 {
+        let v3 = self.third_derivative(lo).abs();
+        let v2 = self
+            .second_derivative(lo)
+            .abs()
+            .max(self.second_derivative(hi).abs());
+        let v1 = self.derivative(lo).abs().max(self.derivative(hi).abs());
+        v3 + 6.0 * v2 / lo + 6.0 * v1 / (lo * lo)
+    }
+
     /// A bound on the spectral norm of the Hessian of `p -> V(|p - q|)` over
     /// all `p` with `|p - q|` in `[lo, hi]`, `lo > dlow`: the Hessian's
     /// eigenvalues are `V''(d)` and `V'(d)/d`, and both magnitudes are
@@ -225,6 +257,20 @@ mod tests {
             let an = c.second_derivative(d);
             assert!(
                 (fd - an).abs() <= 1e-5 * (1.0 + an.abs()),
+                "d={d}: fd {fd} vs {an}"
+            );
+        }
+    }
+
+    #[test]
+    fn third_derivative_matches_finite_difference() {
+        let c = paper();
+        for d in [0.46, 0.5, 0.6, 0.7, 0.78, 0.8, 1.0] {
+            let h = 1e-6;
+            let fd = (c.second_derivative(d + h) - c.second_derivative(d - h)) / (2.0 * h);
+            let an = c.third_derivative(d);
+            assert!(
+                (fd - an).abs() <= 1e-4 * (1.0 + an.abs()),
                 "d={d}: fd {fd} vs {an}"
             );
         }

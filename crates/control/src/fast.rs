@@ -8,26 +8,29 @@
 //! exactly as the enumerator sums them, so a sequence's cost is the same
 //! number in both solvers.
 //!
-//! **Pruning.** For the subtree below a node at depth d, position `p_d`,
-//! partial cost `P_d`, every completion costs at least
+//! **Pruning.** Around `p_k`, Taylor's theorem with an exact Hessian gives
+//! for every stage and every `p` with `|p - p_k| <= t vbar T`:
 //!
 //! ```text
-//! P_d + sum_{t>d} [ S_t(p_k) + g_t . (p_d - p_k)
-//!                   - (t-d) vbar T (max_a |g_t . c_a| + |g_t| kappa_{t-d})
-//!                   - M_t (t vbar T)^2 / 2 ]
+//! S_t(p) >= S_t(p_k) + g_t . d + d' H_t d / 2 - K_t (t vbar T)^3 / 6,      d = p - p_k
 //! ```
 //!
-//! where `g_t = grad S_t(p_k)`, `c_a` are the columns of `R_v` at the node's
-//! attitude (the world directions a translation can take), `kappa` bounds how
-//! far those columns can turn in the remaining steps (`|dc| <= sqrt3 |d angles|`,
-//! `|d angles| <= T wbar sqrt2 / cos(theta_max)` per rotation step), and `M_t`
-//! bounds the Hessian norm of `S_t` over the ball `|p - p_k| <= t vbar T`
-//! (per pair from [`PairCost::hessian_bound_over`], plus the far field's
-//! curvature deficit). This is Taylor's theorem with a rigorous remainder; a
-//! relative margin of 1e-9 covers rounding. A subtree is pruned only when its
-//! bound is strictly above the incumbent, and equal costs are resolved by
-//! comparing sequences, so the result is the enumerator's lexicographically
-//! first minimum, bit for bit.
+//! with `g_t`, `H_t` the gradient and Hessian of `S_t` at `p_k` (the far
+//! field is an exact quadratic) and `K_t` a bound on the third derivatives
+//! over that ball ([`PairCost::third_order_bound_over`]). Below a node at
+//! position `p_d` the displacement still to come, `e`, has
+//! `|e| <= (t - d) vbar T` and points along the body axes the node's
+//! attitude allows, turned by at most `kappa` (`|dc| <= sqrt3 |d angles|`,
+//! `|d angles| <= T wbar sqrt2 / cos(theta_max)` per rotation step). With
+//! `c = p_d - p_k` the quadratic term splits exactly into
+//! `q(c) + grad q(c) . e + e' H e / 2`, bounded below using the smallest
+//! eigenvalue of `H_t` and either the reachable axes or Cauchy-Schwarz,
+//! whichever is larger. The bound is tight to third order, which is what
+//! lets the search prune near equilibrium, where the gradient vanishes.
+//! A relative margin of 1e-9 covers rounding. A subtree is pruned only when
+//! its bound is strictly above the incumbent, and equal costs are resolved
+//! by comparing sequences, so the result is the enumerator's
+//! lexicographically first minimum, bit for bit.
 
 use crate::exhaustive::{fallback, min_distance};
 use crate::policy::SwitchingPolicy;
@@ -45,10 +48,16 @@ struct Search<'a> {
     p0: [f64; 3],
     rho: f64,
     kappa_step: f64,
+    /// `S_t(p_k)`.
     s0: [f64; H],
+    /// `grad S_t(p_k)`.
     g: [[f64; 3]; H],
-    gnorm: [f64; H],
-    m: [f64; H],
+    /// `Hess S_t(p_k)` as `[xx, xy, xz, yy, yz, zz]`.
+    hess: [[f64; 6]; H],
+    /// A lower bound on the smallest eigenvalue of `hess[t]`.
+    lam: [f64; H],
+    /// Third-order Taylor remainder bound over `|p - p_k| <= t vbar T`.
+    rem: [f64; H],
     bounded: [bool; H],
     margin0: f64,
     prefix: [Mode; H],
@@ -64,6 +73,37 @@ struct Search<'a> {
 #[inline]
 fn dot(a: &[f64; 3], b: &[f64; 3]) -> f64 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+#[inline]
+fn sym_mul(h: &[f64; 6], v: &[f64; 3]) -> [f64; 3] {
+    [
+        h[0] * v[0] + h[1] * v[1] + h[2] * v[2],
+        h[1] * v[0] + h[3] * v[1] + h[4] * v[2],
+        h[2] * v[0] + h[4] * v[1] + h[5] * v[2],
+    ]
+}
+
+/// Smallest eigenvalue of a symmetric 3x3 matrix (closed form), lowered by a
+/// relative safety margin so that it is a lower bound despite rounding.
+fn min_eigenvalue(h: &[f64; 6]) -> f64 {
+    let (a, b, c, d, e, f) = (h[0], h[1], h[2], h[3], h[4], h[5]);
+    let p1 = b * b + c * c + e * e;
+    let scale = a.abs() + d.abs() + f.abs() + 2.0 * (b.abs() + c.abs() + e.abs());
+    let lam = if p1 == 0.0 {
+        a.min(d).min(f)
+    } else {
+        let q = (a + d + f) / 3.0;
+        let p2 = (a - q).powi(2) + (d - q).powi(2) + (f - q).powi(2) + 2.0 * p1;
+        let p = (p2 / 6.0).sqrt();
+        let (ba, bd, bf) = ((a - q) / p, (d - q) / p, (f - q) / p);
+        let (bb, bc, be) = (b / p, c / p, e / p);
+        let det = ba * (bd * bf - be * be) - bb * (bb * bf - be * bc) + bc * (bb * be - bd * bc);
+        let r = (det / 2.0).clamp(-1.0, 1.0);
+        let phi = r.acos() / 3.0;
+        q + 2.0 * p * (phi + 2.0 * std::f64::consts::PI / 3.0).cos()
+    };
+    lam - 1e-9 * scale - 1e-300
 }
 
 impl<'a> Search<'a> {
@@ -84,8 +124,9 @@ impl<'a> Search<'a> {
             kappa_step,
             s0: [0.0; H],
             g: [[0.0; 3]; H],
-            gnorm: [0.0; H],
-            m: [0.0; H],
+            hess: [[0.0; 6]; H],
+            lam: [0.0; H],
+            rem: [0.0; H],
             bounded: [false; H],
             margin0: 0.0,
             prefix: [Mode::HOLD; H],
@@ -96,37 +137,27 @@ impl<'a> Search<'a> {
             best_states: [pb.state; H],
             evaluations: 0,
         };
-        let far_grad = {
-            let f = &pb.far;
+        // The far field is an exact quadratic: its gradient at p_k and its Hessian.
+        let f = &pb.far;
+        let (far_g, far_h) = if f.count == 0 {
+            ([0.0; 3], [0.0; 6])
+        } else {
             let d = [
                 p0[0] - f.centre[0],
                 p0[1] - f.centre[1],
                 p0[2] - f.centre[2],
             ];
-            let h = &f.hessian;
-            let hd = [
-                h[0] * d[0] + h[1] * d[1] + h[2] * d[2],
-                h[1] * d[0] + h[3] * d[1] + h[4] * d[2],
-                h[2] * d[0] + h[4] * d[1] + h[5] * d[2],
-            ];
-            let g = f.gradient_at_centre();
-            if f.count == 0 {
-                [0.0; 3]
-            } else {
-                [
-                    g[0] + f.weight * hd[0],
-                    g[1] + f.weight * hd[1],
-                    g[2] + f.weight * hd[2],
-                ]
-            }
+            let hd = sym_mul(&f.hessian, &d);
+            let g = [0, 1, 2].map(|k| f.weight * (f.gradient[k] + hd[k]));
+            (g, f.hessian.map(|v| f.weight * v))
         };
-        let far_deficit = pb.far.curvature_deficit();
         let mut mag = 1.0;
         for t in 1..=n {
             let radius = t as f64 * rho;
             let mut ok = true;
-            let mut g = far_grad;
-            let mut m = far_deficit;
+            let mut g = far_g;
+            let mut h = far_h;
+            let mut k3 = 0.0;
             for nb in &pb.neighbours {
                 let q = nb.positions[t - 1];
                 let r = [p0[0] - q[0], p0[1] - q[1], p0[2] - q[2]];
@@ -135,20 +166,30 @@ impl<'a> Search<'a> {
                     ok = false;
                     break;
                 }
-                let dv = cost.derivative(d) / d;
+                let u = [r[0] / d, r[1] / d, r[2] / d];
+                let v1 = cost.derivative(d);
+                let v2 = cost.second_derivative(d);
                 for k in 0..3 {
-                    g[k] += dv * r[k];
+                    g[k] += v1 * u[k];
                 }
-                m += cost.hessian_bound_over(d - radius, d + radius);
+                // Hess = V'' u u' + (V'/d) (I - u u')
+                let t1 = v1 / d;
+                let idx = [(0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)];
+                for (m, &(i, j)) in idx.iter().enumerate() {
+                    h[m] += (v2 - t1) * u[i] * u[j] + if i == j { t1 } else { 0.0 };
+                }
+                k3 += cost.third_order_bound_over(d - radius, d + radius);
             }
             match (ok, pb.stage_cost(&cost, t, &p0)) {
                 (true, Some(v)) => {
                     s.s0[t] = v;
                     s.g[t] = g;
-                    s.gnorm[t] = dot(&g, &g).sqrt();
-                    s.m[t] = m * (1.0 + 1e-9);
+                    s.hess[t] = h;
+                    s.lam[t] = min_eigenvalue(&h);
+                    s.rem[t] = k3 * radius.powi(3) / 6.0 * (1.0 + 1e-6);
                     s.bounded[t] = true;
-                    mag += v.abs() + s.gnorm[t] * radius + m * radius * radius;
+                    let hn: f64 = h.iter().map(|x| x.abs()).sum();
+                    mag += v.abs() + dot(&g, &g).sqrt() * radius + hn * radius * radius + s.rem[t];
                 }
                 _ => s.bounded[t] = false,
             }
@@ -160,6 +201,12 @@ impl<'a> Search<'a> {
     /// Lower bound on every completion below a node at `depth` with position
     /// `p` and partial cost `partial`, whose translation directions are the
     /// columns of `kin` turned by at most `extra_rot` rotation steps already.
+    ///
+    /// Per remaining step t, with `c = p - p_k`, `q(c) = g.c + c'Hc/2` and
+    /// `e` the displacement still to come (`|e| <= (t-d) vbar T`):
+    /// `S_t >= S_t(p_k) + q(c) + grad q(c).e + lam |e|^2 / 2 - rem_t`, and
+    /// `grad q(c).e` is bounded both along the reachable body axes and by
+    /// Cauchy-Schwarz; the larger of the two bounds is used.
     #[inline]
     fn bound(
         &self,
@@ -170,23 +217,36 @@ impl<'a> Search<'a> {
         partial: f64,
     ) -> f64 {
         let mut lb = partial;
-        let dp = [p[0] - self.p0[0], p[1] - self.p0[1], p[2] - self.p0[2]];
+        let c = [p[0] - self.p0[0], p[1] - self.p0[1], p[2] - self.p0[2]];
         let cols = [kin.rv_column(0), kin.rv_column(1), kin.rv_column(2)];
         for t in (depth + 1)..=self.n {
             if !self.bounded[t] {
                 return f64::NEG_INFINITY;
             }
+            let hc = sym_mul(&self.hess[t], &c);
             let g = &self.g[t];
-            let steps = (t - depth) as f64;
-            let gax = dot(g, &cols[0])
-                .abs()
-                .max(dot(g, &cols[1]).abs())
-                .max(dot(g, &cols[2]).abs());
+            let gq = [g[0] + hc[0], g[1] + hc[1], g[2] + hc[2]];
+            let qc = dot(g, &c) + 0.5 * dot(&c, &hc);
+            let gqn = dot(&gq, &gq).sqrt();
+            let lam = self.lam[t];
+            let reach = (t - depth) as f64 * self.rho;
             let kappa = (extra_rot + t - depth - 1) as f64 * self.kappa_step;
-            let reach = t as f64 * self.rho;
-            lb += self.s0[t] + dot(g, &dp)
-                - steps * self.rho * (gax + self.gnorm[t] * kappa)
-                - 0.5 * self.m[t] * reach * reach;
+            let gax = dot(&gq, &cols[0])
+                .abs()
+                .max(dot(&gq, &cols[1]).abs())
+                .max(dot(&gq, &cols[2]).abs());
+            let curv = if lam < 0.0 {
+                0.5 * lam * reach * reach
+            } else {
+                0.0
+            };
+            let lin = -(gax + gqn * kappa) * reach + curv;
+            let quad = if lam > 0.0 && gqn <= lam * reach {
+                -gqn * gqn / (2.0 * lam)
+            } else {
+                -gqn * reach + 0.5 * lam * reach * reach
+            };
+            lb += self.s0[t] + qc + lin.max(quad) - self.rem[t];
         }
         lb - (self.margin0 + 1e-9 * partial.abs())
     }

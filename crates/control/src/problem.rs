@@ -351,3 +351,55 @@ impl Plan {
         self.predicted.iter().map(|x| [x[0], x[1], x[2]]).collect()
     }
 }
+
+/// A plan as written to files (non-finite numbers become `null`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PlanRecord {
+    /// Mode indices sigma_1..sigma_N.
+    pub modes: Vec<Mode>,
+    /// Cost J_i (null when infinite: a colliding fallback).
+    pub cost: Option<f64>,
+    /// `solved` or `infeasible-fallback`.
+    pub status: String,
+    /// Predicted states x_{k+1}..x_{k+N}.
+    pub predicted: Vec<State>,
+    /// Smallest predicted distance to a member (null when no members).
+    pub min_distance: Option<f64>,
+}
+
+impl From<&Plan> for PlanRecord {
+    fn from(p: &Plan) -> PlanRecord {
+        let fin = |v: f64| v.is_finite().then_some(v);
+        PlanRecord {
+            modes: p.modes.clone(),
+            cost: fin(p.cost),
+            status: match p.status {
+                SolveStatus::Solved => "solved".into(),
+                SolveStatus::InfeasibleFallback => "infeasible-fallback".into(),
+            },
+            predicted: p.predicted.clone(),
+            min_distance: fin(p.min_distance),
+        }
+    }
+}
+
+/// Format tag of a problem dump.
+pub const DUMP_FORMAT: &str = "swarm-local-problem/1";
+
+/// A dumped local problem (`--dump-agent I --dump-step K`): self-contained,
+/// re-solvable offline with `swarm solve FILE`.
+///
+/// `problem` is everything agent i's solver saw at step k (measured state,
+/// horizon, policy, model, distances, cluster members' predicted positions,
+/// far-field summary); `applied` is the plan the agent computed and applied.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ProblemDump {
+    /// Always [`DUMP_FORMAT`].
+    pub format: String,
+    /// Which run, agent and step it came from, in words.
+    pub note: String,
+    /// The problem.
+    pub problem: LocalProblem,
+    /// The plan the agent applied.
+    pub applied: Option<PlanRecord>,
+}

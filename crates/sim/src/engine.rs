@@ -1,0 +1,171 @@
+//! The single-process reference simulation: the very same solver code as the
+//! agents, run in one loop in the sequential order of Fig. 2.
+
+use crate::init::initial_states;
+use std::time::Instant;
+use swarm_clf::{PairCost, SolveStatus};
+use swarm_config::{Config, Strategy};
+use swarm_control::cluster::solve_sequence;
+use swarm_control::{model_params, Controller, LocalProblem, Plan, StepView};
+use swarm_csmpc::{CentralError, CentralProblem};
+use swarm_model::{step, Mode, ModelParams, State};
+
+/// What one step's planning produced.
+#[derive(Clone, Debug)]
+pub struct StepOutcome {
+    /// Every agent's plan (only `modes[0]` is applied).
+    pub plans: Vec<Plan>,
+    /// Wall time of each agent's solve (s); NaN for cSMPC.
+    pub solve_times: Vec<f64>,
+    /// Wall time of the central solve (cSMPC only).
+    pub central_time: Option<f64>,
+    /// Number of infeasible-fallback solves.
+    pub infeasible: u64,
+}
+
+/// The swarm's true state and the controller flying it.
+pub struct Simulation {
+    strategy: Strategy,
+    ctl: Controller,
+    model: ModelParams,
+    horizon: usize,
+    cost: PairCost,
+    states: Vec<State>,
+    previous: Vec<Vec<Mode>>,
+    applied: Vec<Mode>,
+    failed: Vec<bool>,
+    step: u64,
+}
+
+impl Simulation {
+    /// Start at the configuration's initial condition.
+    pub fn new(cfg: &Config) -> Simulation {
+        let states = initial_states(cfg);
+        let n = states.len();
+        Simulation {
+            strategy: cfg.strategy,
+            ctl: Controller::new(cfg),
+            model: model_params(cfg),
+            horizon: cfg.horizon,
+            cost: PairCost::new(cfg.dbar, cfg.dlow),
+            states,
+            previous: vec![Vec::new(); n],
+            applied: vec![Mode::HOLD; n],
+            failed: vec![false; n],
+            step: 0,
+        }
+    }
+
+    /// Measured state `x_k`.
+    pub fn states(&self) -> &[State] {
+        &self.states
+    }
+
+    /// Current step k.
+    pub fn step_index(&self) -> u64 {
+        self.step
+    }
+
+    /// Plan step k for every agent. `observe(problem, plan)` sees each local
+    /// problem and its plan (used for problem dumps).
+    pub fn plan(
+        &self,
+        observe: &mut dyn FnMut(&LocalProblem, &Plan),
+    ) -> Result<StepOutcome, CentralError> {
+        let n = self.states.len();
+        if self.strategy == Strategy::Csmpc {
+            let p = CentralProblem {
+                states: &self.states,
+                prev_modes: &self.applied,
+                horizon: self.horizon,
+                model: self.model,
+                cost: self.cost,
+            };
+            let t0 = Instant::now();
+            let c = swarm_csmpc::solve(&p)?;
+            let dt = t0.elapsed().as_secs_f64();
+            let infeasible = u64::from(c.status == SolveStatus::InfeasibleFallback);
+            let plans = (0..n)
+                .map(|i| Plan {
+                    modes: c.modes[i].clone(),
+                    predicted: c.predicted[i].clone(),
+                    cost: c.cost,
+                    status: c.status,
+                    min_distance: f64::NAN,
+                })
+                .collect();
+            return Ok(StepOutcome {
+                plans,
+                solve_times: vec![f64::NAN; n],
+                central_time: Some(dt),
+                infeasible,
+            });
+        }
+        let ranks = self.ctl.ranks(&self.states);
+        let view = StepView {
+            step: self.step,
+            states: &self.states,
+            ranks: &ranks,
+            failed: &self.failed,
+            previous: &self.previous,
+        };
+        let mut plans: Vec<Option<Plan>> = vec![None; n];
+        let mut times = vec![f64::NAN; n];
+        let mut infeasible = 0;
+        for i in solve_sequence(&ranks) {
+            let pb = self
+                .ctl
+                .build_problem(&view, i, &|j| plans[j].as_ref().map(Plan::positions));
+            let t0 = Instant::now();
+            let plan = self.ctl.solve(&pb);
+            times[i] = t0.elapsed().as_secs_f64();
+            if plan.status == SolveStatus::InfeasibleFallback {
+                infeasible += 1;
+                tracing::warn!(
+                    agent = i,
+                    step = self.step,
+                    "no feasible sequence: applying the max-min-distance fallback"
+                );
+            }
+            observe(&pb, &plan);
+            plans[i] = Some(plan);
+        }
+        let plans = plans
+            .into_iter()
+            .map(|p| p.unwrap_or_else(|| hold_plan(self.horizon)))
+            .collect();
+        Ok(StepOutcome {
+            plans,
+            solve_times: times,
+            central_time: None,
+            infeasible,
+        })
+    }
+
+    /// Apply every plan's first mode (eq. 8) and advance to k+1.
+    pub fn apply(&mut self, outcome: &StepOutcome) -> Vec<Mode> {
+        let first: Vec<Mode> = outcome
+            .plans
+            .iter()
+            .map(|p| p.modes.first().copied().unwrap_or(Mode::HOLD))
+            .collect();
+        for (i, x) in self.states.iter_mut().enumerate() {
+            *x = step(x, first[i], &self.model);
+        }
+        self.previous = outcome.plans.iter().map(|p| p.modes.clone()).collect();
+        self.applied = first.clone();
+        self.step += 1;
+        first
+    }
+}
+
+/// A plan that holds still (used for agents with no plan).
+pub fn hold_plan(horizon: usize) -> Plan {
+    Plan {
+        modes: vec![Mode::HOLD; horizon],
+        predicted: Vec::new(),
+        cost: f64::NAN,
+        status: SolveStatus::Solved,
+        min_distance: f64::NAN,
+    }
+}

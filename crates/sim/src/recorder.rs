@@ -1,0 +1,310 @@
+//! Metrics recording for a run (SPEC §4), shared by `swarm sim` and the
+//! coordinator so that both report the same numbers the same way.
+
+use std::collections::{BTreeMap, VecDeque};
+use std::path::Path;
+use swarm_clf::PairCost;
+use swarm_config::Config;
+use swarm_metrics::{mu_delta, packing_reference, PackingReference, TimeStats};
+use swarm_model::{Mode, State};
+use swarm_output::{Fault, MetricsRow, RunDir, RunDirError, Summary, Trajectory};
+
+/// Per-state figures computed in one pass over the pairs.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StateMetrics {
+    /// Aggregation index (eq. 18).
+    pub mu_a: f64,
+    /// Packing density (eq. 19).
+    pub mu_p: f64,
+    /// Swarm cost V (eq. 6).
+    pub cost_v: f64,
+    /// Smallest pair distance.
+    pub min_distance: f64,
+}
+
+/// mu_a, mu_p, V and the minimum distance of one swarm state.
+pub fn state_metrics(states: &[State], cost: &PairCost) -> StateMetrics {
+    let pos: Vec<[f64; 3]> = states.iter().map(|s| [s[0], s[1], s[2]]).collect();
+    let mut v = 0.0;
+    let mut md = f64::INFINITY;
+    for i in 0..pos.len() {
+        for j in (i + 1)..pos.len() {
+            let d = swarm_model::distance(&pos[i], &pos[j]);
+            md = md.min(d);
+            v += cost.value(d);
+        }
+    }
+    StateMetrics {
+        mu_a: swarm_metrics::mu_a(&pos, cost.dbar),
+        mu_p: swarm_metrics::mu_p(&pos, cost.dbar),
+        cost_v: v,
+        min_distance: md,
+    }
+}
+
+/// Accumulates a run's record and writes its directory.
+pub struct Recorder {
+    cfg: Config,
+    clock: String,
+    n: usize,
+    cost: PairCost,
+    reference: Option<PackingReference>,
+    dir: Option<RunDir>,
+    trajectory: Trajectory,
+    solve_samples: Vec<f64>,
+    last_v: VecDeque<f64>,
+    mu_p_sum: f64,
+    mu_delta_sum: f64,
+    recorded: u64,
+    min_distance: f64,
+    collisions: u64,
+    infeasible: u64,
+    deadline_misses: u64,
+    faults: Vec<Fault>,
+    rejected: BTreeMap<String, u64>,
+    time_to_aggregate: Option<f64>,
+    last: Option<StateMetrics>,
+    steps: u64,
+}
+
+impl Recorder {
+    /// Start recording at `x_0`; `out` is the run directory (None: keep in memory only).
+    pub fn new(
+        cfg: &Config,
+        clock: &str,
+        initial: &[State],
+        out: Option<&Path>,
+    ) -> Result<Recorder, RunDirError> {
+        let dir = match out {
+            Some(p) => Some(RunDir::create(p)?),
+            None => None,
+        };
+        let mut r = Recorder {
+            cfg: cfg.clone(),
+            clock: clock.to_string(),
+            n: initial.len(),
+            cost: PairCost::new(cfg.dbar, cfg.dlow),
+            reference: packing_reference(initial.len()),
+            dir,
+            trajectory: Trajectory {
+                n_agents: initial.len(),
+                dt: cfg.dt,
+                ..Default::default()
+            },
+            solve_samples: Vec::new(),
+            last_v: VecDeque::new(),
+            mu_p_sum: 0.0,
+            mu_delta_sum: 0.0,
+            recorded: 0,
+            min_distance: f64::INFINITY,
+            collisions: 0,
+            infeasible: 0,
+            deadline_misses: 0,
+            faults: Vec::new(),
+            rejected: BTreeMap::new(),
+            time_to_aggregate: None,
+            last: None,
+            steps: 0,
+        };
+        r.observe(0, initial, None)
+            .map_err(|e| RunDirError::Io(out.unwrap_or(Path::new(".")).to_path_buf(), e))?;
+        Ok(r)
+    }
+
+    /// Where the run's files are being written (for problem dumps).
+    pub fn partial_dir(&self) -> Option<&Path> {
+        self.dir.as_ref().map(|d| d.partial_dir())
+    }
+
+    fn observe(
+        &mut self,
+        k: u64,
+        states: &[State],
+        solve_times: Option<&[f64]>,
+    ) -> std::io::Result<()> {
+        let m = state_metrics(states, &self.cost);
+        self.trajectory.states.extend_from_slice(states);
+        self.min_distance = self.min_distance.min(m.min_distance);
+        if m.min_distance <= self.cfg.dlow {
+            self.collisions += 1;
+        }
+        self.mu_p_sum += m.mu_p;
+        if let Some(r) = &self.reference {
+            self.mu_delta_sum += mu_delta(m.mu_p, r.density);
+        }
+        self.recorded += 1;
+        if self.time_to_aggregate.is_none() && m.mu_a >= 1.0 {
+            self.time_to_aggregate = Some(k as f64 * self.cfg.dt);
+        }
+        self.last_v.push_back(m.cost_v);
+        if self.last_v.len() > self.cfg.horizon {
+            self.last_v.pop_front();
+        }
+        let (mean, max) = match solve_times {
+            Some(t) if !t.is_empty() => {
+                let v: Vec<f64> = t.iter().copied().filter(|x| x.is_finite()).collect();
+                if v.is_empty() {
+                    (None, None)
+                } else {
+                    (
+                        Some(v.iter().sum::<f64>() / v.len() as f64),
+                        Some(v.iter().copied().fold(0.0, f64::max)),
+                    )
+                }
+            }
+            _ => (None, None),
+        };
+        self.last = Some(m);
+        if let Some(dir) = &mut self.dir {
+            dir.metrics_row(&MetricsRow {
+                step: k,
+                time_s: k as f64 * self.cfg.dt,
+                mu_a: m.mu_a,
+                mu_p: m.mu_p,
+                cost_v: m.cost_v,
+                min_distance_m: m.min_distance,
+                solve_time_mean_s: mean,
+                solve_time_max_s: max,
+            })?;
+        }
+        Ok(())
+    }
+
+    /// Record step k: the modes applied, each agent's solve time (NaN where
+    /// none; cSMPC passes the one central time in `central_time`), and the
+    /// resulting state `x_{k+1}`.
+    pub fn record_step(
+        &mut self,
+        k: u64,
+        applied: &[Mode],
+        solve_times: &[f64],
+        central_time: Option<f64>,
+        next: &[State],
+    ) -> std::io::Result<()> {
+        self.trajectory
+            .modes
+            .extend(applied.iter().map(|m| m.index()));
+        match central_time {
+            Some(t) => {
+                self.solve_samples.push(t);
+                self.trajectory
+                    .solve_times
+                    .extend(std::iter::repeat_n(t as f32, self.n));
+            }
+            None => {
+                self.solve_samples
+                    .extend(solve_times.iter().copied().filter(|t| t.is_finite()));
+                self.trajectory
+                    .solve_times
+                    .extend(solve_times.iter().map(|&t| t as f32));
+            }
+        }
+        self.steps = k + 1;
+        let times: Vec<f64> = match central_time {
+            Some(t) => vec![t],
+            None => solve_times.to_vec(),
+        };
+        self.observe(k + 1, next, Some(&times))
+    }
+
+    /// Count infeasible solves.
+    pub fn add_infeasible(&mut self, count: u64) {
+        self.infeasible += count;
+    }
+
+    /// Count deadline misses (realtime clock).
+    pub fn add_deadline_misses(&mut self, count: u64) {
+        self.deadline_misses += count;
+    }
+
+    /// Record an agent fault.
+    pub fn add_fault(&mut self, fault: Fault) {
+        self.faults.push(fault);
+    }
+
+    /// Count a rejected message from `source`.
+    pub fn add_rejected(&mut self, source: &str) {
+        *self.rejected.entry(source.to_string()).or_default() += 1;
+    }
+
+    /// The summary as it stands.
+    pub fn summary(&self, wall_time_s: f64) -> Summary {
+        let last = self.last.unwrap_or(StateMetrics {
+            mu_a: 0.0,
+            mu_p: 0.0,
+            cost_v: 0.0,
+            min_distance: f64::INFINITY,
+        });
+        let mut samples = self.solve_samples.clone();
+        let st = TimeStats::of(&mut samples);
+        let opt = self.reference.as_ref().map(|r| r.density);
+        let source = match &self.reference {
+            Some(r) => format!("{}: {}", r.provenance.as_str(), r.source),
+            None => "none: no reference for this n".to_string(),
+        };
+        let recorded = self.recorded.max(1) as f64;
+        Summary {
+            n_agents: self.n,
+            seed: self.cfg.seed,
+            strategy: self.cfg.strategy.to_string(),
+            policy: self.cfg.policy.to_string(),
+            solver: self.cfg.solver.to_string(),
+            clock: self.clock.clone(),
+            steps: self.steps,
+            duration_s: self.steps as f64 * self.cfg.dt,
+            mu_a: last.mu_a,
+            mu_p: last.mu_p,
+            mu_p_opt: opt,
+            mu_p_opt_source: source,
+            mu_delta: opt.map(|o| mu_delta(last.mu_p, o)),
+            mu_p_time_mean: self.mu_p_sum / recorded,
+            mu_delta_time_mean: opt.map(|_| self.mu_delta_sum / recorded),
+            time_to_aggregate_s: self.time_to_aggregate,
+            cost_j: self.last_v.iter().sum(),
+            solve_time_mean_s: st.mean,
+            solve_time_p50_s: st.p50,
+            solve_time_p99_s: st.p99,
+            solve_time_max_s: st.max,
+            solves: st.count,
+            min_distance_m: self.min_distance,
+            collisions: self.collisions,
+            infeasible_solves: self.infeasible,
+            deadline_misses: self.deadline_misses,
+            faults: self.faults.clone(),
+            rejected_messages: self.rejected.clone(),
+            wall_time_s,
+            wall_time_per_step_s: wall_time_s / self.steps.max(1) as f64,
+            config: serde_json::to_value(&self.cfg).unwrap_or(serde_json::Value::Null),
+        }
+    }
+
+    /// The trajectory so far.
+    pub fn trajectory(&self) -> &Trajectory {
+        &self.trajectory
+    }
+
+    /// Write the run directory (if any) and return the summary.
+    pub fn finish(
+        self,
+        wall_time_s: f64,
+        final_states: &[State],
+    ) -> Result<(Summary, Trajectory), RunDirError> {
+        let summary = self.summary(wall_time_s);
+        if let Some(dir) = self.dir {
+            dir.finish(
+                &summary,
+                final_states,
+                &self.trajectory,
+                &self.cfg.to_toml_string(),
+            )?;
+        }
+        Ok((summary, self.trajectory))
+    }
+
+    /// Abandon the run directory (failure or interruption).
+    pub fn abandon(self) {
+        if let Some(d) = self.dir {
+            d.abandon();
+        }
+    }
+}

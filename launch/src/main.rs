@@ -1,0 +1,54 @@
+//! `swarm`: the command-line front of the project (SPEC §6).
+//!
+//! * `swarm sim` — the single-process reference simulation (all strategies);
+//! * `swarm solve FILE` — re-solve a dumped local problem offline.
+//!
+//! Exit status: 0 on success, 2 on invalid input (nothing written), 1 on a
+//! runtime failure.
+
+mod common;
+mod figures;
+mod report;
+mod sim;
+mod solve;
+
+use clap::{Parser, Subcommand};
+use std::process::ExitCode;
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "swarm",
+    version,
+    about = "Distributed switching MPC for quadrotor swarm aggregation"
+)]
+struct Cli {
+    /// Log level for stderr (error, warn, info, debug, trace); RUST_LOG overrides.
+    #[arg(long, global = true, default_value = "warn")]
+    log_level: String,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Run the single-process reference simulation.
+    Sim(sim::SimArgs),
+    /// Re-solve a dumped local problem and print the plan as JSON.
+    Solve(solve::SolveArgs),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    common::init_logging(&cli.log_level);
+    let result = match &cli.command {
+        Command::Sim(a) => sim::run(a),
+        Command::Solve(a) => solve::run(a),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(e.exit_code())
+        }
+    }
+}

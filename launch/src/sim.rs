@@ -1,0 +1,98 @@
+//! `swarm sim`: the single-process reference simulation.
+
+use crate::common::{default_out, CliError, RunFlags};
+use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use swarm_sim::{DumpRequest, SimError, SimOptions};
+
+/// Flags of `swarm sim`.
+#[derive(Args, Debug)]
+pub struct SimArgs {
+    #[command(flatten)]
+    pub run: RunFlags,
+    /// Run directory to write (default runs/sim-STRATEGY-nN-seedS).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Dump this agent's local problem (with --dump-step) into the run directory.
+    #[arg(long, requires = "dump_step")]
+    pub dump_agent: Option<usize>,
+    /// Step at which to dump (with --dump-agent).
+    #[arg(long, requires = "dump_agent")]
+    pub dump_step: Option<u64>,
+    /// Do not draw the run's figures.
+    #[arg(long)]
+    pub no_plots: bool,
+    /// Print nothing but errors.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+/// Run `swarm sim`.
+pub fn run(args: &SimArgs) -> Result<(), CliError> {
+    let cfg = args.run.resolve()?;
+    let out = args.out.clone().unwrap_or_else(|| default_out("sim", &cfg));
+    swarm_output::check_target(&out).map_err(|e| CliError::Invalid(e.to_string()))?;
+    let dump = match (args.dump_agent, args.dump_step) {
+        (Some(agent), Some(step)) => {
+            if agent >= cfg.agents {
+                return Err(CliError::Invalid(format!(
+                    "invalid --dump-agent {agent}: the swarm has agents 0..{}",
+                    cfg.agents - 1
+                )));
+            }
+            if step >= cfg.steps() {
+                return Err(CliError::Invalid(format!(
+                    "invalid --dump-step {step}: the run has steps 0..{}",
+                    cfg.steps() - 1
+                )));
+            }
+            Some(DumpRequest { agent, step })
+        }
+        _ => None,
+    };
+    let stop = Arc::new(AtomicBool::new(false));
+    {
+        let stop = stop.clone();
+        let _ = ctrlc::set_handler(move || stop.store(true, Ordering::Relaxed));
+    }
+    let bar = if args.quiet {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::new(cfg.steps())
+    };
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{prefix} [{bar:40}] {pos}/{len} steps, {elapsed} elapsed, ETA {eta}",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar())
+        .progress_chars("=> "),
+    );
+    bar.set_prefix(format!("sim {} n={}", cfg.strategy, cfg.agents));
+    let progress = |k: u64, _total: u64| {
+        if k % 50 == 0 {
+            bar.set_position(k);
+        }
+    };
+    let opts = SimOptions {
+        out: Some(out.clone()),
+        dump,
+        progress: Some(&progress),
+        stop: Some(&stop),
+    };
+    let result = swarm_sim::run(&cfg, &opts);
+    bar.finish_and_clear();
+    let (summary, _) = result.map_err(|e| match e {
+        SimError::Interrupted { .. } => CliError::Failed(e.to_string()),
+        other => CliError::Failed(other.to_string()),
+    })?;
+    if !args.no_plots {
+        crate::figures::plot_run_dir(&out);
+    }
+    if !args.quiet {
+        crate::report::print_summary(&summary, &out);
+    }
+    Ok(())
+}

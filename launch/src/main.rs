@@ -1,5 +1,6 @@
 //! `swarm`: the command-line front of the project (SPEC §6).
 //!
+//! * `swarm run` — the multi-process swarm (coordinator + n agent processes);
 //! * `swarm sim` — the single-process reference simulation (all strategies);
 //! * `swarm solve FILE` — re-solve a dumped local problem offline.
 //!
@@ -9,6 +10,7 @@
 mod common;
 mod figures;
 mod report;
+mod run;
 mod sim;
 mod solve;
 
@@ -31,6 +33,8 @@ struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Command {
+    /// Run the multi-process swarm: a coordinator and one process per UAV over iceoryx2.
+    Run(run::RunArgs),
     /// Run the single-process reference simulation.
     Sim(sim::SimArgs),
     /// Re-solve a dumped local problem and print the plan as JSON.
@@ -41,6 +45,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     common::init_logging(&cli.log_level);
     let result = match &cli.command {
+        Command::Run(a) => run::run(a),
         Command::Sim(a) => sim::run(a),
         Command::Solve(a) => solve::run(a),
     };

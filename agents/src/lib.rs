@@ -1,0 +1,389 @@
+//! `swarm-agent`: one UAV as its own OS process (SPEC §5).
+//!
+//! Lifecycle: **open** the run's services (the coordinator created them) and
+//! say hello; then for every state broadcast of step k: form the cluster
+//! (eq. 12) from the measured state, subscribe ahead to every agent within
+//! `r_cl + SUBSCRIBE_MARGIN` (a subscription costs milliseconds, a member
+//! approaches at most `2 vbar T` per step), **wait** for the plans of the
+//! members that solve earlier, **solve** the local problem of eq. 16 with the
+//! same code as `swarm sim`, **publish** the plan, and wake the members that
+//! solve later plus the coordinator; **stop** on the coordinator's stop
+//! command, a termination signal, or when the coordinator process is gone.
+//!
+//! Run one agent by hand against a live coordinator:
+//! `swarm-agent --run-id ID --agent I --config FILE` — `swarm run
+//! --manual-agent I` prints that exact command.
+
+use clap::Parser;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+use swarm_config::Config;
+use swarm_control::{
+    Controller, Plan, PlanRecord, ProblemDump, SolveStatus, StepView, DUMP_FORMAT,
+};
+use swarm_ipc::{
+    AgentPorts, PlanMsg, RunNamespace, SwarmStateMsg, AGENT_FAILED, COMMAND_STOP, MAX_HORIZON,
+};
+use swarm_model::{Mode, State};
+
+/// Extra radius beyond r_cl within which an agent subscribes to plans in advance.
+pub const SUBSCRIBE_MARGIN: f64 = 0.3;
+/// Beyond r_cl + this, a subscription is dropped (hysteresis).
+pub const UNSUBSCRIBE_MARGIN: f64 = 0.6;
+
+/// Command line of `swarm-agent`.
+#[derive(Parser, Debug, Clone)]
+#[command(
+    name = "swarm-agent",
+    about = "One UAV of a swarm: solves its local switching MPC every step and talks to its cluster over iceoryx2.",
+    long_about = "One UAV of a swarm: solves its local switching MPC every step and talks to its cluster over iceoryx2.\n\n\
+Normally started by `swarm run`. To run one agent by hand (under a debugger, or with its own log level), start the \
+swarm with `swarm run --manual-agent I`: it starts every other process, waits for agent I, and prints the exact \
+command line to use, e.g.\n\n  swarm-agent --run-id RUN --agent I --config runs/x.partial/config.toml --log-level debug\n\n\
+The agent opens the run's iceoryx2 namespace (derived from --run-id), says hello, plans every step until the \
+coordinator says stop, and exits 0; it exits 1 if the coordinator disappears."
+)]
+pub struct AgentArgs {
+    /// Run id (names the iceoryx2 namespace of the run).
+    #[arg(long)]
+    pub run_id: String,
+    /// This agent's index, 0-based.
+    #[arg(long)]
+    pub agent: usize,
+    /// The run's resolved configuration (TOML).
+    #[arg(long)]
+    pub config: PathBuf,
+    /// Root of the run's iceoryx2 files (default: /dev/shm/swarm-iox2).
+    #[arg(long)]
+    pub ipc_base: Option<String>,
+    /// PID of the coordinator; the agent exits when it is gone.
+    #[arg(long)]
+    pub coordinator_pid: Option<u32>,
+    /// Dump this agent's local problem at this step into --dump-dir.
+    #[arg(long, requires = "dump_dir")]
+    pub dump_step: Option<u64>,
+    /// Directory for --dump-step.
+    #[arg(long)]
+    pub dump_dir: Option<PathBuf>,
+    /// Log level (error, warn, info, debug, trace); RUST_LOG overrides.
+    #[arg(long, default_value = "warn")]
+    pub log_level: String,
+    /// Give up if the coordinator's services do not appear within this many seconds.
+    #[arg(long, default_value_t = 30.0)]
+    pub open_timeout_s: f64,
+}
+
+/// Why an agent stopped other than by the coordinator's command.
+#[derive(Debug)]
+pub enum AgentError {
+    /// Bad arguments or configuration.
+    Invalid(String),
+    /// The transport failed or the coordinator is gone.
+    Failed(String),
+    /// SIGINT/SIGTERM.
+    Terminated,
+}
+
+impl std::fmt::Display for AgentError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            AgentError::Invalid(m) | AgentError::Failed(m) => f.write_str(m),
+            AgentError::Terminated => f.write_str("terminated by signal"),
+        }
+    }
+}
+
+/// Is a process with this PID alive?
+pub fn process_alive(pid: u32) -> bool {
+    // SAFETY: kill with signal 0 only checks for existence and permission.
+    let r = unsafe { libc::kill(pid as libc::pid_t, 0) };
+    r == 0 || std::io::Error::last_os_error().raw_os_error() == Some(libc::EPERM)
+}
+
+/// The swarm as one broadcast describes it.
+pub struct Decoded {
+    /// Step k.
+    pub step: u64,
+    /// Measured states.
+    pub states: Vec<State>,
+    /// Failed flags.
+    pub failed: Vec<bool>,
+    /// Previous plans' modes.
+    pub previous: Vec<Vec<Mode>>,
+}
+
+/// Decode a state broadcast (unknown mode indices become "no previous plan").
+pub fn decode_state(msg: &SwarmStateMsg, horizon: usize) -> Decoded {
+    let n = (msg.n_agents as usize).min(msg.agents.len());
+    let mut states = Vec::with_capacity(n);
+    let mut failed = Vec::with_capacity(n);
+    let mut previous = Vec::with_capacity(n);
+    for a in &msg.agents[..n] {
+        states.push(a.state);
+        failed.push(a.status == AGENT_FAILED);
+        let modes: Option<Vec<Mode>> = a.last_modes[..horizon.min(MAX_HORIZON)]
+            .iter()
+            .map(|&m| Mode::new(m))
+            .collect();
+        previous.push(modes.unwrap_or_default());
+    }
+    Decoded {
+        step: msg.step,
+        states,
+        failed,
+        previous,
+    }
+}
+
+/// Encode a plan for the wire.
+pub fn encode_plan(
+    step: u64,
+    agent: usize,
+    state: &State,
+    plan: &Plan,
+    solve_time_s: f64,
+) -> PlanMsg {
+    let mut m = PlanMsg::hello(agent as u32);
+    m.step = step;
+    m.horizon = plan.modes.len() as u32;
+    m.status = plan.status.code();
+    for (t, mode) in plan.modes.iter().enumerate().take(MAX_HORIZON) {
+        m.modes[t] = mode.index();
+    }
+    for (t, x) in plan.predicted.iter().enumerate().take(MAX_HORIZON) {
+        m.predicted[t] = *x;
+    }
+    m.solve_time_s = solve_time_s;
+    m.cost = plan.cost;
+    m.state = *state;
+    m
+}
+
+/// Predicted positions of a received plan.
+pub fn plan_positions(m: &PlanMsg) -> Vec<[f64; 3]> {
+    let h = (m.horizon as usize).min(MAX_HORIZON);
+    m.predicted[..h]
+        .iter()
+        .map(|x| [x[0], x[1], x[2]])
+        .collect()
+}
+
+/// Run one agent until the coordinator says stop.
+pub fn run(args: &AgentArgs) -> Result<(), AgentError> {
+    let cfg =
+        Config::from_toml_file(&args.config).map_err(|e| AgentError::Invalid(e.to_string()))?;
+    cfg.validate()
+        .map_err(|e| AgentError::Invalid(e.to_string()))?;
+    if args.agent >= cfg.agents {
+        return Err(AgentError::Invalid(format!(
+            "invalid --agent {}: the swarm has agents 0..{}",
+            args.agent,
+            cfg.agents - 1
+        )));
+    }
+    let base = args
+        .ipc_base
+        .clone()
+        .unwrap_or_else(|| swarm_ipc::namespace::FAST_ROOT_BASE.to_string());
+    let ns = RunNamespace::with_base(&args.run_id, &base)
+        .map_err(|e| AgentError::Invalid(e.to_string()))?;
+    let ctl = Controller::new(&cfg);
+    let me = args.agent;
+    let n = cfg.agents;
+    let span = tracing::info_span!("agent", agent = me);
+    let _g = span.enter();
+    let mut ports =
+        AgentPorts::open_timeout(&ns, me, n, Duration::from_secs_f64(args.open_timeout_s))
+            .map_err(|e| {
+                AgentError::Failed(format!("agent {me}: cannot join run {}: {e}", args.run_id))
+            })?;
+    tracing::info!("joined run {}", args.run_id);
+    let coordinator_alive = || args.coordinator_pid.is_none_or(process_alive);
+    let mut last_step: Option<u64> = None;
+    loop {
+        let sample = match ports.wait_state(Duration::from_millis(200)) {
+            Ok(Some(s)) => s,
+            Ok(None) => {
+                if !coordinator_alive() {
+                    return Err(AgentError::Failed(format!(
+                        "agent {me}: the coordinator is gone; exiting"
+                    )));
+                }
+                continue;
+            }
+            Err(e) if e.is_termination() => return Err(AgentError::Terminated),
+            Err(e) => return Err(AgentError::Failed(format!("agent {me}: {e}"))),
+        };
+        if sample.command == COMMAND_STOP {
+            tracing::info!("stop received");
+            return Ok(());
+        }
+        if last_step.is_some_and(|s| sample.step <= s) {
+            continue;
+        }
+        let view = decode_state(&sample, ctl.horizon);
+        drop(sample);
+        if view.states.len() != n {
+            tracing::warn!(
+                n = view.states.len(),
+                "broadcast with the wrong swarm size ignored"
+            );
+            continue;
+        }
+        last_step = Some(view.step);
+        let step_span = tracing::debug_span!("step", agent = me, step = view.step);
+        let _s = step_span.enter();
+        step(&mut ports, &ctl, &cfg, args, &view, &coordinator_alive)?;
+    }
+}
+
+fn step(
+    ports: &mut AgentPorts,
+    ctl: &Controller,
+    cfg: &Config,
+    args: &AgentArgs,
+    d: &Decoded,
+    coordinator_alive: &dyn Fn() -> bool,
+) -> Result<(), AgentError> {
+    let me = args.agent;
+    let ranks = ctl.ranks(&d.states);
+    let view = StepView {
+        step: d.step,
+        states: &d.states,
+        ranks: &ranks,
+        failed: &d.failed,
+        previous: &d.previous,
+    };
+    // Keep subscriptions to everyone near enough to join the cluster soon.
+    let pi = swarm_model::position(&d.states[me]);
+    for j in 0..d.states.len() {
+        if j == me {
+            continue;
+        }
+        let dj = swarm_model::distance(&pi, &swarm_model::position(&d.states[j]));
+        let subscribed = ports.subscribed().contains(&j);
+        if dj <= cfg.r_cl + SUBSCRIBE_MARGIN && !subscribed {
+            ports
+                .subscribe_plans_of(j)
+                .map_err(|e| AgentError::Failed(format!("agent {me}: {e}")))?;
+        } else if dj > cfg.r_cl + UNSUBSCRIBE_MARGIN && subscribed {
+            ports.unsubscribe(j);
+        }
+    }
+    let deps = ctl.dependencies(&view, me);
+    let mut plans: Vec<Option<PlanMsg>> = vec![None; d.states.len()];
+    let mut missing: Vec<usize> = deps.clone();
+    let started = Instant::now();
+    while !missing.is_empty() {
+        let mut still = Vec::new();
+        for &j in &missing {
+            match ports.latest_plan(j) {
+                Ok(Some(p)) if p.step == d.step && p.agent as usize == j => plans[j] = Some(p),
+                Ok(_) => still.push(j),
+                Err(e) => return Err(AgentError::Failed(format!("agent {me}: {e}"))),
+            }
+        }
+        missing = still;
+        if missing.is_empty() {
+            break;
+        }
+        match ports.wait_woken(Duration::from_millis(200)) {
+            Ok(_) => {}
+            Err(e) if e.is_termination() => return Err(AgentError::Terminated),
+            Err(e) => return Err(AgentError::Failed(format!("agent {me}: {e}"))),
+        }
+        if started.elapsed() > Duration::from_millis(500) && !coordinator_alive() {
+            return Err(AgentError::Failed(format!(
+                "agent {me}: the coordinator is gone; exiting"
+            )));
+        }
+        // A newer broadcast means the coordinator moved on (realtime clock): skip this step.
+        if let Ok(Some(s)) = ports.try_state() {
+            if s.step > d.step || s.command == COMMAND_STOP {
+                tracing::debug!(
+                    newer = s.step,
+                    "a newer step started before the plans arrived; skipping"
+                );
+                return Ok(());
+            }
+        }
+    }
+    let pb = ctl.build_problem(&view, me, &|j| plans[j].as_ref().map(plan_positions));
+    let t0 = Instant::now();
+    let plan = ctl.solve(&pb);
+    let dt = t0.elapsed().as_secs_f64();
+    if plan.status == SolveStatus::InfeasibleFallback {
+        tracing::warn!(
+            agent = me,
+            step = d.step,
+            "no feasible sequence: applying the max-min-distance fallback"
+        );
+    }
+    if let (Some(k), Some(dir)) = (args.dump_step, &args.dump_dir) {
+        if k == d.step {
+            let dump = ProblemDump {
+                format: DUMP_FORMAT.into(),
+                note: format!("agent {me} at step {k} of run {} (swarm run)", args.run_id),
+                problem: pb.clone(),
+                applied: Some(PlanRecord::from(&plan)),
+            };
+            let path = dir.join(format!("problem-agent{me}-step{k}.json"));
+            if let Err(e) = std::fs::write(
+                &path,
+                serde_json::to_string_pretty(&dump).unwrap_or_default(),
+            ) {
+                tracing::error!("cannot write {}: {e}", path.display());
+            }
+        }
+    }
+    let msg = encode_plan(d.step, me, &d.states[me], &plan, dt);
+    ports
+        .publish_plan(&msg)
+        .map_err(|e| AgentError::Failed(format!("agent {me}: {e}")))?;
+    // Wake the members that solve after me (they wait for this plan), then the coordinator.
+    let later: Vec<usize> = if ctl.strategy == swarm_config::Strategy::Dclf {
+        Vec::new()
+    } else {
+        ctl.cluster(&d.states, me)
+            .into_iter()
+            .filter(|&j| ranks[j] < ranks[me] && !d.failed[j])
+            .collect()
+    };
+    ports
+        .wake_agents(&later)
+        .map_err(|e| AgentError::Failed(format!("agent {me}: {e}")))?;
+    ports
+        .wake_coordinator()
+        .map_err(|e| AgentError::Failed(format!("agent {me}: {e}")))?;
+    tracing::debug!(
+        mode = plan.modes[0].index(),
+        solve_us = dt * 1e6,
+        "published"
+    );
+    Ok(())
+}
+
+/// Entry point of the `swarm-agent` binary.
+pub fn main_entry() -> std::process::ExitCode {
+    let args = AgentArgs::parse();
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(&args.log_level));
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .try_init();
+    match run(&args) {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(AgentError::Terminated) => {
+            eprintln!("swarm-agent {}: terminated", args.agent);
+            std::process::ExitCode::from(1)
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            std::process::ExitCode::from(match e {
+                AgentError::Invalid(_) => 2,
+                _ => 1,
+            })
+        }
+    }
+}

@@ -1,0 +1,361 @@
+//! `swarm-coordinator`: the truth state, the sampling clock and the metrics
+//! of a multi-process run (SPEC §5).
+//!
+//! Lifecycle: **create** and size every service of the run's namespace for n
+//! (before any agent starts), print `READY <pid>` on stdout, wait for every
+//! agent's hello; then each step k: **broadcast** `x_k` (with each agent's
+//! status and previous plan), **collect** plans, **apply** each first mode
+//! with eq. 8 (the same `step` as `swarm sim`), **record** the metrics; at
+//! the end broadcast stop and write the run directory.
+//!
+//! Clocks. `lockstep`: a step waits for every active agent's plan, so the
+//! run is deterministic and bit-identical to `swarm sim`; an agent silent for
+//! `--agent-timeout-s` is declared failed. `realtime`: a step every T of wall
+//! time; a plan not in by the deadline is replaced by the agent's previous
+//! plan's next mode (counted in `deadline_misses`), and `--max-misses`
+//! consecutive misses declare the agent failed. A failed agent holds still
+//! and stays in everyone's clusters as an obstacle.
+
+use clap::Parser;
+use std::io::Write;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+use swarm_config::{Clock, Config, Strategy};
+use swarm_ipc::{
+    AgentStateMsg, Command, CoordinatorPorts, PlanMsg, RunNamespace, AGENT_ACTIVE, AGENT_FAILED,
+    MAX_HORIZON,
+};
+use swarm_model::{step, Mode, State};
+use swarm_output::{Fault, Summary};
+use swarm_sim::{initial_states, Recorder};
+
+/// Command line of `swarm-coordinator`.
+#[derive(Parser, Debug, Clone)]
+#[command(
+    name = "swarm-coordinator",
+    about = "Truth state, clock and metrics of a multi-process swarm run (started by `swarm run`)."
+)]
+pub struct CoordinatorArgs {
+    /// Run id (names the iceoryx2 namespace).
+    #[arg(long)]
+    pub run_id: String,
+    /// The run's resolved configuration (TOML).
+    #[arg(long)]
+    pub config: PathBuf,
+    /// Run directory to write.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Root of the run's iceoryx2 files (default: /dev/shm/swarm-iox2).
+    #[arg(long)]
+    pub ipc_base: Option<String>,
+    /// Seconds to wait for every agent's hello.
+    #[arg(long, default_value_t = 60.0)]
+    pub hello_timeout_s: f64,
+    /// Lockstep: seconds without a plan before an agent is declared failed.
+    #[arg(long, default_value_t = 5.0)]
+    pub agent_timeout_s: f64,
+    /// Realtime: consecutive deadline misses that declare an agent failed.
+    #[arg(long, default_value_t = 3)]
+    pub max_misses: u32,
+    /// Log level; RUST_LOG overrides.
+    #[arg(long, default_value = "warn")]
+    pub log_level: String,
+}
+
+/// Why a coordinator did not complete its run.
+#[derive(Debug)]
+pub enum CoordinatorError {
+    /// Bad configuration or arguments.
+    Invalid(String),
+    /// Transport or file-system failure.
+    Failed(String),
+    /// SIGINT/SIGTERM.
+    Terminated,
+}
+
+impl std::fmt::Display for CoordinatorError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            CoordinatorError::Invalid(m) | CoordinatorError::Failed(m) => f.write_str(m),
+            CoordinatorError::Terminated => f.write_str("terminated by signal"),
+        }
+    }
+}
+
+fn failed(e: impl std::fmt::Display) -> CoordinatorError {
+    CoordinatorError::Failed(e.to_string())
+}
+
+/// Check a received plan before it is used; `Err` names what is wrong.
+pub fn validate_plan(p: &PlanMsg, step: u64, n: usize, horizon: usize) -> Result<(), String> {
+    if p.agent as usize >= n {
+        return Err(format!("agent id {} out of range", p.agent));
+    }
+    if p.step != step {
+        return Err(format!("plan for step {} during step {step}", p.step));
+    }
+    if p.horizon as usize != horizon {
+        return Err(format!("horizon {} (expected {horizon})", p.horizon));
+    }
+    if p.modes[..horizon].iter().any(|&m| Mode::new(m).is_none())
+        || p.modes[horizon..].iter().any(|&m| m != 0)
+    {
+        return Err(format!(
+            "mode indices {:?} outside 1..=13",
+            &p.modes[..horizon]
+        ));
+    }
+    if !p
+        .state
+        .iter()
+        .chain(p.predicted[..horizon].iter().flatten())
+        .all(|v| v.is_finite())
+        || !p.solve_time_s.is_finite()
+    {
+        return Err("non-finite state or solve time".into());
+    }
+    Ok(())
+}
+
+fn state_msgs(states: &[State], previous: &[Vec<Mode>], failed: &[bool]) -> Vec<AgentStateMsg> {
+    states
+        .iter()
+        .enumerate()
+        .map(|(i, x)| {
+            let mut m = AgentStateMsg::ZERO;
+            m.state = *x;
+            for (t, mode) in previous[i].iter().enumerate().take(MAX_HORIZON) {
+                m.last_modes[t] = mode.index();
+            }
+            m.status = if failed[i] {
+                AGENT_FAILED
+            } else {
+                AGENT_ACTIVE
+            };
+            m
+        })
+        .collect()
+}
+
+/// Run the coordinator to the end of the run.
+pub fn run(args: &CoordinatorArgs) -> Result<Summary, CoordinatorError> {
+    let started = Instant::now();
+    let cfg = Config::from_toml_file(&args.config)
+        .map_err(|e| CoordinatorError::Invalid(e.to_string()))?;
+    cfg.validate()
+        .map_err(|e| CoordinatorError::Invalid(e.to_string()))?;
+    if cfg.strategy == Strategy::Csmpc {
+        return Err(CoordinatorError::Invalid(
+            "strategy csmpc is centralised: run it with `swarm sim`".into(),
+        ));
+    }
+    let n = cfg.agents;
+    let horizon = if cfg.strategy == Strategy::Dclf {
+        1
+    } else {
+        cfg.horizon
+    };
+    let _ = swarm_ipc::raise_fd_limit();
+    let base = args
+        .ipc_base
+        .clone()
+        .unwrap_or_else(|| swarm_ipc::namespace::FAST_ROOT_BASE.to_string());
+    let ns = RunNamespace::with_base(&args.run_id, &base)
+        .map_err(|e| CoordinatorError::Invalid(e.to_string()))?;
+    ns.cleanup();
+    let mut ports = CoordinatorPorts::create(&ns, n).map_err(failed)?;
+    println!("READY {}", std::process::id());
+    let _ = std::io::stdout().flush();
+    ports
+        .wait_for_agents(Duration::from_secs_f64(args.hello_timeout_s))
+        .map_err(failed)?;
+    tracing::info!(n, "all agents attached");
+    let mut states = initial_states(&cfg);
+    let mut previous: Vec<Vec<Mode>> = vec![Vec::new(); n];
+    let mut is_failed = vec![false; n];
+    let mut misses = vec![0u32; n];
+    let clock = cfg.clock;
+    let mut rec = Recorder::new(&cfg, clock.as_str(), &states, Some(&args.out)).map_err(failed)?;
+    let period = Duration::from_secs_f64(cfg.dt);
+    let t0 = Instant::now();
+    let mut buf = Vec::new();
+    let result = (|| -> Result<(), CoordinatorError> {
+        for k in 0..cfg.steps() {
+            let span = tracing::debug_span!("step", step = k);
+            let _g = span.enter();
+            ports
+                .publish_state(
+                    k,
+                    horizon as u32,
+                    Command::Plan,
+                    &state_msgs(&states, &previous, &is_failed),
+                )
+                .map_err(failed)?;
+            ports.wake_all().map_err(failed)?;
+            let deadline = match clock {
+                Clock::Lockstep => Instant::now() + Duration::from_secs_f64(args.agent_timeout_s),
+                Clock::Realtime => t0 + period * (k as u32 + 1),
+            };
+            let mut plans: Vec<Option<PlanMsg>> = vec![None; n];
+            let mut pending = is_failed.iter().filter(|f| !**f).count();
+            while pending > 0 {
+                buf.clear();
+                ports.drain_plans(&mut buf).map_err(failed)?;
+                for p in buf.drain(..) {
+                    if p.step < k {
+                        continue; // a late plan of an earlier step (realtime)
+                    }
+                    match validate_plan(&p, k, n, horizon) {
+                        Ok(()) => {
+                            let i = p.agent as usize;
+                            if plans[i].is_none() && !is_failed[i] {
+                                plans[i] = Some(p);
+                                pending -= 1;
+                            }
+                        }
+                        Err(why) => {
+                            tracing::warn!(agent = p.agent, "plan rejected: {why}");
+                            rec.add_rejected(&format!("agent{}", p.agent));
+                        }
+                    }
+                }
+                if pending == 0 {
+                    break;
+                }
+                let now = Instant::now();
+                if now >= deadline {
+                    break;
+                }
+                match ports.wait_woken(deadline - now) {
+                    Ok(_) => {}
+                    Err(e) if e.is_termination() => return Err(CoordinatorError::Terminated),
+                    Err(e) => return Err(failed(e)),
+                }
+            }
+            let mut applied = vec![Mode::HOLD; n];
+            let mut times = vec![f64::NAN; n];
+            let mut missed = 0;
+            for i in 0..n {
+                if is_failed[i] {
+                    previous[i] = Vec::new();
+                    continue;
+                }
+                match &plans[i] {
+                    Some(p) => {
+                        let modes: Vec<Mode> = p.modes[..horizon]
+                            .iter()
+                            .filter_map(|&m| Mode::new(m))
+                            .collect();
+                        applied[i] = modes[0];
+                        times[i] = p.solve_time_s;
+                        if p.status != 0 {
+                            rec.add_infeasible(1);
+                        }
+                        previous[i] = modes;
+                        misses[i] = 0;
+                    }
+                    None => {
+                        missed += 1;
+                        misses[i] += 1;
+                        applied[i] = previous[i].get(1).copied().unwrap_or(Mode::HOLD);
+                        let mut shifted: Vec<Mode> = previous[i].iter().skip(1).copied().collect();
+                        if !shifted.is_empty() {
+                            shifted.push(Mode::HOLD);
+                        }
+                        previous[i] = shifted;
+                        let limit = if clock == Clock::Lockstep {
+                            1
+                        } else {
+                            args.max_misses
+                        };
+                        if misses[i] >= limit {
+                            is_failed[i] = true;
+                            previous[i] = Vec::new();
+                            applied[i] = Mode::HOLD;
+                            let cause = match clock {
+                                Clock::Lockstep => {
+                                    format!("no plan within {} s", args.agent_timeout_s)
+                                }
+                                Clock::Realtime => {
+                                    format!("{} consecutive deadline misses", misses[i])
+                                }
+                            };
+                            tracing::error!(agent = i, step = k, "agent failed: {cause}");
+                            rec.add_fault(Fault {
+                                agent: i,
+                                step: k,
+                                cause,
+                            });
+                        }
+                    }
+                }
+            }
+            if clock == Clock::Realtime {
+                rec.add_deadline_misses(missed);
+            }
+            for (i, x) in states.iter_mut().enumerate() {
+                *x = step(x, applied[i], &swarm_control_model(&cfg));
+            }
+            rec.record_step(k, &applied, &times, None, &states)
+                .map_err(failed)?;
+            if clock == Clock::Realtime {
+                let next = t0 + period * (k as u32 + 1);
+                let now = Instant::now();
+                if next > now {
+                    std::thread::sleep(next - now);
+                }
+            }
+        }
+        Ok(())
+    })();
+    let _ = ports.publish_state(
+        cfg.steps(),
+        horizon as u32,
+        Command::Stop,
+        &state_msgs(&states, &previous, &is_failed),
+    );
+    let _ = ports.wake_all();
+    if let Err(e) = result {
+        rec.abandon();
+        return Err(e);
+    }
+    let (summary, _) = rec
+        .finish(started.elapsed().as_secs_f64(), &states)
+        .map_err(failed)?;
+    Ok(summary)
+}
+
+fn swarm_control_model(cfg: &Config) -> swarm_model::ModelParams {
+    swarm_model::ModelParams {
+        dt: cfg.dt,
+        vbar: cfg.vbar,
+        wbar: cfg.wbar,
+        phi_max: cfg.phi_max,
+        theta_max: cfg.theta_max,
+        psi_max: cfg.psi_max,
+    }
+}
+
+/// Entry point of the `swarm-coordinator` binary.
+pub fn main_entry() -> std::process::ExitCode {
+    let args = CoordinatorArgs::parse();
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(&args.log_level));
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .try_init();
+    match run(&args) {
+        Ok(s) => {
+            println!("DONE steps={} wall_time_s={:.3}", s.steps, s.wall_time_s);
+            std::process::ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("error: coordinator: {e}");
+            std::process::ExitCode::from(match e {
+                CoordinatorError::Invalid(_) => 2,
+                _ => 1,
+            })
+        }
+    }
+}

@@ -1,0 +1,481 @@
+//! An agent's ports.
+
+use core::time::Duration;
+use std::collections::BTreeMap;
+use std::time::Instant;
+
+use iceoryx2::port::update_connections::UpdateConnections;
+use iceoryx2::prelude::{ipc, EventId, NodeBuilder};
+use iceoryx2::sample::Sample;
+
+use crate::common::*;
+use crate::error::*;
+use crate::msg::*;
+use crate::namespace::RunNamespace;
+use crate::services::*;
+use crate::signal;
+
+/// A received state broadcast, read in place from shared memory (zero copy;
+/// derefs to [`SwarmStateMsg`]). Release it before holding more than two:
+/// the service lends each agent at most four samples at a time.
+pub struct StateSample(Sample<ipc::Service, SwarmStateMsg, ()>);
+
+impl core::ops::Deref for StateSample {
+    type Target = SwarmStateMsg;
+    fn deref(&self) -> &SwarmStateMsg {
+        self.0.payload()
+    }
+}
+
+impl core::fmt::Debug for StateSample {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("StateSample")
+            .field("step", &self.step)
+            .field("n_agents", &self.n_agents)
+            .field("command", &self.command)
+            .finish_non_exhaustive()
+    }
+}
+
+struct PlanLink {
+    sub: Sub<PlanMsg>,
+    latest: Option<PlanMsg>,
+}
+
+/// Everything one agent talks through. Opens (never creates) the services
+/// of a run the coordinator created.
+///
+/// Ports: a `swarm/state` subscriber, the `swarm/plan/{agent}` publisher,
+/// the `swarm/wake/{agent}` listener, a `swarm/wake/coordinator` notifier,
+/// plus lazily created and cached subscribers of `swarm/plan/{j}` and
+/// notifiers of `swarm/wake/{j}` for the neighbours it chooses. Not `Send`:
+/// open and use it on one thread.
+pub struct AgentPorts {
+    agent: usize,
+    n: usize,
+    node: IpcNode,
+    state_sub: Sub<SwarmStateMsg>,
+    plan_pub: Pub<PlanMsg>,
+    listener: IpcListener,
+    coord_notifier: IpcNotifier,
+    plans: BTreeMap<usize, PlanLink>,
+    notifiers: BTreeMap<usize, IpcNotifier>,
+    resync: Vec<usize>,
+}
+
+impl core::fmt::Debug for AgentPorts {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("AgentPorts")
+            .field("agent", &self.agent)
+            .field("n", &self.n)
+            .field("subscribed", &self.plans.keys().collect::<Vec<_>>())
+            .finish_non_exhaustive()
+    }
+}
+
+impl AgentPorts {
+    /// Opens agent `agent`'s ports of the run in `ns` created for `n`
+    /// agents, then publishes its hello ([`PlanMsg::hello`]) and wakes the
+    /// coordinator. Fails with [`OpenError::ServiceMissing`] when the
+    /// coordinator has not created the run (yet): see [`Self::open_timeout`].
+    ///
+    /// If the agent's plan publisher or wake listener is still held by a
+    /// dead process (a SIGKILLed predecessor), the namespace's dead nodes are
+    /// cleaned up ([`RunNamespace::cleanup`]) and the open is retried once.
+    pub fn open(ns: &RunNamespace, agent: usize, n: usize) -> Result<Self, OpenError> {
+        match Self::open_once(ns, agent, n) {
+            Err(OpenError::AgentAlreadyAttached { .. }) if ns.cleanup().cleaned > 0 => {
+                Self::open_once(ns, agent, n)
+            }
+            r => r,
+        }
+    }
+
+    fn open_once(ns: &RunNamespace, agent: usize, n: usize) -> Result<Self, OpenError> {
+        if n == 0 || n > MAX_AGENTS || agent >= n {
+            return Err(OpenError::InvalidAgent { agent, n });
+        }
+        let node = NodeBuilder::new()
+            .name(&node_name(&format!("swarm-agent-{agent}")))
+            .config(ns.config())
+            .create::<ipc::Service>()
+            .map_err(|e| OpenError::Node { cause: cause(e) })?;
+
+        let state_service = node
+            .service_builder(&service_name(STATE_SERVICE))
+            .publish_subscribe::<SwarmStateMsg>()
+            .open()
+            .map_err(|e| open_error(STATE_SERVICE, e))?;
+        let state_sub =
+            state_service
+                .subscriber_builder()
+                .create()
+                .map_err(|e| OpenError::Port {
+                    service: STATE_SERVICE.into(),
+                    cause: cause(e),
+                })?;
+
+        let wake_name = wake_service(agent);
+        let wake = node
+            .service_builder(&service_name(&wake_name))
+            .event()
+            .open()
+            .map_err(|e| open_error(&wake_name, e))?;
+        let listener = wake
+            .listener_builder()
+            .create()
+            .map_err(|e| match cause(e) {
+                c if c == "ExceedsMaxSupportedListeners" => {
+                    OpenError::AgentAlreadyAttached { agent }
+                }
+                c => OpenError::Port {
+                    service: wake_name.clone(),
+                    cause: c,
+                },
+            })?;
+
+        let coord = node
+            .service_builder(&service_name(WAKE_COORDINATOR_SERVICE))
+            .event()
+            .open()
+            .map_err(|e| open_error(WAKE_COORDINATOR_SERVICE, e))?;
+        let coord_notifier = coord
+            .notifier_builder()
+            .default_event_id(EventId::new(agent_event_id(agent)))
+            .create()
+            .map_err(|e| OpenError::Port {
+                service: WAKE_COORDINATOR_SERVICE.into(),
+                cause: cause(e),
+            })?;
+
+        let plan_name = plan_service(agent);
+        let plan = node
+            .service_builder(&service_name(&plan_name))
+            .publish_subscribe::<PlanMsg>()
+            .open()
+            .map_err(|e| open_error(&plan_name, e))?;
+        let plan_pub = plan
+            .publisher_builder()
+            .max_loaned_samples(1)
+            .create()
+            .map_err(|e| match cause(e) {
+                c if c == "ExceedsMaxSupportedPublishers" => {
+                    OpenError::AgentAlreadyAttached { agent }
+                }
+                c => OpenError::Port {
+                    service: plan_name.clone(),
+                    cause: c,
+                },
+            })?;
+
+        signal::install_handler();
+        let mut ports = AgentPorts {
+            agent,
+            n,
+            node,
+            state_sub,
+            plan_pub,
+            listener,
+            coord_notifier,
+            plans: BTreeMap::new(),
+            notifiers: BTreeMap::new(),
+            resync: Vec::new(),
+        };
+        ports
+            .publish_plan(&PlanMsg::hello(agent as u32))
+            .map_err(OpenError::Hello)?;
+        ports.wake_coordinator().map_err(|e| {
+            OpenError::Hello(PublishError::Send {
+                service: WAKE_COORDINATOR_SERVICE.into(),
+                cause: e.to_string(),
+            })
+        })?;
+        Ok(ports)
+    }
+
+    /// [`Self::open`], retrying while the run's services do not exist yet
+    /// (the coordinator is still starting), for at most `timeout`.
+    pub fn open_timeout(
+        ns: &RunNamespace,
+        agent: usize,
+        n: usize,
+        timeout: Duration,
+    ) -> Result<Self, OpenError> {
+        let deadline = Instant::now() + timeout;
+        loop {
+            match Self::open(ns, agent, n) {
+                Err(OpenError::ServiceMissing { .. }) if Instant::now() < deadline => {
+                    std::thread::sleep(Duration::from_millis(10));
+                }
+                r => return r,
+            }
+        }
+    }
+
+    /// This agent's index.
+    pub fn agent(&self) -> usize {
+        self.agent
+    }
+
+    /// Number of agents of the run.
+    pub fn n(&self) -> usize {
+        self.n
+    }
+
+    /// The iceoryx2 node (diagnostics).
+    pub fn node_name(&self) -> String {
+        self.node.name().to_string()
+    }
+
+    /// Takes the newest queued state broadcast, if any, without blocking
+    /// (older queued ones are skipped and released).
+    pub fn try_state(&mut self) -> Result<Option<StateSample>, ReceiveError> {
+        let mut newest = None;
+        loop {
+            match self.state_sub.receive() {
+                Ok(Some(s)) => newest = Some(s),
+                Ok(None) => return Ok(newest.map(StateSample)),
+                Err(e) => {
+                    return Err(ReceiveError::Receive {
+                        service: STATE_SERVICE.into(),
+                        cause: cause(e),
+                    })
+                }
+            }
+        }
+    }
+
+    /// Waits at most `timeout` for the next state broadcast and returns the
+    /// newest one queued (`Ok(None)` on timeout). Consumes pending wake-ups
+    /// (also plan wake-ups: callers re-check plans after a wait anyway).
+    pub fn wait_state(&mut self, timeout: Duration) -> Result<Option<StateSample>, WaitError> {
+        let deadline = Instant::now().checked_add(timeout);
+        loop {
+            if let Some(s) = self.try_state().map_err(WaitError::Receive)? {
+                return Ok(Some(s));
+            }
+            let remaining = match deadline {
+                Some(d) => d.saturating_duration_since(Instant::now()),
+                None => Duration::MAX,
+            };
+            if remaining.is_zero() {
+                return Ok(None);
+            }
+            if self.wait_woken(remaining)? == Wake::TimedOut {
+                return self.try_state().map_err(WaitError::Receive);
+            }
+        }
+    }
+
+    /// Subscribes to agent `j`'s plans (idempotent; the port is cached until
+    /// [`Self::unsubscribe`]). Subscribe **before** `j`'s plan is needed:
+    /// a new subscriber receives every plan `j` publishes after this call;
+    /// `j`'s latest earlier plan (history) is handed over as soon as `j`
+    /// publishes or waits again — this call asks `j` to do so at once.
+    pub fn subscribe_plans_of(&mut self, j: usize) -> Result<(), SubscribeError> {
+        if j >= self.n || j == self.agent {
+            return Err(SubscribeError::InvalidAgent { agent: j });
+        }
+        if self.plans.contains_key(&j) {
+            return Ok(());
+        }
+        let name = plan_service(j);
+        let svc = self
+            .node
+            .service_builder(&service_name(&name))
+            .publish_subscribe::<PlanMsg>()
+            .open()
+            .map_err(|e| SubscribeError::Service {
+                service: name.clone(),
+                cause: cause(e),
+            })?;
+        let sub = svc
+            .subscriber_builder()
+            .create()
+            .map_err(|e| SubscribeError::Port {
+                service: name.clone(),
+                cause: cause(e),
+            })?;
+        self.plans.insert(j, PlanLink { sub, latest: None });
+        // Ask j to refresh its connections (delivers its history to us) and wake us.
+        let _ = self.notify_agent(j, RESYNC_EVENT_BASE + self.agent);
+        Ok(())
+    }
+
+    /// Drops the subscriber of agent `j`'s plans. Returns whether one existed.
+    pub fn unsubscribe(&mut self, j: usize) -> bool {
+        self.plans.remove(&j).is_some()
+    }
+
+    /// The agents whose plans this agent is subscribed to, ascending.
+    pub fn subscribed(&self) -> Vec<usize> {
+        self.plans.keys().copied().collect()
+    }
+
+    /// Drains agent `j`'s queue and returns the newest plan ever received
+    /// from `j` (a copy; cached across calls, so a plan once seen stays
+    /// visible until a newer one arrives). Hellos are skipped.
+    pub fn latest_plan(&mut self, j: usize) -> Result<Option<PlanMsg>, ReceiveError> {
+        let link = self
+            .plans
+            .get_mut(&j)
+            .ok_or(ReceiveError::NotSubscribed { agent: j })?;
+        loop {
+            match link.sub.receive() {
+                Ok(Some(s)) => {
+                    let p = *s.payload();
+                    if !p.is_hello() {
+                        link.latest = Some(p);
+                    }
+                }
+                Ok(None) => return Ok(link.latest),
+                Err(e) => {
+                    return Err(ReceiveError::Receive {
+                        service: plan_service(j),
+                        cause: cause(e),
+                    })
+                }
+            }
+        }
+    }
+
+    /// Publishes this agent's plan on `swarm/plan/{agent}` (one copy into the
+    /// loaned shared-memory sample, no serialisation). Wakes no one: call
+    /// [`Self::wake_agents`] / [`Self::wake_coordinator`] next.
+    pub fn publish_plan(&mut self, plan: &PlanMsg) -> Result<(), PublishError> {
+        let name = || plan_service(self.agent);
+        let sample = self
+            .plan_pub
+            .loan_uninit()
+            .map_err(|e| PublishError::Loan {
+                service: name(),
+                cause: cause(e),
+            })?;
+        sample
+            .write_payload(*plan)
+            .send()
+            .map_err(|e| PublishError::Send {
+                service: name(),
+                cause: cause(e),
+            })?;
+        Ok(())
+    }
+
+    fn notifier(&mut self, j: usize) -> Result<&IpcNotifier, NotifyError> {
+        if j >= self.n || j == self.agent {
+            return Err(NotifyError::InvalidAgent { agent: j });
+        }
+        if !self.notifiers.contains_key(&j) {
+            let name = wake_service(j);
+            let svc = self
+                .node
+                .service_builder(&service_name(&name))
+                .event()
+                .open()
+                .map_err(|e| NotifyError::Connect {
+                    service: name.clone(),
+                    cause: cause(e),
+                })?;
+            let notifier = svc
+                .notifier_builder()
+                .default_event_id(EventId::new(agent_event_id(self.agent)))
+                .create()
+                .map_err(|e| NotifyError::Connect {
+                    service: name.clone(),
+                    cause: cause(e),
+                })?;
+            self.notifiers.insert(j, notifier);
+        }
+        Ok(&self.notifiers[&j])
+    }
+
+    fn notify_agent(&mut self, j: usize, id: usize) -> Result<(), NotifyError> {
+        let notifier = self.notifier(j)?;
+        notifier
+            .notify_with_custom_event_id(EventId::new(id))
+            .map_err(|e| NotifyError::Notify {
+                service: wake_service(j),
+                cause: cause(e),
+            })?;
+        Ok(())
+    }
+
+    /// Creates (and caches) the notifier for agent `j`'s wake service now,
+    /// so that the first [`Self::wake_agents`] does not pay for it.
+    pub fn connect_wake(&mut self, j: usize) -> Result<(), NotifyError> {
+        self.notifier(j).map(|_| ())
+    }
+
+    /// Drops the cached notifier of agent `j`. Returns whether one existed.
+    pub fn disconnect_wake(&mut self, j: usize) -> bool {
+        self.notifiers.remove(&j).is_some()
+    }
+
+    /// Wakes each agent of `agents` (event id = this agent's index),
+    /// creating and caching notifiers on first use. Stops at the first error.
+    pub fn wake_agents(&mut self, agents: &[usize]) -> Result<(), NotifyError> {
+        for &j in agents {
+            self.notify_agent(j, agent_event_id(self.agent))?;
+        }
+        Ok(())
+    }
+
+    /// Wakes the coordinator (event id = this agent's index).
+    pub fn wake_coordinator(&mut self) -> Result<(), NotifyError> {
+        self.coord_notifier
+            .notify()
+            .map_err(|e| NotifyError::Notify {
+                service: WAKE_COORDINATOR_SERVICE.into(),
+                cause: cause(e),
+            })?;
+        Ok(())
+    }
+
+    /// Blocks until this agent is woken (by the coordinator or an agent) or
+    /// `timeout` passes. Wake-ups persist until consumed, so "check data,
+    /// then wait" loses none; a wake-up may be spurious for the caller's
+    /// purpose, so re-check. SIGINT/SIGTERM end the wait with
+    /// [`WaitError::Interrupt`] / [`WaitError::TerminationRequest`].
+    pub fn wait_woken(&mut self, timeout: Duration) -> Result<Wake, WaitError> {
+        let deadline = Instant::now().checked_add(timeout);
+        loop {
+            check_signal()?;
+            let _ = self.plan_pub.update_connections();
+            let remaining = match deadline {
+                Some(d) => d.saturating_duration_since(Instant::now()),
+                None => Duration::MAX,
+            };
+            let mut relevant = false;
+            let resync = &mut self.resync;
+            resync.clear();
+            wait_slice(
+                &self.listener,
+                "swarm/wake/{agent}",
+                remaining.min(WAIT_SLICE),
+                |id| {
+                    if (RESYNC_EVENT_BASE..RESYNC_EVENT_BASE + MAX_AGENTS).contains(&id) {
+                        resync.push(id - RESYNC_EVENT_BASE);
+                    } else {
+                        relevant = true;
+                    }
+                },
+            )?;
+            if !self.resync.is_empty() {
+                // Deliver our latest plan (history) to the new subscribers, then wake them.
+                let _ = self.plan_pub.update_connections();
+                let requesters = core::mem::take(&mut self.resync);
+                for &j in &requesters {
+                    let _ = self.notify_agent(j, agent_event_id(self.agent));
+                }
+                self.resync = requesters;
+            }
+            check_signal()?;
+            if relevant {
+                return Ok(Wake::Notified);
+            }
+            if remaining <= WAIT_SLICE {
+                return Ok(Wake::TimedOut);
+            }
+        }
+    }
+}

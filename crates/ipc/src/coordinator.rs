@@ -1,0 +1,405 @@
+//! The coordinator's ports.
+
+use core::time::Duration;
+use std::time::Instant;
+
+use iceoryx2::port::update_connections::UpdateConnections;
+use iceoryx2::prelude::{ipc, EventId, NodeBuilder, PortFactory};
+
+use crate::common::*;
+use crate::error::*;
+use crate::msg::*;
+use crate::namespace::RunNamespace;
+use crate::services::*;
+use crate::signal;
+
+/// Everything the coordinator talks through. It **creates** (never opens)
+/// and sizes every service of the run for `n` agents ([`Sizing`]), so it must
+/// exist before any agent starts; dropping it ends the run's services once
+/// the agents have let go too.
+///
+/// Ports: the `swarm/state` publisher, one subscriber per `swarm/plan/{i}`,
+/// one notifier per `swarm/wake/{i}` and the `swarm/wake/coordinator`
+/// listener. Not `Send`: create and use it on one thread.
+pub struct CoordinatorPorts {
+    n: usize,
+    sizing: Sizing,
+    state_pub: Pub<SwarmStateMsg>,
+    plan_subs: Vec<Sub<PlanMsg>>,
+    wake_notifiers: Vec<IpcNotifier>,
+    listener: IpcListener,
+    hellos: Vec<u32>,
+    pending: Vec<PlanMsg>,
+    // Keep the services themselves alive for the whole run.
+    _state_service: PubSubFactory<SwarmStateMsg>,
+    _plan_services: Vec<PubSubFactory<PlanMsg>>,
+    _wake_services: Vec<EventFactory>,
+    _coord_wake_service: EventFactory,
+    _node: IpcNode,
+}
+
+impl core::fmt::Debug for CoordinatorPorts {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("CoordinatorPorts")
+            .field("n", &self.n)
+            .field("attached", &self.attached_agents())
+            .finish_non_exhaustive()
+    }
+}
+
+fn create_event(node: &IpcNode, name: &str, s: &Sizing) -> Result<EventFactory, CreateError> {
+    node.service_builder(&service_name(name))
+        .event()
+        .max_listeners(s.wake_max_listeners)
+        .max_notifiers(s.wake_max_notifiers)
+        .max_nodes(s.max_nodes)
+        .event_id_max_value(s.event_id_max)
+        .create()
+        .map_err(|e| match cause(e) {
+            c if c == "AlreadyExists" => CreateError::AlreadyExists {
+                service: name.to_string(),
+            },
+            c => CreateError::Service {
+                service: name.to_string(),
+                cause: c,
+            },
+        })
+}
+
+/// Limits of one publish-subscribe service (see [`Sizing`]).
+struct PubSubLimits {
+    publishers: usize,
+    subscribers: usize,
+    buffer: usize,
+    history: usize,
+    borrowed: usize,
+    nodes: usize,
+}
+
+fn create_pubsub<T: core::fmt::Debug + iceoryx2::prelude::ZeroCopySend>(
+    node: &IpcNode,
+    name: &str,
+    l: &PubSubLimits,
+) -> Result<PubSubFactory<T>, CreateError> {
+    node.service_builder(&service_name(name))
+        .publish_subscribe::<T>()
+        .max_publishers(l.publishers)
+        .max_subscribers(l.subscribers)
+        .subscriber_max_buffer_size(l.buffer)
+        .history_size(l.history)
+        .subscriber_max_borrowed_samples(l.borrowed)
+        .max_nodes(l.nodes)
+        .enable_safe_overflow(true)
+        .create()
+        .map_err(|e| match cause(e) {
+            c if c == "AlreadyExists" => CreateError::AlreadyExists {
+                service: name.to_string(),
+            },
+            c => CreateError::Service {
+                service: name.to_string(),
+                cause: c,
+            },
+        })
+}
+
+impl CoordinatorPorts {
+    /// Creates and sizes every service of the run for `n` agents
+    /// (`1 <= n <= MAX_AGENTS`) in namespace `ns`, plus the coordinator's
+    /// own ports. Needs ~11 file descriptors per agent: call
+    /// [`crate::raise_fd_limit`] first for large `n`.
+    pub fn create(ns: &RunNamespace, n: usize) -> Result<Self, CreateError> {
+        if n == 0 || n > MAX_AGENTS {
+            return Err(CreateError::InvalidAgentCount { n });
+        }
+        let s = Sizing::for_agents(n);
+        // Stale resources of SIGKILLed processes of an earlier run with this id.
+        ns.cleanup();
+        let node = NodeBuilder::new()
+            .name(&node_name("swarm-coordinator"))
+            .config(ns.config())
+            .create::<ipc::Service>()
+            .map_err(|e| CreateError::Node { cause: cause(e) })?;
+
+        let state_service = create_pubsub::<SwarmStateMsg>(
+            &node,
+            STATE_SERVICE,
+            &PubSubLimits {
+                publishers: s.state_max_publishers,
+                subscribers: s.state_max_subscribers,
+                buffer: s.state_buffer,
+                history: s.state_history,
+                borrowed: s.state_max_borrowed,
+                nodes: s.max_nodes,
+            },
+        )?;
+        let state_pub = state_service
+            .publisher_builder()
+            .max_loaned_samples(1)
+            .create()
+            .map_err(|e| CreateError::Port {
+                service: STATE_SERVICE.into(),
+                cause: cause(e),
+            })?;
+
+        let coord_wake_service = create_event(&node, WAKE_COORDINATOR_SERVICE, &s)?;
+        let listener = coord_wake_service
+            .listener_builder()
+            .create()
+            .map_err(|e| CreateError::Port {
+                service: WAKE_COORDINATOR_SERVICE.into(),
+                cause: cause(e),
+            })?;
+
+        let plan_limits = PubSubLimits {
+            publishers: s.plan_max_publishers,
+            subscribers: s.plan_max_subscribers,
+            buffer: s.plan_buffer,
+            history: s.plan_history,
+            borrowed: s.plan_max_borrowed,
+            nodes: s.max_nodes,
+        };
+        let mut plan_services = Vec::with_capacity(n);
+        let mut plan_subs = Vec::with_capacity(n);
+        let mut wake_services = Vec::with_capacity(n);
+        let mut wake_notifiers = Vec::with_capacity(n);
+        for i in 0..n {
+            let name = plan_service(i);
+            let svc = create_pubsub::<PlanMsg>(&node, &name, &plan_limits)?;
+            let sub = svc
+                .subscriber_builder()
+                .create()
+                .map_err(|e| CreateError::Port {
+                    service: name.clone(),
+                    cause: cause(e),
+                })?;
+            plan_services.push(svc);
+            plan_subs.push(sub);
+
+            let name = wake_service(i);
+            let svc = create_event(&node, &name, &s)?;
+            let notifier = svc
+                .notifier_builder()
+                .default_event_id(EventId::new(COORDINATOR_EVENT_ID))
+                .create()
+                .map_err(|e| CreateError::Port {
+                    service: name.clone(),
+                    cause: cause(e),
+                })?;
+            wake_services.push(svc);
+            wake_notifiers.push(notifier);
+        }
+        signal::install_handler();
+        Ok(CoordinatorPorts {
+            n,
+            sizing: s,
+            state_pub,
+            plan_subs,
+            wake_notifiers,
+            listener,
+            hellos: vec![0; n],
+            pending: Vec::new(),
+            _state_service: state_service,
+            _plan_services: plan_services,
+            _wake_services: wake_services,
+            _coord_wake_service: coord_wake_service,
+            _node: node,
+        })
+    }
+
+    /// Number of agents the run was created for.
+    pub fn n(&self) -> usize {
+        self.n
+    }
+
+    /// The limits the services were created with.
+    pub fn sizing(&self) -> Sizing {
+        self.sizing
+    }
+
+    /// Publishes the state broadcast of `step`, written in place into the
+    /// loaned shared-memory sample (no serialisation): header fields,
+    /// `agents` copied to `agents[..agents.len()]`, the rest and the padding
+    /// zeroed, `n_agents = agents.len()`. Does not wake anyone: call
+    /// [`CoordinatorPorts::wake_all`] next.
+    pub fn publish_state(
+        &mut self,
+        step: u64,
+        horizon: u32,
+        command: Command,
+        agents: &[AgentStateMsg],
+    ) -> Result<(), PublishError> {
+        if agents.len() > MAX_AGENTS {
+            return Err(PublishError::TooManyAgents { len: agents.len() });
+        }
+        let mut sample = self
+            .state_pub
+            .loan_uninit()
+            .map_err(|e| PublishError::Loan {
+                service: STATE_SERVICE.into(),
+                cause: cause(e),
+            })?;
+        let p = sample.payload_mut().as_mut_ptr();
+        // SAFETY: `p` points to a properly aligned, writable SwarmStateMsg-sized
+        // buffer we own until `send`; every byte is written below (all fields are
+        // plain data for which all-zero is valid) before `assume_init`.
+        let sample = unsafe {
+            core::ptr::addr_of_mut!((*p).step).write(step);
+            core::ptr::addr_of_mut!((*p).n_agents).write(agents.len() as u32);
+            core::ptr::addr_of_mut!((*p).horizon).write(horizon);
+            core::ptr::addr_of_mut!((*p).command).write(command.as_u32());
+            core::ptr::addr_of_mut!((*p)._pad).write(0);
+            let dst = core::ptr::addr_of_mut!((*p).agents) as *mut AgentStateMsg;
+            core::ptr::copy_nonoverlapping(agents.as_ptr(), dst, agents.len());
+            core::ptr::write_bytes(dst.add(agents.len()), 0, MAX_AGENTS - agents.len());
+            sample.assume_init()
+        };
+        sample.send().map_err(|e| PublishError::Send {
+            service: STATE_SERVICE.into(),
+            cause: cause(e),
+        })?;
+        Ok(())
+    }
+
+    /// Wakes every agent (event id [`COORDINATOR_EVENT_ID`]). Returns how
+    /// many agent listeners were reached (agents not yet attached, or dead,
+    /// are not counted).
+    pub fn wake_all(&mut self) -> Result<usize, NotifyError> {
+        let mut reached = 0;
+        for (i, notifier) in self.wake_notifiers.iter().enumerate() {
+            reached += notifier.notify().map_err(|e| NotifyError::Notify {
+                service: wake_service(i),
+                cause: cause(e),
+            })?;
+        }
+        Ok(reached)
+    }
+
+    /// Wakes one agent. Returns whether its listener was reached.
+    pub fn wake_agent(&mut self, agent: usize) -> Result<bool, NotifyError> {
+        let notifier = self
+            .wake_notifiers
+            .get(agent)
+            .ok_or(NotifyError::InvalidAgent { agent })?;
+        let n = notifier.notify().map_err(|e| NotifyError::Notify {
+            service: wake_service(agent),
+            cause: cause(e),
+        })?;
+        Ok(n > 0)
+    }
+
+    /// Blocks until an agent wakes the coordinator or `timeout` passes.
+    /// Wake-ups persist until consumed, so "drain, then wait" loses none.
+    /// SIGINT/SIGTERM end the wait with [`WaitError::Interrupt`] /
+    /// [`WaitError::TerminationRequest`].
+    pub fn wait_woken(&mut self, timeout: Duration) -> Result<Wake, WaitError> {
+        let deadline = Instant::now().checked_add(timeout);
+        loop {
+            check_signal()?;
+            // Hand the current broadcast (history) to subscribers that joined late.
+            let _ = self.state_pub.update_connections();
+            let remaining = match deadline {
+                Some(d) => d.saturating_duration_since(Instant::now()),
+                None => Duration::MAX,
+            };
+            let mut got = 0u64;
+            wait_slice(
+                &self.listener,
+                WAKE_COORDINATOR_SERVICE,
+                remaining.min(WAIT_SLICE),
+                |_| got += 1,
+            )?;
+            check_signal()?;
+            if got > 0 {
+                return Ok(Wake::Notified);
+            }
+            if remaining <= WAIT_SLICE {
+                return Ok(Wake::TimedOut);
+            }
+        }
+    }
+
+    /// Moves every plan received since the last call into `out` (appended,
+    /// copies, in agent order, oldest first per agent; at most the buffer of
+    /// 4 per agent is kept, older ones are dropped by iceoryx2). Hellos are
+    /// consumed here (they mark the agent attached) and never appear in
+    /// `out`. Returns how many plans were appended.
+    pub fn drain_plans(&mut self, out: &mut Vec<PlanMsg>) -> Result<usize, ReceiveError> {
+        let before = out.len();
+        out.append(&mut self.pending);
+        for (i, sub) in self.plan_subs.iter().enumerate() {
+            loop {
+                match sub.receive() {
+                    Ok(Some(sample)) => {
+                        let plan = *sample.payload();
+                        if plan.is_hello() {
+                            self.hellos[i] = self.hellos[i].saturating_add(1);
+                        } else {
+                            out.push(plan);
+                        }
+                    }
+                    Ok(None) => break,
+                    Err(e) => {
+                        return Err(ReceiveError::Receive {
+                            service: plan_service(i),
+                            cause: cause(e),
+                        })
+                    }
+                }
+            }
+        }
+        Ok(out.len() - before)
+    }
+
+    /// Number of agents whose hello has been seen (by [`Self::drain_plans`]
+    /// or [`Self::wait_for_agents`]).
+    pub fn attached_agents(&self) -> usize {
+        self.hellos.iter().filter(|h| **h > 0).count()
+    }
+
+    /// Whether agent `i`'s hello has been seen.
+    pub fn is_attached(&self, agent: usize) -> bool {
+        self.hello_count(agent) > 0
+    }
+
+    /// How many hellos agent `i` sent (a restarted agent says hello again).
+    pub fn hello_count(&self, agent: usize) -> u32 {
+        self.hellos.get(agent).copied().unwrap_or(0)
+    }
+
+    /// Number of agent processes that currently have a plan publisher
+    /// (alive or dead-but-not-cleaned-up), read from the services.
+    pub fn connected_publishers(&self) -> usize {
+        self._plan_services
+            .iter()
+            .map(|s| s.dynamic_config().number_of_publishers())
+            .sum()
+    }
+
+    /// Blocks until all `n` agents said hello or `timeout` passes. Plans
+    /// (non-hello) that arrive meanwhile are kept for the next
+    /// [`Self::drain_plans`].
+    pub fn wait_for_agents(&mut self, timeout: Duration) -> Result<(), HelloError> {
+        let deadline = Instant::now() + timeout;
+        let mut buf = Vec::new();
+        loop {
+            self.drain_plans(&mut buf).map_err(HelloError::Receive)?;
+            self.pending.append(&mut buf);
+            if self.attached_agents() == self.n {
+                return Ok(());
+            }
+            let now = Instant::now();
+            if now >= deadline {
+                let missing = (0..self.n)
+                    .filter(|i| self.hellos[*i] == 0)
+                    .take(8)
+                    .collect();
+                return Err(HelloError::Timeout {
+                    attached: self.attached_agents(),
+                    expected: self.n,
+                    missing,
+                });
+            }
+            self.wait_woken(deadline - now).map_err(HelloError::Wait)?;
+        }
+    }
+}

@@ -1,0 +1,297 @@
+//! # swarm-ipc — the swarm's iceoryx2 transport
+//!
+//! One coordinator process and `n` agent processes (1 ≤ n ≤ 256) talk over
+//! iceoryx2 0.10 shared memory, zero-copy, inside a per-run namespace
+//! ([`RunNamespace`]: its own `global.prefix` and root path, passed as an
+//! explicit `Config` to every node). The coordinator **creates and sizes**
+//! every service before any agent starts ([`CoordinatorPorts::create`]);
+//! agents only **open** them ([`AgentPorts::open`]).
+//!
+//! One step `k`: the coordinator publishes the state broadcast and wakes
+//! every agent; agent `i` waits for the plans of the higher-index members of
+//! its cluster, solves, publishes its plan, wakes the lower-index members
+//! that need it and the coordinator; the coordinator drains the plans.
+//! Plans travel on the cluster graph only (an agent subscribes to the
+//! neighbours it chooses), never all-to-all.
+//!
+//! ## Services
+//!
+//! | service | pattern | payload type name | publisher / listener | subscribers / notifiers |
+//! |---|---|---|---|---|
+//! | `swarm/state` | publish-subscribe | `swarm::SwarmStateMsg` | coordinator (max 1) | every agent (max n + 2) |
+//! | `swarm/plan/{i}` | publish-subscribe | `swarm::PlanMsg` | agent `i` (max 1) | coordinator + neighbours of `i` (max n + 2) |
+//! | `swarm/wake/{i}` | event | — | agent `i` (max 1 listener) | coordinator + neighbours (max n + 2 notifiers) |
+//! | `swarm/wake/coordinator` | event | — | coordinator (max 1 listener) | every agent (max n + 2 notifiers) |
+//!
+//! Every service admits `n + 3` nodes (all processes of the run plus two
+//! observers such as `iox2 service subscribe` or a Python reader; the `+ 2`
+//! everywhere is that observer slack). Publish-subscribe: safe overflow on
+//! (a slow reader loses its oldest samples); `swarm/state` subscriber buffer
+//! 2, history 1; `swarm/plan/{i}` subscriber buffer 4, history 1.
+//! See [`Sizing`].
+//!
+//! **Event ids.** `j` (0..256): agent `j` woke you (it published a plan).
+//! `256`: the coordinator woke you (a new state broadcast). `257 + j`:
+//! internal "agent `j` subscribed to your plans, hand it your latest plan"
+//! (handled inside [`AgentPorts::wait_woken`], never surfaced).
+//!
+//! **Hello.** No separate service: once its ports exist an agent publishes
+//! a [`PlanMsg`] with `step = u64::MAX` ([`HELLO_STEP`]), all other fields
+//! zero except `agent`, on its own `swarm/plan/{i}`, and wakes the
+//! coordinator. [`CoordinatorPorts::wait_for_agents`] waits for all `n`.
+//!
+//! ## Payload types
+//!
+//! All `#[repr(C)]`, little-endian (host order), no implicit padding.
+//!
+//! | type | iceoryx2 type name | size | align |
+//! |---|---|---|---|
+//! | `AgentStateMsg` | `swarm::AgentStateMsg` | 64 | 8 |
+//! | `SwarmStateMsg` | `swarm::SwarmStateMsg` | 16408 | 8 |
+//! | `PlanMsg` | `swarm::PlanMsg` | 480 | 8 |
+//!
+//! ## Fields
+//!
+//! | type | field | Rust type | offset | size | meaning |
+//! |---|---|---|---|---|---|
+//! | `AgentStateMsg` | `state` | `[f64; 6]` | 0 | 48 | measured state `[px, py, pz, phi, theta, psi]` |
+//! | `AgentStateMsg` | `last_modes` | `[u8; 8]` | 48 | 8 | previous plan's mode sequence, 0 = none |
+//! | `AgentStateMsg` | `status` | `u8` | 56 | 1 | 0 active, 1 failed |
+//! | `AgentStateMsg` | `_pad` | `[u8; 7]` | 57 | 7 | zero |
+//! | `SwarmStateMsg` | `step` | `u64` | 0 | 8 | step index k |
+//! | `SwarmStateMsg` | `n_agents` | `u32` | 8 | 4 | number of agents n |
+//! | `SwarmStateMsg` | `horizon` | `u32` | 12 | 4 | prediction horizon N |
+//! | `SwarmStateMsg` | `command` | `u32` | 16 | 4 | 0 plan this step, 1 stop |
+//! | `SwarmStateMsg` | `_pad` | `u32` | 20 | 4 | zero |
+//! | `SwarmStateMsg` | `agents` | `[AgentStateMsg; 256]` | 24 | 16384 | entry i = agent i; entries ≥ n zero |
+//! | `PlanMsg` | `step` | `u64` | 0 | 8 | step k planned for (`u64::MAX` = hello) |
+//! | `PlanMsg` | `agent` | `u32` | 8 | 4 | planning agent i |
+//! | `PlanMsg` | `horizon` | `u32` | 12 | 4 | meaningful entries of `modes` / `predicted` |
+//! | `PlanMsg` | `status` | `u8` | 16 | 1 | 0 solved, 1 infeasible fallback |
+//! | `PlanMsg` | `modes` | `[u8; 8]` | 17 | 8 | planned mode sequence, 0 = none |
+//! | `PlanMsg` | `_pad` | `[u8; 7]` | 25 | 7 | zero |
+//! | `PlanMsg` | `solve_time_s` | `f64` | 32 | 8 | wall time of the local solve, s |
+//! | `PlanMsg` | `cost` | `f64` | 40 | 8 | optimal local cost |
+//! | `PlanMsg` | `state` | `[f64; 6]` | 48 | 48 | measured state the plan starts from |
+//! | `PlanMsg` | `predicted` | `[[f64; 6]; 8]` | 96 | 384 | predicted states x(k+1)..x(k+N) |
+//!
+//! (A unit test checks both tables against `size_of`/`align_of`/`offset_of!`
+//! and the type names, so this documentation cannot drift.)
+//!
+//! ## Behaviour worth knowing
+//!
+//! * A subscriber receives every sample its publisher sends after the
+//!   subscriber was created — no call on the publisher side is needed, the
+//!   publisher picks new subscribers up on its next send. History (the
+//!   latest sample sent before the subscriber existed) is handed over only
+//!   when the publisher next sends or refreshes its connections; agents
+//!   refresh in every wait, and [`AgentPorts::subscribe_plans_of`] asks the
+//!   publisher to do so at once (event `257 + j`).
+//! * Waits block on the listener's socket (epoll underneath), in slices of at
+//!   most 100 ms; no busy polling.
+//! * Signals: see [`signal`]. After the ports exist, SIGINT/SIGTERM no
+//!   longer kill the process; every wait returns [`WaitError::Interrupt`] /
+//!   [`WaitError::TerminationRequest`] instead (sticky), so loops exit and
+//!   `Drop` cleans up.
+//! * A SIGKILLed process leaves its files; its publisher still counts against
+//!   the limit of 1 until cleaned up: [`RunNamespace::cleanup`] (any process
+//!   of the namespace). The namespace's `Config` turns iceoryx2's automatic
+//!   cleanup on every node creation/destruction off (O(n²) at start-up, and
+//!   racy while many nodes are being created); instead
+//!   [`CoordinatorPorts::create`] cleans before creating, and
+//!   [`AgentPorts::open`] cleans and retries when its slot is held by a dead
+//!   predecessor, so a SIGKILLed agent can simply be restarted.
+//!   [`RunNamespace::remove_files`] removes a finished run's files.
+//! * Root path on `/tmp` (ext4 here) makes iceoryx2's unconditional `fsync`
+//!   of every static config file dominate set-up: creating the services for
+//!   n = 50 took ~1.1 s vs ~32 ms on tmpfs, a new plan subscription ~15 ms vs
+//!   ~2.4 ms. [`RunNamespace::with_base`] with
+//!   [`namespace::FAST_ROOT_BASE`] puts it on `/dev/shm`. Steady-state
+//!   step costs are the same either way.
+//! * Large runs need more file descriptors: [`raise_fd_limit`].
+
+#![warn(missing_docs)]
+
+mod agent;
+mod common;
+mod coordinator;
+pub mod error;
+mod fd;
+pub mod msg;
+pub mod namespace;
+pub mod services;
+pub mod signal;
+pub mod testing;
+pub mod transport;
+
+pub use agent::{AgentPorts, StateSample};
+pub use common::Wake;
+pub use coordinator::CoordinatorPorts;
+pub use error::{
+    CreateError, HelloError, NotifyError, OpenError, PublishError, ReceiveError, SubscribeError,
+    WaitError,
+};
+pub use fd::{fd_limit, raise_fd_limit};
+pub use msg::*;
+pub use namespace::{CleanupReport, NamespaceError, RemoveError, RunNamespace};
+pub use services::{plan_service, wake_service, Sizing, STATE_SERVICE, WAKE_COORDINATOR_SERVICE};
+pub use transport::{AgentTransport, CoordinatorTransport};
+
+#[cfg(test)]
+mod layout_tests {
+    use super::*;
+    use std::collections::BTreeMap;
+    use std::mem::{align_of, offset_of, size_of};
+
+    /// Rows of the `//!` tables of this file whose first cell is `` `Name` ``.
+    fn doc_rows() -> Vec<Vec<String>> {
+        include_str!("lib.rs")
+            .lines()
+            .filter_map(|l| l.strip_prefix("//! |"))
+            .map(|l| {
+                l.split('|')
+                    .map(|c| c.trim().trim_matches('`').to_string())
+                    .filter(|c| !c.is_empty())
+                    .collect::<Vec<_>>()
+            })
+            .filter(|cells| cells.len() >= 4 && cells[0].ends_with("Msg"))
+            .collect()
+    }
+
+    #[test]
+    fn doc_tables_match_layout() {
+        // (type, field) -> (offset, size)
+        let mut actual: BTreeMap<(&str, &str), (usize, usize)> = BTreeMap::new();
+        macro_rules! field {
+            ($t:ident, $f:ident) => {{
+                let v = $t::ZERO;
+                actual.insert(
+                    (stringify!($t), stringify!($f)),
+                    (offset_of!($t, $f), size_of_val(&v.$f)),
+                );
+            }};
+        }
+        field!(AgentStateMsg, state);
+        field!(AgentStateMsg, last_modes);
+        field!(AgentStateMsg, status);
+        field!(AgentStateMsg, _pad);
+        field!(SwarmStateMsg, step);
+        field!(SwarmStateMsg, n_agents);
+        field!(SwarmStateMsg, horizon);
+        field!(SwarmStateMsg, command);
+        field!(SwarmStateMsg, _pad);
+        field!(SwarmStateMsg, agents);
+        field!(PlanMsg, step);
+        field!(PlanMsg, agent);
+        field!(PlanMsg, horizon);
+        field!(PlanMsg, status);
+        field!(PlanMsg, modes);
+        field!(PlanMsg, _pad);
+        field!(PlanMsg, solve_time_s);
+        field!(PlanMsg, cost);
+        field!(PlanMsg, state);
+        field!(PlanMsg, predicted);
+
+        let types: BTreeMap<&str, (&str, usize, usize)> = [
+            (
+                "AgentStateMsg",
+                (
+                    msg::type_name_of::<AgentStateMsg>(),
+                    size_of::<AgentStateMsg>(),
+                    align_of::<AgentStateMsg>(),
+                ),
+            ),
+            (
+                "SwarmStateMsg",
+                (
+                    msg::type_name_of::<SwarmStateMsg>(),
+                    size_of::<SwarmStateMsg>(),
+                    align_of::<SwarmStateMsg>(),
+                ),
+            ),
+            (
+                "PlanMsg",
+                (
+                    msg::type_name_of::<PlanMsg>(),
+                    size_of::<PlanMsg>(),
+                    align_of::<PlanMsg>(),
+                ),
+            ),
+        ]
+        .into_iter()
+        .collect();
+
+        let mut documented_fields = BTreeMap::new();
+        let mut documented_types = BTreeMap::new();
+        for row in doc_rows() {
+            if row[1].starts_with("swarm::") {
+                documented_types.insert(
+                    row[0].clone(),
+                    (
+                        row[1].clone(),
+                        row[2].parse::<usize>().unwrap(),
+                        row[3].parse::<usize>().unwrap(),
+                    ),
+                );
+            } else {
+                let off: usize = row[3]
+                    .parse()
+                    .unwrap_or_else(|_| panic!("offset in {row:?}"));
+                let size: usize = row[4].parse().unwrap_or_else(|_| panic!("size in {row:?}"));
+                documented_fields.insert((row[0].clone(), row[1].clone()), (off, size));
+            }
+        }
+        let actual_fields: BTreeMap<(String, String), (usize, usize)> = actual
+            .into_iter()
+            .map(|((t, f), v)| ((t.to_string(), f.to_string()), v))
+            .collect();
+        assert_eq!(
+            documented_fields, actual_fields,
+            "field table vs offset_of!"
+        );
+        let actual_types: BTreeMap<String, (String, usize, usize)> = types
+            .into_iter()
+            .map(|(t, (n, s, a))| (t.to_string(), (n.to_string(), s, a)))
+            .collect();
+        assert_eq!(
+            documented_types, actual_types,
+            "type table vs size/align/type_name"
+        );
+
+        // Fields tile each type exactly: no implicit padding anywhere.
+        for (t, (_, size, _)) in &actual_types {
+            let mut spans: Vec<(usize, usize)> = actual_fields
+                .iter()
+                .filter(|((ty, _), _)| ty == t)
+                .map(|(_, v)| *v)
+                .collect();
+            spans.sort();
+            let mut at = 0;
+            for (off, len) in spans {
+                assert_eq!(off, at, "{t}: gap before offset {off}");
+                at = off + len;
+            }
+            assert_eq!(at, *size, "{t}: trailing padding");
+        }
+    }
+
+    #[test]
+    fn service_table_names_match() {
+        let doc = include_str!("lib.rs");
+        for name in [
+            STATE_SERVICE.to_string(),
+            WAKE_COORDINATOR_SERVICE.to_string(),
+            plan_service(0).replace('0', "{i}"),
+            wake_service(0).replace('0', "{i}"),
+        ] {
+            assert!(
+                doc.contains(&format!("| `{name}` |")),
+                "{name} not in the service table"
+            );
+        }
+        assert_eq!(services::COORDINATOR_EVENT_ID, 256);
+        assert_eq!(services::RESYNC_EVENT_BASE, 257);
+        assert_eq!(Sizing::for_agents(10).max_nodes, 13);
+        assert_eq!(Sizing::for_agents(10).plan_max_subscribers, 12);
+    }
+}

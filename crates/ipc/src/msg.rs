@@ -1,0 +1,251 @@
+//! The message contract: fixed-layout `#[repr(C)]` payloads sent zero-copy.
+//!
+//! The byte layout of every type is documented in the crate-level table (see
+//! the crate root); a unit test checks that table against `offset_of!`, and
+//! compile-time asserts below pin sizes and alignments. Changing a field here
+//! is a wire-format change: update the table, the type name version if the
+//! meaning changes, and every foreign reader (Python `ctypes`, `iox2`).
+
+use iceoryx2::prelude::ZeroCopySend;
+
+/// Largest swarm a [`SwarmStateMsg`] can carry.
+pub const MAX_AGENTS: usize = 256;
+/// Longest prediction horizon a [`PlanMsg`] can carry.
+pub const MAX_HORIZON: usize = 8;
+
+/// `PlanMsg::step` value of the hello message an agent publishes on its plan
+/// service once all its ports exist (see [`PlanMsg::hello`]).
+pub const HELLO_STEP: u64 = u64::MAX;
+
+/// `AgentStateMsg::status`: the agent is active.
+pub const AGENT_ACTIVE: u8 = 0;
+/// `AgentStateMsg::status`: the agent has failed (no longer plans).
+pub const AGENT_FAILED: u8 = 1;
+
+/// `PlanMsg::status`: the local problem was solved.
+pub const PLAN_SOLVED: u8 = 0;
+/// `PlanMsg::status`: the local problem was infeasible; the plan is a fallback.
+pub const PLAN_INFEASIBLE_FALLBACK: u8 = 1;
+
+/// `SwarmStateMsg::command`: plan this step.
+pub const COMMAND_PLAN: u32 = 0;
+/// `SwarmStateMsg::command`: stop, the run is over.
+pub const COMMAND_STOP: u32 = 1;
+
+/// What the coordinator asks of the agents with one state broadcast.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u32)]
+pub enum Command {
+    /// Plan this step ([`COMMAND_PLAN`]).
+    Plan = COMMAND_PLAN,
+    /// Stop: the run is over, exit cleanly ([`COMMAND_STOP`]).
+    Stop = COMMAND_STOP,
+}
+
+impl Command {
+    /// The wire value of this command.
+    pub const fn as_u32(self) -> u32 {
+        self as u32
+    }
+
+    /// Decodes a wire value; `None` for an unknown value.
+    pub const fn from_u32(v: u32) -> Option<Command> {
+        match v {
+            COMMAND_PLAN => Some(Command::Plan),
+            COMMAND_STOP => Some(Command::Stop),
+            _ => None,
+        }
+    }
+}
+
+/// One agent's entry in the coordinator's state broadcast.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("swarm::AgentStateMsg")]
+#[repr(C)]
+pub struct AgentStateMsg {
+    /// Measured state `[px, py, pz, phi, theta, psi]`.
+    pub state: [f64; 6],
+    /// Mode sequence of the previous applied plan (mode indices, `0` = none).
+    pub last_modes: [u8; MAX_HORIZON],
+    /// [`AGENT_ACTIVE`] or [`AGENT_FAILED`].
+    pub status: u8,
+    /// Explicit padding, always zero.
+    pub _pad: [u8; 7],
+}
+
+/// The coordinator's state broadcast of one step (service `swarm/state`).
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("swarm::SwarmStateMsg")]
+#[repr(C)]
+pub struct SwarmStateMsg {
+    /// Step index `k`.
+    pub step: u64,
+    /// Number of agents `n`; only `agents[..n_agents]` is meaningful.
+    pub n_agents: u32,
+    /// Prediction horizon `N` the agents plan with this step.
+    pub horizon: u32,
+    /// [`COMMAND_PLAN`] or [`COMMAND_STOP`].
+    pub command: u32,
+    /// Explicit padding, always zero.
+    pub _pad: u32,
+    /// Every agent's state; entries at and beyond `n_agents` are zero.
+    pub agents: [AgentStateMsg; MAX_AGENTS],
+}
+
+/// One agent's plan for one step (service `swarm/plan/{i}`).
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("swarm::PlanMsg")]
+#[repr(C)]
+pub struct PlanMsg {
+    /// Step index `k` the plan is for ([`HELLO_STEP`] for the hello).
+    pub step: u64,
+    /// Index of the agent that planned.
+    pub agent: u32,
+    /// Number of meaningful entries of `modes` and `predicted`.
+    pub horizon: u32,
+    /// [`PLAN_SOLVED`] or [`PLAN_INFEASIBLE_FALLBACK`].
+    pub status: u8,
+    /// Planned mode sequence (mode indices, `0` = none).
+    pub modes: [u8; MAX_HORIZON],
+    /// Explicit padding, always zero.
+    pub _pad: [u8; 7],
+    /// Wall time of the local solve in seconds.
+    pub solve_time_s: f64,
+    /// Optimal local cost.
+    pub cost: f64,
+    /// The measured state the plan starts from.
+    pub state: [f64; 6],
+    /// Predicted states `x(k+1) .. x(k+horizon)`.
+    pub predicted: [[f64; 6]; MAX_HORIZON],
+}
+
+// ---- compile-time layout pins (the crate doc table is checked by a test) ----
+const _: () = assert!(core::mem::size_of::<AgentStateMsg>() == 64);
+const _: () = assert!(core::mem::align_of::<AgentStateMsg>() == 8);
+const _: () = assert!(core::mem::size_of::<SwarmStateMsg>() == 24 + 64 * MAX_AGENTS);
+const _: () = assert!(core::mem::size_of::<SwarmStateMsg>() == 16408);
+const _: () = assert!(core::mem::align_of::<SwarmStateMsg>() == 8);
+const _: () = assert!(core::mem::size_of::<PlanMsg>() == 480);
+const _: () = assert!(core::mem::align_of::<PlanMsg>() == 8);
+// The state type must stay the model's state type.
+const _: fn(swarm_model::State) -> [f64; 6] = |x| x;
+
+impl AgentStateMsg {
+    /// An all-zero entry (active, no previous modes).
+    pub const ZERO: AgentStateMsg = AgentStateMsg {
+        state: [0.0; 6],
+        last_modes: [0; MAX_HORIZON],
+        status: AGENT_ACTIVE,
+        _pad: [0; 7],
+    };
+
+    /// An entry with the given state, previous modes and status (padding zeroed).
+    pub const fn new(state: [f64; 6], last_modes: [u8; MAX_HORIZON], status: u8) -> Self {
+        AgentStateMsg {
+            state,
+            last_modes,
+            status,
+            _pad: [0; 7],
+        }
+    }
+
+    /// True when every float of the entry is finite.
+    pub fn is_finite(&self) -> bool {
+        self.state.iter().all(|v| v.is_finite())
+    }
+}
+
+impl Default for AgentStateMsg {
+    fn default() -> Self {
+        Self::ZERO
+    }
+}
+
+impl SwarmStateMsg {
+    /// An all-zero broadcast (step 0, no agents, command plan).
+    pub const ZERO: SwarmStateMsg = SwarmStateMsg {
+        step: 0,
+        n_agents: 0,
+        horizon: 0,
+        command: COMMAND_PLAN,
+        _pad: 0,
+        agents: [AgentStateMsg::ZERO; MAX_AGENTS],
+    };
+
+    /// The decoded command; `None` for an unknown wire value.
+    pub const fn command(&self) -> Option<Command> {
+        Command::from_u32(self.command)
+    }
+
+    /// True when the command is [`COMMAND_STOP`].
+    pub const fn is_stop(&self) -> bool {
+        self.command == COMMAND_STOP
+    }
+
+    /// The meaningful agent entries, `agents[..min(n_agents, MAX_AGENTS)]`.
+    pub fn active_agents(&self) -> &[AgentStateMsg] {
+        &self.agents[..(self.n_agents as usize).min(MAX_AGENTS)]
+    }
+
+    /// True when every float of every meaningful entry is finite.
+    pub fn is_finite(&self) -> bool {
+        self.active_agents().iter().all(AgentStateMsg::is_finite)
+    }
+}
+
+impl Default for SwarmStateMsg {
+    fn default() -> Self {
+        Self::ZERO
+    }
+}
+
+impl PlanMsg {
+    /// An all-zero plan (step 0, agent 0, solved, no modes).
+    pub const ZERO: PlanMsg = PlanMsg {
+        step: 0,
+        agent: 0,
+        horizon: 0,
+        status: PLAN_SOLVED,
+        modes: [0; MAX_HORIZON],
+        _pad: [0; 7],
+        solve_time_s: 0.0,
+        cost: 0.0,
+        state: [0.0; 6],
+        predicted: [[0.0; 6]; MAX_HORIZON],
+    };
+
+    /// The hello an agent publishes on `swarm/plan/{agent}` once its ports
+    /// exist: all zero except `step = HELLO_STEP` and `agent`.
+    pub const fn hello(agent: u32) -> PlanMsg {
+        let mut p = PlanMsg::ZERO;
+        p.step = HELLO_STEP;
+        p.agent = agent;
+        p
+    }
+
+    /// True for the hello message ([`HELLO_STEP`]).
+    pub const fn is_hello(&self) -> bool {
+        self.step == HELLO_STEP
+    }
+
+    /// True when every float of the plan is finite.
+    pub fn is_finite(&self) -> bool {
+        self.solve_time_s.is_finite()
+            && self.cost.is_finite()
+            && self.state.iter().all(|v| v.is_finite())
+            && self.predicted.iter().flatten().all(|v| v.is_finite())
+    }
+}
+
+impl Default for PlanMsg {
+    fn default() -> Self {
+        Self::ZERO
+    }
+}
+
+/// The stable iceoryx2 type name of a payload (what foreign readers must match).
+pub fn type_name_of<T: ZeroCopySend>() -> &'static str {
+    // SAFETY: `type_name` is an unsafe fn only because implementors promise a
+    // unique name; calling it has no preconditions.
+    unsafe { <T as ZeroCopySend>::type_name() }
+}

@@ -1,0 +1,366 @@
+//! `swarm run`: the multi-process swarm — one coordinator and n agent
+//! processes over iceoryx2, supervised.
+//!
+//! The launcher writes the resolved configuration, starts the coordinator and
+//! waits for its `READY` line (every service then exists, sized for n), then
+//! starts the agents (all but `--manual-agent I`, whose command it prints).
+//! It supervises them: an agent that dies is reported by id and cause (the
+//! coordinator declares it failed and the run goes on); a coordinator
+//! failure, Ctrl-C or SIGTERM stops every process it started (SIGTERM, then
+//! SIGKILL after 1 s) and removes the run's shared memory and partial output.
+
+use crate::common::{default_out, CliError, RunFlags};
+use clap::Args;
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+use swarm_config::Strategy;
+use swarm_ipc::RunNamespace;
+
+/// Flags of `swarm run`.
+#[derive(Args, Debug)]
+pub struct RunArgs {
+    #[command(flatten)]
+    pub run: RunFlags,
+    /// lockstep | realtime
+    #[arg(long)]
+    pub clock: Option<String>,
+    /// Run directory to write (default runs/run-STRATEGY-nN-seedS).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Start every process but agent I, print the command that starts it, and wait for it.
+    #[arg(long)]
+    pub manual_agent: Option<usize>,
+    /// Write one log file per process into this directory.
+    #[arg(long)]
+    pub log_dir: Option<PathBuf>,
+    /// Log level of the agents and the coordinator.
+    #[arg(long, default_value = "warn")]
+    pub process_log_level: String,
+    /// Run id (names the iceoryx2 namespace; default: derived from the PID and time).
+    #[arg(long)]
+    pub run_id: Option<String>,
+    /// Dump this agent's local problem (with --dump-step) into the run directory.
+    #[arg(long, requires = "dump_step")]
+    pub dump_agent: Option<usize>,
+    /// Step at which to dump (with --dump-agent).
+    #[arg(long, requires = "dump_agent")]
+    pub dump_step: Option<u64>,
+    /// Lockstep: seconds without a plan before an agent is declared failed.
+    #[arg(long, default_value_t = 5.0)]
+    pub agent_timeout_s: f64,
+    /// Do not draw the run's figures.
+    #[arg(long)]
+    pub no_plots: bool,
+    /// Print nothing but errors.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+fn bin_dir() -> PathBuf {
+    if let Some(d) = std::env::var_os("SWARM_BIN_DIR") {
+        return PathBuf::from(d);
+    }
+    std::env::current_exe()
+        .ok()
+        .and_then(|p| p.parent().map(Path::to_path_buf))
+        .unwrap_or_else(|| PathBuf::from("."))
+}
+
+fn signal(child: &Child, sig: libc::c_int) {
+    // SAFETY: sending a signal to a PID we started and have not yet reaped.
+    unsafe {
+        libc::kill(child.id() as libc::pid_t, sig);
+    }
+}
+
+/// Stop every started process: SIGTERM, then SIGKILL after `grace`.
+fn stop_all(children: &mut [(String, Child)], grace: Duration) {
+    for (_, c) in children.iter_mut() {
+        if matches!(c.try_wait(), Ok(None)) {
+            signal(c, libc::SIGTERM);
+        }
+    }
+    let until = Instant::now() + grace;
+    while Instant::now() < until
+        && children
+            .iter_mut()
+            .any(|(_, c)| matches!(c.try_wait(), Ok(None)))
+    {
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    for (_, c) in children.iter_mut() {
+        if matches!(c.try_wait(), Ok(None)) {
+            let _ = c.kill();
+        }
+        let _ = c.wait();
+    }
+}
+
+fn log_sink(log_dir: &Option<PathBuf>, name: &str) -> Result<Stdio, CliError> {
+    match log_dir {
+        Some(d) => {
+            let f = std::fs::File::create(d.join(format!("{name}.log"))).map_err(|e| {
+                CliError::Failed(format!("cannot create log file in {}: {e}", d.display()))
+            })?;
+            Ok(Stdio::from(f))
+        }
+        None => Ok(Stdio::inherit()),
+    }
+}
+
+fn describe(status: std::process::ExitStatus) -> String {
+    use std::os::unix::process::ExitStatusExt;
+    match (status.code(), status.signal()) {
+        (Some(c), _) => format!("exit status {c}"),
+        (None, Some(s)) => format!("killed by signal {s}"),
+        _ => "unknown status".into(),
+    }
+}
+
+/// Run `swarm run`.
+pub fn run(args: &RunArgs) -> Result<(), CliError> {
+    let mut cfg = args.run.resolve()?;
+    if let Some(c) = &args.clock {
+        cfg.clock = c.parse()?;
+    }
+    if cfg.strategy == Strategy::Csmpc {
+        return Err(CliError::Invalid(
+            "invalid --strategy csmpc for swarm run: the centralised baseline runs in `swarm sim`"
+                .into(),
+        ));
+    }
+    let out = args.out.clone().unwrap_or_else(|| default_out("run", &cfg));
+    swarm_output::check_target(&out).map_err(|e| CliError::Invalid(e.to_string()))?;
+    for (flag, v) in [
+        ("--manual-agent", args.manual_agent),
+        ("--dump-agent", args.dump_agent),
+    ] {
+        if let Some(i) = v {
+            if i >= cfg.agents {
+                return Err(CliError::Invalid(format!(
+                    "invalid {flag} {i}: the swarm has agents 0..{}",
+                    cfg.agents - 1
+                )));
+            }
+        }
+    }
+    if let Some(k) = args.dump_step {
+        if k >= cfg.steps() {
+            return Err(CliError::Invalid(format!(
+                "invalid --dump-step {k}: the run has steps 0..{}",
+                cfg.steps() - 1
+            )));
+        }
+    }
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.subsec_nanos())
+        .unwrap_or(0);
+    let run_id = args
+        .run_id
+        .clone()
+        .unwrap_or_else(|| format!("run-{}-{nanos}", std::process::id()));
+    let base = swarm_ipc::namespace::FAST_ROOT_BASE;
+    let ns =
+        RunNamespace::with_base(&run_id, base).map_err(|e| CliError::Invalid(e.to_string()))?;
+    if let Some(d) = &args.log_dir {
+        std::fs::create_dir_all(d)
+            .map_err(|e| CliError::Failed(format!("cannot create {}: {e}", d.display())))?;
+    }
+    let scratch = std::env::temp_dir().join(format!("swarm-{run_id}"));
+    std::fs::create_dir_all(&scratch)
+        .map_err(|e| CliError::Failed(format!("cannot create {}: {e}", scratch.display())))?;
+    let cfg_path = scratch.join("config.toml");
+    std::fs::write(&cfg_path, cfg.to_toml_string())
+        .map_err(|e| CliError::Failed(format!("cannot write {}: {e}", cfg_path.display())))?;
+    let _ = swarm_ipc::raise_fd_limit();
+    let stop = Arc::new(AtomicBool::new(false));
+    {
+        let stop = stop.clone();
+        let _ = ctrlc::set_handler(move || stop.store(true, Ordering::SeqCst));
+    }
+    let result = supervise(args, &cfg, &run_id, &cfg_path, &out, &stop);
+    // Whatever happened: no stale shared memory of this run survives.
+    ns.cleanup();
+    let _ = ns.remove_files();
+    let _ = std::fs::remove_dir_all(&scratch);
+    let summary = result?;
+    if !args.no_plots {
+        crate::figures::plot_run_dir(&out);
+    }
+    if !args.quiet {
+        crate::report::print_summary(&summary, &out);
+    }
+    Ok(())
+}
+
+fn supervise(
+    args: &RunArgs,
+    cfg: &swarm_config::Config,
+    run_id: &str,
+    cfg_path: &Path,
+    out: &Path,
+    stop: &AtomicBool,
+) -> Result<swarm_output::Summary, CliError> {
+    let bins = bin_dir();
+    let coord_bin = bins.join("swarm-coordinator");
+    let agent_bin = bins.join("swarm-agent");
+    let mut coord = Command::new(&coord_bin)
+        .arg("--run-id")
+        .arg(run_id)
+        .arg("--config")
+        .arg(cfg_path)
+        .arg("--out")
+        .arg(out)
+        .arg("--agent-timeout-s")
+        .arg(args.agent_timeout_s.to_string())
+        .arg("--log-level")
+        .arg(&args.process_log_level)
+        .arg("--hello-timeout-s")
+        .arg(if args.manual_agent.is_some() {
+            "3600"
+        } else {
+            "60"
+        })
+        .stdout(Stdio::piped())
+        .stderr(log_sink(&args.log_dir, "coordinator")?)
+        .spawn()
+        .map_err(|e| CliError::Failed(format!("cannot start {}: {e}", coord_bin.display())))?;
+    let coord_pid = coord.id();
+    let stdout = coord.stdout.take();
+    let (tx, rx) = std::sync::mpsc::channel::<String>();
+    std::thread::spawn(move || {
+        if let Some(s) = stdout {
+            for line in BufReader::new(s).lines().map_while(Result::ok) {
+                let _ = tx.send(line);
+            }
+        }
+    });
+    let mut children: Vec<(String, Child)> = vec![("coordinator".into(), coord)];
+    let ready_by = Instant::now() + Duration::from_secs(60);
+    loop {
+        if let Ok(line) = rx.recv_timeout(Duration::from_millis(20)) {
+            if line.starts_with("READY") {
+                break;
+            }
+        }
+        let exited = children[0].1.try_wait().ok().flatten();
+        if let Some(st) = exited {
+            return Err(CliError::Failed(format!(
+                "the coordinator exited before it was ready ({})",
+                describe(st)
+            )));
+        }
+        if stop.load(Ordering::SeqCst) || Instant::now() > ready_by {
+            stop_all(&mut children, Duration::from_secs(1));
+            return Err(CliError::Failed(
+                "interrupted before the coordinator was ready".into(),
+            ));
+        }
+    }
+    let dump_dir = out.with_file_name(format!(
+        "{}.partial",
+        out.file_name()
+            .map(|s| s.to_string_lossy())
+            .unwrap_or_default()
+    ));
+    let agent_cmd = |i: usize| -> Command {
+        let mut c = Command::new(&agent_bin);
+        c.arg("--run-id")
+            .arg(run_id)
+            .arg("--agent")
+            .arg(i.to_string())
+            .arg("--config")
+            .arg(cfg_path);
+        c.arg("--coordinator-pid").arg(coord_pid.to_string());
+        c.arg("--log-level").arg(&args.process_log_level);
+        if args.dump_agent == Some(i) {
+            if let Some(k) = args.dump_step {
+                c.arg("--dump-step")
+                    .arg(k.to_string())
+                    .arg("--dump-dir")
+                    .arg(&dump_dir);
+            }
+        }
+        c
+    };
+    for i in 0..cfg.agents {
+        if args.manual_agent == Some(i) {
+            continue;
+        }
+        let child = agent_cmd(i)
+            .stdout(Stdio::null())
+            .stderr(log_sink(&args.log_dir, &format!("agent-{i}"))?)
+            .spawn()
+            .map_err(|e| CliError::Failed(format!("cannot start {}: {e}", agent_bin.display())));
+        match child {
+            Ok(c) => children.push((format!("agent {i}"), c)),
+            Err(e) => {
+                stop_all(&mut children, Duration::from_secs(1));
+                return Err(e);
+            }
+        }
+    }
+    if let Some(i) = args.manual_agent {
+        let c = agent_cmd(i);
+        let mut line = c.get_program().to_string_lossy().into_owned();
+        for a in c.get_args() {
+            line.push(' ');
+            line.push_str(&a.to_string_lossy());
+        }
+        println!("MANUAL AGENT {i}: start it with:\n{line}");
+        use std::io::Write;
+        let _ = std::io::stdout().flush();
+    }
+    let mut reported = vec![false; children.len()];
+    loop {
+        if stop.load(Ordering::SeqCst) {
+            stop_all(&mut children, Duration::from_secs(1));
+            return Err(CliError::Failed(
+                "interrupted by signal: every process of the run was stopped".into(),
+            ));
+        }
+        if let Some(st) = children[0].1.try_wait().ok().flatten() {
+            if !st.success() {
+                stop_all(&mut children, Duration::from_secs(1));
+                return Err(CliError::Failed(format!(
+                    "the coordinator failed ({}); every agent was stopped",
+                    describe(st)
+                )));
+            }
+            // Agents exit on the stop broadcast; give them a moment, then make sure.
+            let until = Instant::now() + Duration::from_secs(3);
+            while Instant::now() < until
+                && children
+                    .iter_mut()
+                    .skip(1)
+                    .any(|(_, c)| matches!(c.try_wait(), Ok(None)))
+            {
+                std::thread::sleep(Duration::from_millis(10));
+            }
+            stop_all(&mut children, Duration::from_millis(200));
+            break;
+        }
+        for (k, (name, c)) in children.iter_mut().enumerate().skip(1) {
+            if reported[k] {
+                continue;
+            }
+            if let Some(st) = c.try_wait().ok().flatten() {
+                reported[k] = true;
+                if !st.success() {
+                    eprintln!("warning: {name} died ({}); the coordinator will fly its UAV as a held obstacle", describe(st));
+                }
+            }
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    swarm_output::read_summary(&out.join("summary.json")).map_err(|e| {
+        CliError::Failed(format!(
+            "the run finished but its summary is unreadable: {e}"
+        ))
+    })
+}

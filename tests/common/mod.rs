@@ -1,0 +1,58 @@
+//! Helpers for the workspace integration tests: run the real binaries in
+//! scratch directories, each test in its own directory (and, for
+//! multi-process runs, its own iceoryx2 namespace via a unique run id).
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::sync::atomic::{AtomicU64, Ordering};
+
+pub fn swarm_bin() -> &'static str {
+    env!("CARGO_BIN_EXE_swarm")
+}
+
+/// A fresh scratch directory under the target directory, unique per call.
+pub fn scratch(name: &str) -> PathBuf {
+    static N: AtomicU64 = AtomicU64::new(0);
+    let base = Path::new(env!("CARGO_TARGET_TMPDIR"));
+    let d = base.join(format!(
+        "{name}-{}-{}",
+        std::process::id(),
+        N.fetch_add(1, Ordering::Relaxed)
+    ));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).expect("create scratch dir");
+    d
+}
+
+/// Run `swarm ARGS` and return its output.
+pub fn swarm(args: &[&str]) -> Output {
+    Command::new(swarm_bin())
+        .args(args)
+        .output()
+        .expect("start swarm")
+}
+
+/// Run `swarm ARGS`, assert success, return stdout.
+pub fn swarm_ok(args: &[&str]) -> String {
+    let o = swarm(args);
+    assert!(
+        o.status.success(),
+        "swarm {args:?} failed ({:?}):\nstdout:\n{}\nstderr:\n{}",
+        o.status,
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+pub fn summary(dir: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(dir.join("summary.json")).expect("summary.json");
+    serde_json::from_str(&text).expect("summary.json parses")
+}
+
+pub fn f(v: &serde_json::Value, key: &str) -> f64 {
+    v[key]
+        .as_f64()
+        .unwrap_or_else(|| panic!("{key} missing or not a number in {v}"))
+}

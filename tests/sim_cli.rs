@@ -1,0 +1,253 @@
+//! `swarm sim` end to end: the paper's properties on real runs, the output
+//! contract, invalid input, the fast solver against the reference solver,
+//! and problem dumps re-solved by `swarm solve`.
+
+mod common;
+use common::*;
+
+const DLOW: f64 = 0.45;
+
+fn fly(strategy: &str, seed: u64, n: usize, duration: &str, extra: &[&str]) -> serde_json::Value {
+    let out = scratch(&format!("sim-{strategy}-{seed}"));
+    let dir = out.join("run");
+    let seed_s = seed.to_string();
+    let n_s = n.to_string();
+    let mut args = vec![
+        "sim",
+        "--strategy",
+        strategy,
+        "--seed",
+        &seed_s,
+        "-n",
+        &n_s,
+        "--duration",
+        duration,
+        "--out",
+    ];
+    let d = dir.to_string_lossy().into_owned();
+    args.push(&d);
+    args.extend_from_slice(&["--no-plots", "--quiet"]);
+    args.extend_from_slice(extra);
+    swarm_ok(&args);
+    for file in [
+        "summary.json",
+        "metrics.csv",
+        "final_state.csv",
+        "trajectory.bin",
+        "config.toml",
+    ] {
+        assert!(dir.join(file).is_file(), "{file} missing");
+    }
+    let s = summary(&dir);
+    let _ = std::fs::remove_dir_all(&out);
+    s
+}
+
+fn assert_aggregated_safely(s: &serde_json::Value) {
+    assert_eq!(f(s, "mu_a"), 1.0, "not aggregated: {s}");
+    assert!(
+        f(s, "min_distance_m") > DLOW,
+        "min distance {} <= dlow",
+        f(s, "min_distance_m")
+    );
+    assert_eq!(s["collisions"].as_u64(), Some(0));
+}
+
+#[test]
+fn dsmpc_n20_paper_protocol_aggregates_without_collisions() {
+    for seed in 1..=5 {
+        let s = fly("dsmpc", seed, 20, "100", &[]);
+        assert_aggregated_safely(&s);
+        assert_eq!(s["steps"].as_u64(), Some(10_000));
+        assert_eq!(s["mu_p_opt"].as_f64(), Some(0.477));
+    }
+}
+
+#[test]
+fn dclf_n20_paper_protocol_aggregates_without_collisions() {
+    for seed in 1..=5 {
+        let s = fly("dclf", seed, 20, "100", &[]);
+        assert_aggregated_safely(&s);
+    }
+}
+
+#[test]
+fn csmpc_small_swarm_aggregates_without_collisions() {
+    // A 3x3x3 start grid so that six agents can gather in a short run.
+    let s = fly("csmpc", 3, 6, "30", &["--set", "init_half_width=1"]);
+    assert_aggregated_safely(&s);
+    assert!(f(&s, "solve_time_mean_s") > 0.0);
+}
+
+#[test]
+fn summary_has_every_contract_key() {
+    let s = fly("dsmpc", 7, 4, "0.5", &[]);
+    for key in [
+        "n_agents",
+        "seed",
+        "strategy",
+        "policy",
+        "clock",
+        "steps",
+        "duration_s",
+        "mu_a",
+        "mu_p",
+        "mu_p_opt",
+        "mu_p_opt_source",
+        "mu_delta",
+        "mu_p_time_mean",
+        "mu_delta_time_mean",
+        "cost_j",
+        "solve_time_mean_s",
+        "solve_time_p50_s",
+        "solve_time_p99_s",
+        "solve_time_max_s",
+        "min_distance_m",
+        "collisions",
+        "infeasible_solves",
+        "deadline_misses",
+        "wall_time_s",
+        "config",
+    ] {
+        assert!(s.get(key).is_some(), "summary.json lacks {key}");
+    }
+    assert_eq!(s["config"]["agents"].as_u64(), Some(4));
+    assert!(s["mu_p_opt_source"]
+        .as_str()
+        .unwrap_or("")
+        .starts_with("published"));
+}
+
+#[test]
+fn fast_and_exhaustive_solvers_fly_identical_trajectories() {
+    let base = scratch("solvers");
+    let mut finals = Vec::new();
+    let mut trajs = Vec::new();
+    for solver in ["fast", "exhaustive"] {
+        let dir = base.join(solver);
+        let d = dir.to_string_lossy().into_owned();
+        swarm_ok(&[
+            "sim",
+            "-n",
+            "10",
+            "--seed",
+            "4",
+            "--duration",
+            "3",
+            "--solver",
+            solver,
+            "--out",
+            &d,
+            "--no-plots",
+            "--quiet",
+        ]);
+        finals.push(std::fs::read(dir.join("final_state.csv")).expect("final_state.csv"));
+        trajs.push(
+            swarm_output::Trajectory::read(&dir.join("trajectory.bin")).expect("trajectory.bin"),
+        );
+    }
+    assert!(
+        finals[0] == finals[1],
+        "final_state.csv differs between solvers"
+    );
+    assert_eq!(trajs[0].states, trajs[1].states);
+    assert_eq!(trajs[0].modes, trajs[1].modes);
+    assert!(
+        trajs[0].modes.iter().any(|&m| m != 1),
+        "nobody moved: the comparison proves nothing"
+    );
+    let _ = std::fs::remove_dir_all(&base);
+}
+
+#[test]
+fn dumped_problem_resolves_to_the_applied_plan() {
+    let base = scratch("dump");
+    let dir = base.join("run");
+    let d = dir.to_string_lossy().into_owned();
+    swarm_ok(&[
+        "sim",
+        "-n",
+        "8",
+        "--seed",
+        "2",
+        "--duration",
+        "1",
+        "--dump-agent",
+        "3",
+        "--dump-step",
+        "40",
+        "--out",
+        &d,
+        "--no-plots",
+        "--quiet",
+    ]);
+    let file = dir.join("problem-agent3-step40.json");
+    assert!(file.is_file());
+    let f_s = file.to_string_lossy().into_owned();
+    for solver in ["fast", "exhaustive"] {
+        let out = swarm_ok(&["solve", &f_s, "--solver", solver]);
+        let v: serde_json::Value = serde_json::from_str(&out).expect("solve prints JSON");
+        assert_eq!(v["matches_applied"], serde_json::Value::Bool(true), "{out}");
+        assert_eq!(v["plan"]["modes"], v["applied"]["modes"]);
+    }
+    // The applied plan's first mode is what the trajectory shows for agent 3 at step 40.
+    let _ = std::fs::remove_dir_all(&base);
+}
+
+#[test]
+fn invalid_configurations_exit_2_name_the_value_and_write_nothing() {
+    let base = scratch("invalid");
+    let bad_toml = base.join("bad.toml");
+    std::fs::write(&bad_toml, "agents = [3\n").unwrap();
+    let unknown_key = base.join("unknown.toml");
+    std::fs::write(&unknown_key, "agents = 3\nhorizn = 2\n").unwrap();
+    let cases: Vec<(Vec<String>, &str)> = vec![
+        (vec!["-n".into(), "1".into()], "1"),
+        (vec!["--set".into(), "dt=0".into()], "dt"),
+        (vec!["--set".into(), "dt=-0.01".into()], "-0.01"),
+        (vec!["--set".into(), "horizon=0".into()], "horizon"),
+        (vec!["--set".into(), "dlow=0.2".into()], "0.2"),
+        (vec!["--set".into(), "dlow=0.787".into()], "0.787"),
+        (vec!["--set".into(), "r_cl=0.7".into()], "0.7"),
+        (vec!["--strategy".into(), "xmpc".into()], "xmpc"),
+        (vec!["--policy".into(), "zigzag".into()], "zigzag"),
+        (
+            vec!["--config".into(), bad_toml.to_string_lossy().into_owned()],
+            "bad.toml",
+        ),
+        (
+            vec![
+                "--config".into(),
+                unknown_key.to_string_lossy().into_owned(),
+            ],
+            "horizn",
+        ),
+        (vec!["--set".into(), "nosuchkey=1".into()], "nosuchkey"),
+    ];
+    for (k, (extra, needle)) in cases.iter().enumerate() {
+        let out = base.join(format!("out{k}"));
+        let mut args: Vec<String> = vec![
+            "sim".into(),
+            "--out".into(),
+            out.to_string_lossy().into_owned(),
+            "--quiet".into(),
+        ];
+        args.extend(extra.iter().cloned());
+        let argv: Vec<&str> = args.iter().map(String::as_str).collect();
+        let o = swarm(&argv);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(
+            o.status.code(),
+            Some(2),
+            "{extra:?}: exit {:?}, stderr {err}",
+            o.status
+        );
+        assert!(
+            err.contains(needle),
+            "{extra:?}: message does not name {needle}: {err}"
+        );
+        assert!(!out.exists(), "{extra:?}: output directory was written");
+        assert!(!base.join(format!("out{k}.partial")).exists());
+    }
+    let _ = std::fs::remove_dir_all(&base);
+}

@@ -14,7 +14,9 @@
 //! time; a plan not in by the deadline is replaced by the agent's previous
 //! plan's next mode (counted in `deadline_misses`), and `--max-misses`
 //! consecutive misses declare the agent failed. A failed agent holds still
-//! and stays in everyone's clusters as an obstacle.
+//! and stays in everyone's clusters as an obstacle; if it delivers a valid
+//! plan for the current step again (it was slow, not dead) it rejoins, and
+//! both events are listed under `faults`.
 
 use clap::Parser;
 use std::io::Write;
@@ -208,9 +210,17 @@ pub fn run(args: &CoordinatorArgs) -> Result<Summary, CoordinatorError> {
                     match validate_plan(&p, k, n, horizon) {
                         Ok(()) => {
                             let i = p.agent as usize;
-                            if plans[i].is_none() && !is_failed[i] {
+                            if plans[i].is_none() {
+                                if is_failed[i] {
+                                    // A slow agent, not a dead one: it plans again, so it rejoins.
+                                    is_failed[i] = false;
+                                    misses[i] = 0;
+                                    tracing::warn!(agent = i, step = k, "agent recovered: planning again");
+                                    rec.add_fault(Fault { agent: i, step: k, cause: "recovered: planning again".into() });
+                                } else {
+                                    pending -= 1;
+                                }
                                 plans[i] = Some(p);
-                                pending -= 1;
                             }
                         }
                         Err(why) => {

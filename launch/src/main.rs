@@ -2,11 +2,13 @@
 //!
 //! * `swarm run` — the multi-process swarm (coordinator + n agent processes);
 //! * `swarm sim` — the single-process reference simulation (all strategies);
-//! * `swarm solve FILE` — re-solve a dumped local problem offline.
+//! * `swarm solve FILE` — re-solve a dumped local problem offline;
+//! * `swarm bench lockstep|realtime` — multi-process speed as ratios.
 //!
 //! Exit status: 0 on success, 2 on invalid input (nothing written), 1 on a
 //! runtime failure.
 
+mod bench;
 mod common;
 mod figures;
 mod report;
@@ -39,6 +41,8 @@ enum Command {
     Sim(sim::SimArgs),
     /// Re-solve a dumped local problem and print the plan as JSON.
     Solve(solve::SolveArgs),
+    /// Measure the multi-process system against the single-process simulator.
+    Bench(bench::BenchArgs),
 }
 
 fn main() -> ExitCode {
@@ -48,6 +52,7 @@ fn main() -> ExitCode {
         Command::Run(a) => run::run(a),
         Command::Sim(a) => sim::run(a),
         Command::Solve(a) => solve::run(a),
+        Command::Bench(a) => bench::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

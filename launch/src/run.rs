@@ -177,6 +177,12 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
     let cfg_path = scratch.join("config.toml");
     std::fs::write(&cfg_path, cfg.to_toml_string())
         .map_err(|e| CliError::Failed(format!("cannot write {}: {e}", cfg_path.display())))?;
+    let observer_cfg = scratch.join("iceoryx2.toml");
+    std::fs::write(&observer_cfg, ns.iox2_config_toml())
+        .map_err(|e| CliError::Failed(format!("cannot write {}: {e}", observer_cfg.display())))?;
+    if !args.quiet {
+        eprintln!("run {run_id}: iceoryx2 config for observers (iox2, Python bindings): {}", observer_cfg.display());
+    }
     let _ = swarm_ipc::raise_fd_limit();
     let stop = Arc::new(AtomicBool::new(false));
     {

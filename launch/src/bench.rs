@@ -1,0 +1,127 @@
+//! `swarm bench`: speed of the multi-process system, as ratios against the
+//! single-process simulator measured in the same invocation (SPEC: speed is
+//! reported, never asserted).
+//!
+//! * `swarm bench lockstep --sizes 10,20,50,150 --duration S`: wall time per
+//!   step of `swarm run` (lockstep) and of `swarm sim`, same configuration;
+//!   prints a Markdown table with the ratio.
+//! * `swarm bench realtime --sizes 50,100,150 --duration 60`: realtime runs;
+//!   prints deadline misses and faults per n (the capacity is the largest n
+//!   with zero misses).
+
+use crate::common::{CliError, RunFlags};
+use clap::{Args, Subcommand};
+use std::path::PathBuf;
+use std::process::Command;
+
+/// Flags of `swarm bench`.
+#[derive(Args, Debug)]
+pub struct BenchArgs {
+    #[command(subcommand)]
+    pub which: BenchKind,
+}
+
+/// Which benchmark.
+#[derive(Subcommand, Debug)]
+pub enum BenchKind {
+    /// Lockstep multi-process vs single-process wall time per step.
+    Lockstep(BenchFlags),
+    /// Realtime runs at T: deadline misses per swarm size.
+    Realtime(BenchFlags),
+}
+
+/// Flags shared by the benchmarks.
+#[derive(Args, Debug)]
+pub struct BenchFlags {
+    /// Swarm sizes, comma separated.
+    #[arg(long, default_value = "10,20,50,150")]
+    pub sizes: String,
+    #[command(flatten)]
+    pub run: RunFlags,
+    /// Scratch directory for the runs (removed afterwards).
+    #[arg(long, default_value = "runs/bench")]
+    pub out: PathBuf,
+}
+
+fn sizes(s: &str) -> Result<Vec<usize>, CliError> {
+    s.split(',')
+        .map(|x| x.trim().parse::<usize>().map_err(|_| CliError::Invalid(format!("invalid --sizes entry {x:?}: expected a whole number"))))
+        .collect()
+}
+
+fn swarm_exe() -> Result<PathBuf, CliError> {
+    std::env::current_exe().map_err(|e| CliError::Failed(format!("cannot find the swarm executable: {e}")))
+}
+
+fn one(kind: &str, n: usize, flags: &BenchFlags, extra: &[&str]) -> Result<swarm_output::Summary, CliError> {
+    let mut cfg = flags.run.resolve()?;
+    cfg.agents = n;
+    cfg.validate()?;
+    let dir = flags.out.join(format!("{kind}-n{n}"));
+    let _ = std::fs::remove_dir_all(&dir);
+    let mut cmd = Command::new(swarm_exe()?);
+    cmd.arg(kind).arg("--no-plots").arg("--quiet").arg("--out").arg(&dir);
+    cmd.arg("-n").arg(n.to_string()).arg("--seed").arg(cfg.seed.to_string()).arg("--duration").arg(cfg.duration_s.to_string());
+    cmd.arg("--strategy").arg(cfg.strategy.as_str()).arg("--policy").arg(cfg.policy.as_str());
+    if let Some(c) = &flags.run.config {
+        cmd.arg("--config").arg(c);
+    }
+    for s in &flags.run.set {
+        cmd.arg("--set").arg(s);
+    }
+    cmd.args(extra);
+    let st = cmd.status().map_err(|e| CliError::Failed(format!("cannot run swarm {kind}: {e}")))?;
+    if !st.success() {
+        return Err(CliError::Failed(format!("swarm {kind} -n {n} failed ({st})")));
+    }
+    let s = swarm_output::read_summary(&dir.join("summary.json")).map_err(|e| CliError::Failed(e.to_string()))?;
+    let _ = std::fs::remove_dir_all(&dir);
+    Ok(s)
+}
+
+/// Run `swarm bench`.
+pub fn run(args: &BenchArgs) -> Result<(), CliError> {
+    let cpu = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|t| t.lines().find(|l| l.starts_with("model name")).map(|l| l.split(':').nth(1).unwrap_or("").trim().to_string()))
+        .unwrap_or_else(|| "unknown CPU".into());
+    let cores = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
+    match &args.which {
+        BenchKind::Lockstep(f) => {
+            let ns = sizes(&f.sizes)?;
+            println!("machine: {cpu}, {cores} cores; command: swarm bench lockstep --sizes {}", f.sizes);
+            println!("| n | steps | swarm sim us/step | swarm run us/step | ratio run/sim | mean solve us (run) |");
+            println!("|---|---|---|---|---|---|");
+            for n in ns {
+                let s = one("sim", n, f, &[])?;
+                let r = one("run", n, f, &["--clock", "lockstep"])?;
+                println!(
+                    "| {n} | {} | {:.1} | {:.1} | {:.2} | {:.2} |",
+                    s.steps,
+                    s.wall_time_per_step_s * 1e6,
+                    r.wall_time_per_step_s * 1e6,
+                    r.wall_time_per_step_s / s.wall_time_per_step_s,
+                    r.solve_time_mean_s * 1e6
+                );
+            }
+        }
+        BenchKind::Realtime(f) => {
+            let ns = sizes(&f.sizes)?;
+            println!("machine: {cpu}, {cores} cores; command: swarm bench realtime --sizes {}", f.sizes);
+            println!("| n | steps | deadline misses | faults | mean solve us | p99 solve us |");
+            println!("|---|---|---|---|---|---|");
+            for n in ns {
+                let r = one("run", n, f, &["--clock", "realtime"])?;
+                println!(
+                    "| {n} | {} | {} | {} | {:.1} | {:.1} |",
+                    r.steps,
+                    r.deadline_misses,
+                    r.faults.len(),
+                    r.solve_time_mean_s * 1e6,
+                    r.solve_time_p99_s * 1e6
+                );
+            }
+        }
+    }
+    Ok(())
+}

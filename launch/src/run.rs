@@ -178,8 +178,11 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
     std::fs::write(&cfg_path, cfg.to_toml_string())
         .map_err(|e| CliError::Failed(format!("cannot write {}: {e}", cfg_path.display())))?;
     let observer_cfg = scratch.join("iceoryx2.toml");
-    std::fs::write(&observer_cfg, ns.iox2_config_toml())
-        .map_err(|e| CliError::Failed(format!("cannot write {}: {e}", observer_cfg.display())))?;
+    // Also as config/iceoryx2.toml: the iox2 CLI reads that path relative to its working directory.
+    let _ = std::fs::create_dir_all(scratch.join("config"));
+    for p in [observer_cfg.clone(), scratch.join("config").join("iceoryx2.toml")] {
+        std::fs::write(&p, ns.iox2_config_toml()).map_err(|e| CliError::Failed(format!("cannot write {}: {e}", p.display())))?;
+    }
     if !args.quiet {
         eprintln!("run {run_id}: iceoryx2 config for observers (iox2, Python bindings): {}", observer_cfg.display());
     }

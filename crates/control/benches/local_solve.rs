@@ -34,6 +34,35 @@ fn bench(c: &mut Criterion) {
         })
     });
     g.finish();
+    // Agents at an equilibrium of an aggregated swarm (the hard case for
+    // pruning: costs differ at second order, staying in place ties).
+    let eq: Vec<_> = (0..16)
+        .map(|s| common::equilibrium(s, 3, swarm_config::Policy::Full))
+        .collect();
+    let evals: u64 = eq
+        .iter()
+        .map(|p| solve_fast_with_stats(p).1.evaluations)
+        .sum();
+    eprintln!(
+        "fast solver at equilibrium: {:.1} stage evaluations per solve",
+        evals as f64 / 16.0
+    );
+    let mut g = c.benchmark_group("dsmpc_local_solve_equilibrium_full_N3");
+    g.bench_function("fast", |b| {
+        let mut k = 0;
+        b.iter(|| {
+            k = (k + 1) % eq.len();
+            black_box(solve_fast(black_box(&eq[k])))
+        })
+    });
+    g.bench_function("exhaustive", |b| {
+        let mut k = 0;
+        b.iter(|| {
+            k = (k + 1) % eq.len();
+            black_box(solve_exhaustive(black_box(&eq[k])))
+        })
+    });
+    g.finish();
     let dclf: Vec<_> = problems
         .iter()
         .map(|p| {

@@ -91,8 +91,8 @@ impl FarFieldSummary {
             let e = d - dbar;
             let n = [r[0] / d, r[1] / d, r[2] / d];
             f.value += 0.5 * e * e;
-            for a in 0..3 {
-                f.gradient[a] += e * n[a];
+            for (g, na) in f.gradient.iter_mut().zip(n) {
+                *g += e * na;
             }
             // H = (dbar/d) n n' + (1 - dbar/d) I
             let a1 = dbar / d;

@@ -1,12 +1,36 @@
 //! The fast solver returns exactly the enumerator's optimum: same sequence,
 //! same cost bit for bit, same predicted states, same status; for every
-//! policy and N = 1..4, on at least 1000 random problems each.
+//! policy and N = 1..4, on at least 1000 random problems each, on problems
+//! at an aggregated swarm's equilibrium (where costs differ only at second
+//! order and the sequences that stay in place tie exactly), and on local
+//! problems recorded from a simulated aggregated 20-agent swarm.
 
 mod common;
 use common as random_problems;
 
 use swarm_config::Policy;
-use swarm_control::{solve_exhaustive, solve_fast, SolveStatus};
+use swarm_control::{solve_exhaustive, solve_fast, LocalProblem, Plan, SolveStatus};
+
+/// Both solvers on one problem; they must agree exactly.
+fn same_plan(pb: &LocalProblem, what: &str) -> Plan {
+    let a = solve_exhaustive(pb);
+    let b = solve_fast(pb);
+    assert_eq!(a.modes, b.modes, "{what}: sequences differ");
+    assert_eq!(
+        a.cost.to_bits(),
+        b.cost.to_bits(),
+        "{what}: cost {} vs {}",
+        a.cost,
+        b.cost
+    );
+    assert_eq!(a.status, b.status, "{what}");
+    assert_eq!(a.predicted.len(), b.predicted.len(), "{what}");
+    for (x, y) in a.predicted.iter().zip(&b.predicted) {
+        assert_eq!(x.map(f64::to_bits), y.map(f64::to_bits), "{what}");
+    }
+    assert_eq!(a.min_distance.to_bits(), b.min_distance.to_bits(), "{what}");
+    a
+}
 
 fn check(policy: Policy, horizon: usize, count: u64) -> (u64, u64) {
     let mut infeasible = 0;
@@ -17,23 +41,7 @@ fn check(policy: Policy, horizon: usize, count: u64) -> (u64, u64) {
             horizon,
             policy,
         );
-        let a = solve_exhaustive(&pb);
-        let b = solve_fast(&pb);
-        assert_eq!(
-            a.modes, b.modes,
-            "seed {seed} policy {policy} N {horizon}: sequences differ"
-        );
-        assert_eq!(
-            a.cost.to_bits(),
-            b.cost.to_bits(),
-            "seed {seed}: cost {} vs {}",
-            a.cost,
-            b.cost
-        );
-        assert_eq!(a.status, b.status);
-        for (x, y) in a.predicted.iter().zip(&b.predicted) {
-            assert_eq!(x.map(f64::to_bits), y.map(f64::to_bits));
-        }
+        let a = same_plan(&pb, &format!("seed {seed} policy {policy} N {horizon}"));
         if a.status == SolveStatus::InfeasibleFallback {
             infeasible += 1;
         }
@@ -66,5 +74,78 @@ fn fast_equals_exhaustive_all_policies_n4() {
     for policy in Policy::ALL.iter().copied() {
         let (_, moved) = check(policy, 4, 1000);
         assert!(moved > 500);
+    }
+}
+
+/// Equilibrium problems: returns (plans that never move, plans that move).
+fn check_equilibrium(policy: Policy, horizon: usize, count: u64) -> (u64, u64) {
+    let (mut stays, mut moves) = (0, 0);
+    for seed in 0..count {
+        let pb = random_problems::equilibrium(
+            seed * 131 + horizon as u64 * 17 + policy as u64,
+            horizon,
+            policy,
+        );
+        let a = same_plan(
+            &pb,
+            &format!("equilibrium seed {seed} policy {policy} N {horizon}"),
+        );
+        if a.modes.iter().all(|m| m.keeps_position()) {
+            stays += 1;
+        } else {
+            moves += 1;
+        }
+    }
+    (stays, moves)
+}
+
+#[test]
+fn fast_equals_exhaustive_at_equilibrium_n1_to_n3() {
+    for policy in Policy::ALL.iter().copied() {
+        for horizon in 1..=3 {
+            let (stays, moves) = check_equilibrium(policy, horizon, 400);
+            // Both the tied stay-in-place optimum and moves must occur.
+            assert!(
+                stays > 80 && moves > 80,
+                "{policy} N={horizon}: {stays} stay, {moves} move"
+            );
+        }
+    }
+}
+
+#[test]
+fn fast_equals_exhaustive_at_equilibrium_n4() {
+    for policy in Policy::ALL.iter().copied() {
+        let (stays, moves) = check_equilibrium(policy, 4, 150);
+        assert!(
+            stays > 15 && moves > 15,
+            "{policy}: {stays} stay, {moves} move"
+        );
+    }
+}
+
+/// Local problems recorded from the 20-agent swarm of `solve_profile`
+/// (`SOLVE_PROFILE_DUMP=... cargo run --release -p swarm-sim --example
+/// solve_profile -- 20 80`, a subset), re-solved as recorded and under
+/// every policy and horizon 1..3.
+#[test]
+fn fast_equals_exhaustive_on_recorded_swarm_problems() {
+    let text = include_str!("data/aggregated_swarm_20.json");
+    let problems: Vec<LocalProblem> = serde_json::from_str(text).unwrap();
+    assert!(problems.len() >= 30);
+    for (k, pb) in problems.iter().enumerate() {
+        pb.validate().unwrap();
+        same_plan(pb, &format!("recorded problem {k}"));
+        for policy in Policy::ALL.iter().copied() {
+            for horizon in 1..=3 {
+                let mut q = pb.clone();
+                q.policy = policy;
+                q.horizon = horizon;
+                for nb in &mut q.neighbours {
+                    nb.positions.truncate(horizon);
+                }
+                same_plan(&q, &format!("recorded problem {k} {policy} N {horizon}"));
+            }
+        }
     }
 }

@@ -200,8 +200,13 @@ pub fn run(args: &AgentArgs) -> Result<(), AgentError> {
     tracing::info!("joined run {}", args.run_id);
     let coordinator_alive = || args.coordinator_pid.is_none_or(process_alive);
     let mut last_step: Option<u64> = None;
+    let mut newer: Option<swarm_ipc::StateSample> = None;
     loop {
-        let sample = match ports.wait_state(Duration::from_millis(200)) {
+        let next = match newer.take() {
+            Some(s) => Ok(Some(s)),
+            None => ports.wait_state(Duration::from_millis(200)),
+        };
+        let sample = match next {
             Ok(Some(s)) => s,
             Ok(None) => {
                 if !coordinator_alive() {
@@ -221,6 +226,10 @@ pub fn run(args: &AgentArgs) -> Result<(), AgentError> {
         if last_step.is_some_and(|s| sample.step <= s) {
             continue;
         }
+        if let Err(why) = swarm_ipc::validate::check_state(&sample, n, ctl.horizon) {
+            tracing::warn!(step = sample.step, "state broadcast rejected: {why}");
+            continue;
+        }
         let view = decode_state(&sample, ctl.horizon);
         drop(sample);
         if view.states.len() != n {
@@ -233,7 +242,7 @@ pub fn run(args: &AgentArgs) -> Result<(), AgentError> {
         last_step = Some(view.step);
         let step_span = tracing::debug_span!("step", agent = me, step = view.step);
         let _s = step_span.enter();
-        step(&mut ports, &ctl, &cfg, args, &view, &coordinator_alive)?;
+        newer = step(&mut ports, &ctl, &cfg, args, &view, &coordinator_alive)?;
     }
 }
 
@@ -244,7 +253,7 @@ fn step(
     args: &AgentArgs,
     d: &Decoded,
     coordinator_alive: &dyn Fn() -> bool,
-) -> Result<(), AgentError> {
+) -> Result<Option<swarm_ipc::StateSample>, AgentError> {
     let me = args.agent;
     let ranks = ctl.ranks(&d.states);
     let view = StepView {
@@ -278,7 +287,22 @@ fn step(
         let mut still = Vec::new();
         for &j in &missing {
             match ports.latest_plan(j) {
-                Ok(Some(p)) if p.step == d.step && p.agent as usize == j => plans[j] = Some(p),
+                Ok(Some(p)) if p.step == d.step => {
+                    match swarm_ipc::validate::check_plan(
+                        &p,
+                        j,
+                        d.step,
+                        ctl.horizon,
+                        &d.states[j],
+                        &ctl.model,
+                    ) {
+                        Ok(_) => plans[j] = Some(p),
+                        Err(why) => {
+                            tracing::warn!(from = j, step = d.step, "plan rejected: {why}");
+                            still.push(j);
+                        }
+                    }
+                }
                 Ok(_) => still.push(j),
                 Err(e) => return Err(AgentError::Failed(format!("agent {me}: {e}"))),
             }
@@ -304,7 +328,7 @@ fn step(
                     newer = s.step,
                     "a newer step started before the plans arrived; skipping"
                 );
-                return Ok(());
+                return Ok(Some(s));
             }
         }
     }
@@ -360,7 +384,7 @@ fn step(
         solve_us = dt * 1e6,
         "published"
     );
-    Ok(())
+    Ok(None)
 }
 
 /// Entry point of the `swarm-agent` binary.

@@ -23,6 +23,8 @@ use std::io::Write;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 use swarm_config::{Clock, Config, Strategy};
+use swarm_control::{Controller, StepView};
+use swarm_ipc::validate::check_plan;
 use swarm_ipc::{
     AgentStateMsg, Command, CoordinatorPorts, PlanMsg, RunNamespace, AGENT_ACTIVE, AGENT_FAILED,
     MAX_HORIZON,
@@ -88,36 +90,10 @@ fn failed(e: impl std::fmt::Display) -> CoordinatorError {
     CoordinatorError::Failed(e.to_string())
 }
 
-/// Check a received plan before it is used; `Err` names what is wrong.
-pub fn validate_plan(p: &PlanMsg, step: u64, n: usize, horizon: usize) -> Result<(), String> {
-    if p.agent as usize >= n {
-        return Err(format!("agent id {} out of range", p.agent));
-    }
-    if p.step != step {
-        return Err(format!("plan for step {} during step {step}", p.step));
-    }
-    if p.horizon as usize != horizon {
-        return Err(format!("horizon {} (expected {horizon})", p.horizon));
-    }
-    if p.modes[..horizon].iter().any(|&m| Mode::new(m).is_none())
-        || p.modes[horizon..].iter().any(|&m| m != 0)
-    {
-        return Err(format!(
-            "mode indices {:?} outside 1..=13",
-            &p.modes[..horizon]
-        ));
-    }
-    if !p
-        .state
-        .iter()
-        .chain(p.predicted[..horizon].iter().flatten())
-        .all(|v| v.is_finite())
-        || !p.solve_time_s.is_finite()
-    {
-        return Err("non-finite state or solve time".into());
-    }
-    Ok(())
-}
+/// First liveness check of a step (normal steps finish well before this).
+const LIVENESS_FIRST: Duration = Duration::from_millis(30);
+/// Liveness checks while a step waits.
+const LIVENESS_PERIOD: Duration = Duration::from_millis(100);
 
 fn state_msgs(states: &[State], previous: &[Vec<Mode>], failed: &[bool]) -> Vec<AgentStateMsg> {
     states
@@ -181,6 +157,8 @@ pub fn run(args: &CoordinatorArgs) -> Result<Summary, CoordinatorError> {
     let period = Duration::from_secs_f64(cfg.dt);
     let t0 = Instant::now();
     let mut buf = Vec::new();
+    let ctl = Controller::new(&cfg);
+    let model = swarm_control_model(&cfg);
     let result = (|| -> Result<(), CoordinatorError> {
         for k in 0..cfg.steps() {
             let span = tracing::debug_span!("step", step = k);
@@ -199,32 +177,44 @@ pub fn run(args: &CoordinatorArgs) -> Result<Summary, CoordinatorError> {
                 Clock::Realtime => t0 + period * (k as u32 + 1),
             };
             let mut plans: Vec<Option<PlanMsg>> = vec![None; n];
+            let mut modes_of: Vec<Vec<Mode>> = vec![Vec::new(); n];
             let mut pending = is_failed.iter().filter(|f| !**f).count();
+            let mut next_liveness = Instant::now() + LIVENESS_FIRST;
+            let mut death = false;
             while pending > 0 {
                 buf.clear();
                 ports.drain_plans(&mut buf).map_err(failed)?;
                 for p in buf.drain(..) {
-                    if p.step < k {
+                    if p.step < k && (p.agent as usize) < n {
                         continue; // a late plan of an earlier step (realtime)
                     }
-                    match validate_plan(&p, k, n, horizon) {
-                        Ok(()) => {
-                            let i = p.agent as usize;
+                    let i = (p.agent as usize).min(n - 1);
+                    match check_plan(&p, p.agent as usize, k, horizon, &states[i], &model) {
+                        Ok(modes) => {
                             if plans[i].is_none() {
                                 if is_failed[i] {
-                                    // A slow agent, not a dead one: it plans again, so it rejoins.
+                                    // A slow or restarted agent, not a dead one: it plans again, so it rejoins.
                                     is_failed[i] = false;
                                     misses[i] = 0;
-                                    tracing::warn!(agent = i, step = k, "agent recovered: planning again");
-                                    rec.add_fault(Fault { agent: i, step: k, cause: "recovered: planning again".into() });
+                                    tracing::warn!(
+                                        agent = i,
+                                        step = k,
+                                        "agent rejoined: planning again"
+                                    );
+                                    rec.add_fault(Fault {
+                                        agent: i,
+                                        step: k,
+                                        cause: "rejoined: planning again".into(),
+                                    });
                                 } else {
                                     pending -= 1;
                                 }
                                 plans[i] = Some(p);
+                                modes_of[i] = modes;
                             }
                         }
                         Err(why) => {
-                            tracing::warn!(agent = p.agent, "plan rejected: {why}");
+                            tracing::warn!(agent = p.agent, step = k, "plan rejected: {why}");
                             rec.add_rejected(&format!("agent{}", p.agent));
                         }
                     }
@@ -236,10 +226,53 @@ pub fn run(args: &CoordinatorArgs) -> Result<Summary, CoordinatorError> {
                 if now >= deadline {
                     break;
                 }
-                match ports.wait_woken(deadline - now) {
+                if now >= next_liveness {
+                    next_liveness = now + LIVENESS_PERIOD;
+                    for d in ns.dead_agents() {
+                        if d < n && !is_failed[d] && plans[d].is_none() {
+                            is_failed[d] = true;
+                            pending -= 1;
+                            death = true;
+                            tracing::error!(agent = d, step = k, "agent failed: its process died");
+                            rec.add_fault(Fault {
+                                agent: d,
+                                step: k,
+                                cause: "process died".into(),
+                            });
+                        }
+                    }
+                    if death {
+                        // Agents blocked on the dead one cannot finish this step: move on.
+                        ns.cleanup();
+                        break;
+                    }
+                }
+                let until = deadline.min(next_liveness);
+                match ports.wait_woken(until.saturating_duration_since(Instant::now())) {
                     Ok(_) => {}
                     Err(e) if e.is_termination() => return Err(CoordinatorError::Terminated),
                     Err(e) => return Err(failed(e)),
+                }
+            }
+            // Who is still missing, and which of them are the cause (not blocked on someone else).
+            let missing: Vec<usize> = (0..n)
+                .filter(|&i| !is_failed[i] && plans[i].is_none())
+                .collect();
+            let mut root_cause = vec![false; n];
+            if clock == Clock::Lockstep && !death && !missing.is_empty() {
+                let ranks = ctl.ranks(&states);
+                let view = StepView {
+                    step: k,
+                    states: &states,
+                    ranks: &ranks,
+                    failed: &is_failed,
+                    previous: &previous,
+                };
+                for &i in &missing {
+                    root_cause[i] = ctl
+                        .dependencies(&view, i)
+                        .iter()
+                        .all(|&j| plans[j].is_some());
                 }
             }
             let mut applied = vec![Mode::HOLD; n];
@@ -252,16 +285,12 @@ pub fn run(args: &CoordinatorArgs) -> Result<Summary, CoordinatorError> {
                 }
                 match &plans[i] {
                     Some(p) => {
-                        let modes: Vec<Mode> = p.modes[..horizon]
-                            .iter()
-                            .filter_map(|&m| Mode::new(m))
-                            .collect();
-                        applied[i] = modes[0];
+                        applied[i] = modes_of[i][0];
                         times[i] = p.solve_time_s;
                         if p.status != 0 {
                             rec.add_infeasible(1);
                         }
-                        previous[i] = modes;
+                        previous[i] = std::mem::take(&mut modes_of[i]);
                         misses[i] = 0;
                     }
                     None => {
@@ -273,12 +302,11 @@ pub fn run(args: &CoordinatorArgs) -> Result<Summary, CoordinatorError> {
                             shifted.push(Mode::HOLD);
                         }
                         previous[i] = shifted;
-                        let limit = if clock == Clock::Lockstep {
-                            1
-                        } else {
-                            args.max_misses
+                        let fail = match clock {
+                            Clock::Lockstep => root_cause[i],
+                            Clock::Realtime => misses[i] >= args.max_misses,
                         };
-                        if misses[i] >= limit {
+                        if fail {
                             is_failed[i] = true;
                             previous[i] = Vec::new();
                             applied[i] = Mode::HOLD;
@@ -296,6 +324,8 @@ pub fn run(args: &CoordinatorArgs) -> Result<Summary, CoordinatorError> {
                                 step: k,
                                 cause,
                             });
+                        } else if clock == Clock::Lockstep {
+                            tracing::warn!(agent = i, step = k, "no plan (blocked on a failed member): previous plan's next mode applied");
                         }
                     }
                 }
@@ -304,7 +334,7 @@ pub fn run(args: &CoordinatorArgs) -> Result<Summary, CoordinatorError> {
                 rec.add_deadline_misses(missed);
             }
             for (i, x) in states.iter_mut().enumerate() {
-                *x = step(x, applied[i], &swarm_control_model(&cfg));
+                *x = step(x, applied[i], &model);
             }
             rec.record_step(k, &applied, &times, None, &states)
                 .map_err(failed)?;

@@ -45,24 +45,48 @@ pub struct BenchFlags {
 
 fn sizes(s: &str) -> Result<Vec<usize>, CliError> {
     s.split(',')
-        .map(|x| x.trim().parse::<usize>().map_err(|_| CliError::Invalid(format!("invalid --sizes entry {x:?}: expected a whole number"))))
+        .map(|x| {
+            x.trim().parse::<usize>().map_err(|_| {
+                CliError::Invalid(format!(
+                    "invalid --sizes entry {x:?}: expected a whole number"
+                ))
+            })
+        })
         .collect()
 }
 
 fn swarm_exe() -> Result<PathBuf, CliError> {
-    std::env::current_exe().map_err(|e| CliError::Failed(format!("cannot find the swarm executable: {e}")))
+    std::env::current_exe()
+        .map_err(|e| CliError::Failed(format!("cannot find the swarm executable: {e}")))
 }
 
-fn one(kind: &str, n: usize, flags: &BenchFlags, extra: &[&str]) -> Result<swarm_output::Summary, CliError> {
+fn one(
+    kind: &str,
+    n: usize,
+    flags: &BenchFlags,
+    extra: &[&str],
+) -> Result<swarm_output::Summary, CliError> {
     let mut cfg = flags.run.resolve()?;
     cfg.agents = n;
     cfg.validate()?;
     let dir = flags.out.join(format!("{kind}-n{n}"));
     let _ = std::fs::remove_dir_all(&dir);
     let mut cmd = Command::new(swarm_exe()?);
-    cmd.arg(kind).arg("--no-plots").arg("--quiet").arg("--out").arg(&dir);
-    cmd.arg("-n").arg(n.to_string()).arg("--seed").arg(cfg.seed.to_string()).arg("--duration").arg(cfg.duration_s.to_string());
-    cmd.arg("--strategy").arg(cfg.strategy.as_str()).arg("--policy").arg(cfg.policy.as_str());
+    cmd.arg(kind)
+        .arg("--no-plots")
+        .arg("--quiet")
+        .arg("--out")
+        .arg(&dir);
+    cmd.arg("-n")
+        .arg(n.to_string())
+        .arg("--seed")
+        .arg(cfg.seed.to_string())
+        .arg("--duration")
+        .arg(cfg.duration_s.to_string());
+    cmd.arg("--strategy")
+        .arg(cfg.strategy.as_str())
+        .arg("--policy")
+        .arg(cfg.policy.as_str());
     if let Some(c) = &flags.run.config {
         cmd.arg("--config").arg(c);
     }
@@ -70,11 +94,16 @@ fn one(kind: &str, n: usize, flags: &BenchFlags, extra: &[&str]) -> Result<swarm
         cmd.arg("--set").arg(s);
     }
     cmd.args(extra);
-    let st = cmd.status().map_err(|e| CliError::Failed(format!("cannot run swarm {kind}: {e}")))?;
+    let st = cmd
+        .status()
+        .map_err(|e| CliError::Failed(format!("cannot run swarm {kind}: {e}")))?;
     if !st.success() {
-        return Err(CliError::Failed(format!("swarm {kind} -n {n} failed ({st})")));
+        return Err(CliError::Failed(format!(
+            "swarm {kind} -n {n} failed ({st})"
+        )));
     }
-    let s = swarm_output::read_summary(&dir.join("summary.json")).map_err(|e| CliError::Failed(e.to_string()))?;
+    let s = swarm_output::read_summary(&dir.join("summary.json"))
+        .map_err(|e| CliError::Failed(e.to_string()))?;
     let _ = std::fs::remove_dir_all(&dir);
     Ok(s)
 }
@@ -83,13 +112,22 @@ fn one(kind: &str, n: usize, flags: &BenchFlags, extra: &[&str]) -> Result<swarm
 pub fn run(args: &BenchArgs) -> Result<(), CliError> {
     let cpu = std::fs::read_to_string("/proc/cpuinfo")
         .ok()
-        .and_then(|t| t.lines().find(|l| l.starts_with("model name")).map(|l| l.split(':').nth(1).unwrap_or("").trim().to_string()))
+        .and_then(|t| {
+            t.lines()
+                .find(|l| l.starts_with("model name"))
+                .map(|l| l.split(':').nth(1).unwrap_or("").trim().to_string())
+        })
         .unwrap_or_else(|| "unknown CPU".into());
-    let cores = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
+    let cores = std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1);
     match &args.which {
         BenchKind::Lockstep(f) => {
             let ns = sizes(&f.sizes)?;
-            println!("machine: {cpu}, {cores} cores; command: swarm bench lockstep --sizes {}", f.sizes);
+            println!(
+                "machine: {cpu}, {cores} cores; command: swarm bench lockstep --sizes {}",
+                f.sizes
+            );
             println!("| n | steps | swarm sim us/step | swarm run us/step | ratio run/sim | mean solve us (run) |");
             println!("|---|---|---|---|---|---|");
             for n in ns {
@@ -107,7 +145,10 @@ pub fn run(args: &BenchArgs) -> Result<(), CliError> {
         }
         BenchKind::Realtime(f) => {
             let ns = sizes(&f.sizes)?;
-            println!("machine: {cpu}, {cores} cores; command: swarm bench realtime --sizes {}", f.sizes);
+            println!(
+                "machine: {cpu}, {cores} cores; command: swarm bench realtime --sizes {}",
+                f.sizes
+            );
             println!("| n | steps | deadline misses | faults | mean solve us | p99 solve us |");
             println!("|---|---|---|---|---|---|");
             for n in ns {

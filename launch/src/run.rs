@@ -52,6 +52,9 @@ pub struct RunArgs {
     /// Lockstep: seconds without a plan before an agent is declared failed.
     #[arg(long, default_value_t = 5.0)]
     pub agent_timeout_s: f64,
+    /// Respawn an agent process that dies; it rejoins from the current true state.
+    #[arg(long)]
+    pub restart_failed: bool,
     /// Do not draw the run's figures.
     #[arg(long)]
     pub no_plots: bool,
@@ -97,6 +100,19 @@ fn stop_all(children: &mut [(String, Child)], grace: Duration) {
             let _ = c.kill();
         }
         let _ = c.wait();
+    }
+}
+
+/// Children die with the launcher: if it is SIGKILLed, the kernel sends them
+/// SIGTERM, so no orphan outlives a run.
+fn die_with_parent(cmd: &mut Command) {
+    use std::os::unix::process::CommandExt;
+    // SAFETY: prctl is async-signal-safe and touches only the child's own state.
+    unsafe {
+        cmd.pre_exec(|| {
+            libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM);
+            Ok(())
+        });
     }
 }
 
@@ -180,11 +196,18 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
     let observer_cfg = scratch.join("iceoryx2.toml");
     // Also as config/iceoryx2.toml: the iox2 CLI reads that path relative to its working directory.
     let _ = std::fs::create_dir_all(scratch.join("config"));
-    for p in [observer_cfg.clone(), scratch.join("config").join("iceoryx2.toml")] {
-        std::fs::write(&p, ns.iox2_config_toml()).map_err(|e| CliError::Failed(format!("cannot write {}: {e}", p.display())))?;
+    for p in [
+        observer_cfg.clone(),
+        scratch.join("config").join("iceoryx2.toml"),
+    ] {
+        std::fs::write(&p, ns.iox2_config_toml())
+            .map_err(|e| CliError::Failed(format!("cannot write {}: {e}", p.display())))?;
     }
     if !args.quiet {
-        eprintln!("run {run_id}: iceoryx2 config for observers (iox2, Python bindings): {}", observer_cfg.display());
+        eprintln!(
+            "run {run_id}: iceoryx2 config for observers (iox2, Python bindings): {}",
+            observer_cfg.display()
+        );
     }
     let _ = swarm_ipc::raise_fd_limit();
     let stop = Arc::new(AtomicBool::new(false));
@@ -218,7 +241,9 @@ fn supervise(
     let bins = bin_dir();
     let coord_bin = bins.join("swarm-coordinator");
     let agent_bin = bins.join("swarm-agent");
-    let mut coord = Command::new(&coord_bin)
+    let mut coord_cmd = Command::new(&coord_bin);
+    die_with_parent(&mut coord_cmd);
+    let mut coord = coord_cmd
         .arg("--run-id")
         .arg(run_id)
         .arg("--config")
@@ -297,23 +322,36 @@ fn supervise(
         }
         c
     };
+    let spawn_agent = |i: usize, attempt: u32| -> Result<Child, CliError> {
+        let mut c = agent_cmd(i);
+        die_with_parent(&mut c);
+        let name = if attempt == 0 {
+            format!("agent-{i}")
+        } else {
+            format!("agent-{i}-restart{attempt}")
+        };
+        c.stdout(Stdio::null())
+            .stderr(log_sink(&args.log_dir, &name)?)
+            .spawn()
+            .map_err(|e| CliError::Failed(format!("cannot start {}: {e}", agent_bin.display())))
+    };
+    let mut agent_of: Vec<Option<usize>> = vec![None];
     for i in 0..cfg.agents {
         if args.manual_agent == Some(i) {
             continue;
         }
-        let child = agent_cmd(i)
-            .stdout(Stdio::null())
-            .stderr(log_sink(&args.log_dir, &format!("agent-{i}"))?)
-            .spawn()
-            .map_err(|e| CliError::Failed(format!("cannot start {}: {e}", agent_bin.display())));
-        match child {
-            Ok(c) => children.push((format!("agent {i}"), c)),
+        match spawn_agent(i, 0) {
+            Ok(c) => {
+                children.push((format!("agent {i}"), c));
+                agent_of.push(Some(i));
+            }
             Err(e) => {
                 stop_all(&mut children, Duration::from_secs(1));
                 return Err(e);
             }
         }
     }
+    let mut restarts = vec![0u32; cfg.agents];
     if let Some(i) = args.manual_agent {
         let c = agent_cmd(i);
         let mut line = c.get_program().to_string_lossy().into_owned();
@@ -354,6 +392,7 @@ fn supervise(
             stop_all(&mut children, Duration::from_millis(200));
             break;
         }
+        let mut respawn = Vec::new();
         for (k, (name, c)) in children.iter_mut().enumerate().skip(1) {
             if reported[k] {
                 continue;
@@ -361,8 +400,26 @@ fn supervise(
             if let Some(st) = c.try_wait().ok().flatten() {
                 reported[k] = true;
                 if !st.success() {
-                    eprintln!("warning: {name} died ({}); the coordinator will fly its UAV as a held obstacle", describe(st));
+                    if args.restart_failed {
+                        eprintln!("warning: {name} died ({}); restarting it", describe(st));
+                        if let Some(i) = agent_of[k] {
+                            respawn.push(i);
+                        }
+                    } else {
+                        eprintln!("warning: {name} died ({}); the coordinator flies its UAV as a held obstacle", describe(st));
+                    }
                 }
+            }
+        }
+        for i in respawn {
+            restarts[i] += 1;
+            match spawn_agent(i, restarts[i]) {
+                Ok(c) => {
+                    children.push((format!("agent {i} (restart {})", restarts[i]), c));
+                    agent_of.push(Some(i));
+                    reported.push(false);
+                }
+                Err(e) => eprintln!("warning: could not restart agent {i}: {e}"),
             }
         }
         std::thread::sleep(Duration::from_millis(10));

@@ -123,6 +123,7 @@ pub mod services;
 pub mod signal;
 pub mod testing;
 pub mod transport;
+pub mod validate;
 
 pub use agent::{AgentPorts, StateSample};
 pub use common::Wake;

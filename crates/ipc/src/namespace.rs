@@ -331,6 +331,31 @@ impl RunNamespace {
         pids
     }
 
+    /// Indices of the agents whose node in this namespace is dead (their
+    /// process was killed or exited without cleaning up): how a coordinator
+    /// notices a dead agent at once instead of waiting for a timeout.
+    pub fn dead_agents(&self) -> Vec<usize> {
+        let mut out = Vec::new();
+        let _ = Node::<ipc::Service>::list(&self.config, |state| {
+            if let NodeState::Dead(view) = state {
+                if let Some(d) = view.details() {
+                    if let Some(i) = d
+                        .name()
+                        .as_str()
+                        .strip_prefix("swarm-agent-")
+                        .and_then(|s| s.parse::<usize>().ok())
+                    {
+                        out.push(i);
+                    }
+                }
+            }
+            CallbackProgression::Continue
+        });
+        out.sort_unstable();
+        out.dedup();
+        out
+    }
+
     /// After a run: cleans dead nodes, then removes the namespace's root
     /// directory and its `/dev/shm/<prefix>*` segments. Refuses (removing
     /// nothing) while any node of the namespace is alive — drop every port

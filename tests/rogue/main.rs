@@ -1,0 +1,133 @@
+//! `swarm-rogue`: a fault-injection tool for the reliability tests. It joins
+//! a live run's iceoryx2 namespace and tries to publish on every service of
+//! the message contract: a second publisher on `swarm/state` and on every
+//! `swarm/plan/{i}` (the services allow exactly one, so these must be
+//! refused), and notifiers on every event service, which it uses to send
+//! spurious and out-of-range wake-ups (which must change nothing). It prints
+//! one JSON line: what was refused and what was accepted.
+//!
+//! `swarm-rogue --run-id ID --agents N [--ipc-base DIR] [--seconds S]`
+
+use iceoryx2::prelude::*;
+use std::time::{Duration, Instant};
+use swarm_ipc::{PlanMsg, RunNamespace, SwarmStateMsg};
+
+fn arg(name: &str) -> Option<String> {
+    let a: Vec<String> = std::env::args().collect();
+    a.iter()
+        .position(|x| x == name)
+        .and_then(|k| a.get(k + 1).cloned())
+}
+
+fn main() -> std::process::ExitCode {
+    let Some(run_id) = arg("--run-id") else {
+        eprintln!("usage: swarm-rogue --run-id ID --agents N [--ipc-base DIR] [--seconds S]");
+        return std::process::ExitCode::from(2);
+    };
+    let n: usize = arg("--agents").and_then(|s| s.parse().ok()).unwrap_or(2);
+    let secs: f64 = arg("--seconds").and_then(|s| s.parse().ok()).unwrap_or(1.0);
+    let base =
+        arg("--ipc-base").unwrap_or_else(|| swarm_ipc::namespace::FAST_ROOT_BASE.to_string());
+    let ns = match RunNamespace::with_base(&run_id, &base) {
+        Ok(ns) => ns,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return std::process::ExitCode::from(2);
+        }
+    };
+    let node = match NodeBuilder::new()
+        .config(ns.config())
+        .create::<ipc::Service>()
+    {
+        Ok(n) => n,
+        Err(e) => {
+            eprintln!("error: cannot create a node: {e:?}");
+            return std::process::ExitCode::from(1);
+        }
+    };
+    let mut refused = Vec::new();
+    let mut accepted = Vec::new();
+    let mut sent = 0u64;
+    // A second publisher on the state broadcast.
+    match ServiceName::new("swarm/state").ok().map(|s| {
+        node.service_builder(&s)
+            .publish_subscribe::<SwarmStateMsg>()
+            .open()
+    }) {
+        Some(Ok(svc)) => match svc.publisher_builder().create() {
+            Ok(p) => {
+                if let Ok(sample) = p.loan_uninit() {
+                    let _ = sample.write_payload(SwarmStateMsg::ZERO).send();
+                    sent += 1;
+                }
+                accepted.push("publisher swarm/state".to_string());
+            }
+            Err(e) => refused.push(format!("publisher swarm/state: {e:?}")),
+        },
+        Some(Err(e)) => refused.push(format!("open swarm/state: {e:?}")),
+        None => {}
+    }
+    // Second publishers on every plan service.
+    for i in 0..n {
+        let name = format!("swarm/plan/{i}");
+        match ServiceName::new(&name).ok().map(|s| {
+            node.service_builder(&s)
+                .publish_subscribe::<PlanMsg>()
+                .open()
+        }) {
+            Some(Ok(svc)) => match svc.publisher_builder().create() {
+                Ok(p) => {
+                    let mut bogus = PlanMsg::hello(i as u32);
+                    bogus.step = 1;
+                    bogus.modes = [99; 8];
+                    if let Ok(sample) = p.loan_uninit() {
+                        let _ = sample.write_payload(bogus).send();
+                        sent += 1;
+                    }
+                    accepted.push(format!("publisher {name}"));
+                }
+                Err(e) => refused.push(format!("publisher {name}: {e:?}")),
+            },
+            Some(Err(e)) => refused.push(format!("open {name}: {e:?}")),
+            None => {}
+        }
+    }
+    // Notifiers on every event service: spurious and out-of-range wake-ups.
+    let mut notifiers = Vec::new();
+    let mut events: Vec<String> = (0..n).map(|i| format!("swarm/wake/{i}")).collect();
+    events.push("swarm/wake/coordinator".into());
+    for name in &events {
+        match ServiceName::new(name)
+            .ok()
+            .map(|s| node.service_builder(&s).event().open())
+        {
+            Some(Ok(svc)) => match svc.notifier_builder().create() {
+                Ok(nf) => {
+                    accepted.push(format!("notifier {name}"));
+                    notifiers.push(nf);
+                }
+                Err(e) => refused.push(format!("notifier {name}: {e:?}")),
+            },
+            Some(Err(e)) => refused.push(format!("open {name}: {e:?}")),
+            None => {}
+        }
+    }
+    let until = Instant::now() + Duration::from_secs_f64(secs);
+    let mut wakes = 0u64;
+    while Instant::now() < until {
+        for (k, nf) in notifiers.iter().enumerate() {
+            let id = [k, 256, 300, 513][(wakes as usize) % 4];
+            if nf.notify_with_custom_event_id(EventId::new(id)).is_ok() {
+                wakes += 1;
+            }
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    println!(
+        "{{\"refused\": {}, \"accepted\": {}, \"samples_sent\": {sent}, \"wakeups_sent\": {wakes}, \"refused_detail\": {:?}}}",
+        refused.len(),
+        accepted.len(),
+        refused
+    );
+    std::process::ExitCode::SUCCESS
+}

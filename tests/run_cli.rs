@@ -1,0 +1,424 @@
+//! `swarm run` end to end: real coordinator and agent processes over
+//! iceoryx2, each test in its own namespace (unique run id) and directory.
+
+mod common;
+use common::*;
+use std::io::{BufRead, BufReader};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+fn run_id(tag: &str) -> String {
+    format!(
+        "t{}-{tag}-{}",
+        std::process::id(),
+        Instant::now().elapsed().as_nanos() % 1_000_000
+    )
+}
+
+/// `swarm run` and `swarm sim` with the same flags; returns (run dir, sim dir).
+fn run_and_sim(tag: &str, flags: &[&str]) -> (std::path::PathBuf, std::path::PathBuf) {
+    let base = scratch(tag);
+    let (r, s) = (base.join("run"), base.join("sim"));
+    let (rs, ss) = (
+        r.to_string_lossy().into_owned(),
+        s.to_string_lossy().into_owned(),
+    );
+    let id = run_id(tag);
+    let mut a = vec![
+        "run",
+        "--run-id",
+        &id,
+        "--out",
+        &rs,
+        "--no-plots",
+        "--quiet",
+    ];
+    a.extend_from_slice(flags);
+    swarm_ok(&a);
+    let mut b = vec!["sim", "--out", &ss, "--no-plots", "--quiet"];
+    b.extend_from_slice(flags);
+    swarm_ok(&b);
+    (r, s)
+}
+
+fn assert_identical(r: &std::path::Path, s: &std::path::Path) {
+    let fr = std::fs::read(r.join("final_state.csv")).expect("run final_state.csv");
+    let fs = std::fs::read(s.join("final_state.csv")).expect("sim final_state.csv");
+    assert!(
+        fr == fs,
+        "final_state.csv differs between swarm run and swarm sim ({} vs {})",
+        r.display(),
+        s.display()
+    );
+    let tr = swarm_output::Trajectory::read(&r.join("trajectory.bin")).expect("run trajectory");
+    let ts = swarm_output::Trajectory::read(&s.join("trajectory.bin")).expect("sim trajectory");
+    assert_eq!(tr.states.len(), ts.states.len());
+    assert!(tr.states == ts.states, "states differ");
+    assert!(tr.modes == ts.modes, "applied modes differ");
+    assert!(tr.modes.iter().any(|&m| m != 1), "nobody moved");
+}
+
+#[test]
+fn lockstep_run_is_bit_identical_to_sim() {
+    for (n, seeds, dur) in [("2", [1, 2], "4"), ("5", [1, 3], "4"), ("10", [2, 5], "3")] {
+        for seed in seeds {
+            for strategy in ["dsmpc", "dclf"] {
+                let seed_s = seed.to_string();
+                let (r, s) = run_and_sim(
+                    &format!("eq{n}{strategy}{seed}"),
+                    &[
+                        "-n",
+                        n,
+                        "--seed",
+                        &seed_s,
+                        "--duration",
+                        dur,
+                        "--strategy",
+                        strategy,
+                    ],
+                );
+                assert_identical(&r, &s);
+                let sum = summary(&r);
+                assert_eq!(sum["clock"].as_str(), Some("lockstep"));
+                assert_eq!(sum["n_agents"].as_u64(), Some(n.parse().unwrap()));
+            }
+        }
+    }
+}
+
+#[test]
+fn lockstep_equality_holds_for_other_options() {
+    for extra in [
+        ["--set", "lower_index=shifted-plan"],
+        ["--set", "solve_order=outside-in"],
+        ["--policy", "single-switch"],
+    ] {
+        let mut flags = vec!["-n", "6", "--seed", "9", "--duration", "3"];
+        flags.extend_from_slice(&extra);
+        let (r, s) = run_and_sim(&format!("opt{}", extra[1].len()), &flags);
+        assert_identical(&r, &s);
+    }
+}
+
+#[test]
+fn realtime_run_completes_and_reports_deadline_misses() {
+    let base = scratch("realtime");
+    let out = base.join("rt");
+    let o = out.to_string_lossy().into_owned();
+    let id = run_id("rt");
+    swarm_ok(&[
+        "run",
+        "--run-id",
+        &id,
+        "-n",
+        "10",
+        "--seed",
+        "1",
+        "--duration",
+        "3",
+        "--clock",
+        "realtime",
+        "--out",
+        &o,
+        "--no-plots",
+        "--quiet",
+    ]);
+    let s = summary(&out);
+    assert_eq!(s["clock"].as_str(), Some("realtime"));
+    assert!(
+        s["deadline_misses"].as_u64().is_some(),
+        "deadline_misses missing"
+    );
+    assert_eq!(s["steps"].as_u64(), Some(300));
+    assert!(
+        f(&s, "wall_time_s") >= 2.9,
+        "a realtime run of 3 s took {} s",
+        f(&s, "wall_time_s")
+    );
+}
+
+fn children_of(pid: u32) -> Vec<u32> {
+    let mut out = Vec::new();
+    if let Ok(rd) = std::fs::read_dir("/proc") {
+        for e in rd.flatten() {
+            let Ok(p) = e.file_name().to_string_lossy().parse::<u32>() else {
+                continue;
+            };
+            let Ok(stat) = std::fs::read_to_string(format!("/proc/{p}/stat")) else {
+                continue;
+            };
+            // Fields after the command name (which may contain spaces): state ppid ...
+            let Some(rest) = stat.rsplit_once(')').map(|x| x.1) else {
+                continue;
+            };
+            let ppid: u32 = rest
+                .split_whitespace()
+                .nth(1)
+                .and_then(|s| s.parse().ok())
+                .unwrap_or(0);
+            if ppid == pid {
+                out.push(p);
+            }
+        }
+    }
+    out
+}
+
+fn alive(pid: u32) -> bool {
+    std::fs::read_to_string(format!("/proc/{pid}/stat"))
+        .map(|s| !s.contains(") Z "))
+        .unwrap_or(false)
+}
+
+#[test]
+fn ctrl_c_stops_every_process_and_a_new_run_works() {
+    let base = scratch("sigint");
+    let out = base.join("long");
+    let id = run_id("int");
+    let mut child = Command::new(swarm_bin())
+        .args([
+            "run",
+            "--run-id",
+            &id,
+            "-n",
+            "6",
+            "--duration",
+            "600",
+            "--no-plots",
+            "--quiet",
+            "--out",
+        ])
+        .arg(&out)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("start swarm run");
+    let launcher = child.id();
+    let t = Instant::now();
+    let mut kids = Vec::new();
+    while t.elapsed() < Duration::from_secs(20) {
+        kids = children_of(launcher);
+        if kids.len() == 7
+            && out
+                .with_file_name("long.partial")
+                .join("metrics.csv")
+                .exists()
+        {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    assert_eq!(
+        kids.len(),
+        7,
+        "expected a coordinator and 6 agents, saw {kids:?}"
+    );
+    std::thread::sleep(Duration::from_millis(500));
+    // SAFETY: SIGINT to the launcher this test started.
+    unsafe { libc::kill(launcher as i32, libc::SIGINT) };
+    let sent = Instant::now();
+    let status = child.wait().expect("wait launcher");
+    let gone_by = Instant::now();
+    while kids.iter().any(|&k| alive(k)) && sent.elapsed() < Duration::from_secs(5) {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    assert!(
+        kids.iter().all(|&k| !alive(k)),
+        "processes survived SIGINT: {:?}",
+        kids.iter().filter(|&&k| alive(k)).collect::<Vec<_>>()
+    );
+    assert!(
+        gone_by.duration_since(sent) < Duration::from_secs(2),
+        "launcher took {:?}",
+        gone_by.duration_since(sent)
+    );
+    assert_eq!(
+        status.code(),
+        Some(1),
+        "exit status after SIGINT: {status:?}"
+    );
+    let mut err = String::new();
+    if let Some(mut e) = child.stderr.take() {
+        use std::io::Read;
+        let _ = e.read_to_string(&mut err);
+    }
+    assert!(
+        err.contains("interrupted"),
+        "stderr does not say why: {err}"
+    );
+    assert!(
+        !out.exists() && !out.with_file_name("long.partial").exists(),
+        "partial output left behind"
+    );
+    // A new run right after works.
+    let again = base.join("again");
+    let a = again.to_string_lossy().into_owned();
+    let id2 = run_id("again");
+    swarm_ok(&[
+        "run",
+        "--run-id",
+        &id2,
+        "-n",
+        "6",
+        "--duration",
+        "1",
+        "--out",
+        &a,
+        "--no-plots",
+        "--quiet",
+    ]);
+    assert!(again.join("summary.json").is_file());
+}
+
+#[test]
+fn manual_agent_end_to_end() {
+    let base = scratch("manual");
+    let out = base.join("m");
+    let id = run_id("man");
+    let mut child = Command::new(swarm_bin())
+        .args([
+            "run",
+            "--run-id",
+            &id,
+            "-n",
+            "4",
+            "--seed",
+            "5",
+            "--duration",
+            "2",
+            "--manual-agent",
+            "2",
+            "--no-plots",
+            "--quiet",
+            "--out",
+        ])
+        .arg(&out)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::inherit())
+        .spawn()
+        .expect("start swarm run");
+    let stdout = child.stdout.take().expect("stdout");
+    let mut lines = BufReader::new(stdout).lines();
+    let mut cmdline = None;
+    while let Some(Ok(line)) = lines.next() {
+        if line.starts_with("MANUAL AGENT 2") {
+            cmdline = lines.next().and_then(Result::ok);
+            break;
+        }
+    }
+    let cmdline = cmdline.expect("the launcher printed the manual agent's command");
+    let parts: Vec<&str> = cmdline.split_whitespace().collect();
+    assert!(parts[0].ends_with("swarm-agent"), "{cmdline}");
+    let mut agent = Command::new(parts[0])
+        .args(&parts[1..])
+        .spawn()
+        .expect("start the printed command");
+    let st = child.wait().expect("launcher");
+    let ast = agent.wait().expect("manual agent");
+    assert!(st.success(), "launcher: {st:?}");
+    assert!(ast.success(), "manual agent: {ast:?}");
+    // And the run is the same as the simulator's.
+    let sim = base.join("sim");
+    let s = sim.to_string_lossy().into_owned();
+    swarm_ok(&[
+        "sim",
+        "-n",
+        "4",
+        "--seed",
+        "5",
+        "--duration",
+        "2",
+        "--out",
+        &s,
+        "--no-plots",
+        "--quiet",
+    ]);
+    assert_identical(&out, &sim);
+}
+
+#[test]
+fn two_concurrent_runs_both_complete_correctly() {
+    let base = scratch("concurrent");
+    let mut procs = Vec::new();
+    for k in 0..2 {
+        let out = base.join(format!("c{k}"));
+        let id = run_id(&format!("c{k}"));
+        let p = Command::new(swarm_bin())
+            .args([
+                "run",
+                "--run-id",
+                &id,
+                "-n",
+                "5",
+                "--seed",
+                &(k + 1).to_string(),
+                "--duration",
+                "3",
+                "--no-plots",
+                "--quiet",
+                "--out",
+            ])
+            .arg(&out)
+            .spawn()
+            .expect("start");
+        procs.push((k, out, p));
+    }
+    for (k, out, mut p) in procs {
+        assert!(p.wait().expect("wait").success());
+        let sim = base.join(format!("s{k}"));
+        let s = sim.to_string_lossy().into_owned();
+        swarm_ok(&[
+            "sim",
+            "-n",
+            "5",
+            "--seed",
+            &(k + 1).to_string(),
+            "--duration",
+            "3",
+            "--out",
+            &s,
+            "--no-plots",
+            "--quiet",
+        ]);
+        assert_identical(&out, &sim);
+    }
+}
+
+#[test]
+fn dumped_problem_from_an_agent_resolves_to_its_plan() {
+    let base = scratch("rundump");
+    let out = base.join("d");
+    let o = out.to_string_lossy().into_owned();
+    let id = run_id("dump");
+    swarm_ok(&[
+        "run",
+        "--run-id",
+        &id,
+        "-n",
+        "6",
+        "--seed",
+        "2",
+        "--duration",
+        "1",
+        "--dump-agent",
+        "4",
+        "--dump-step",
+        "30",
+        "--out",
+        &o,
+        "--no-plots",
+        "--quiet",
+    ]);
+    let file = out.join("problem-agent4-step30.json");
+    assert!(file.is_file(), "no dump written");
+    let fs = file.to_string_lossy().into_owned();
+    let v: serde_json::Value = serde_json::from_str(&swarm_ok(&["solve", &fs])).expect("JSON");
+    assert_eq!(v["matches_applied"], serde_json::Value::Bool(true));
+    let traj = swarm_output::Trajectory::read(&out.join("trajectory.bin")).expect("trajectory");
+    let applied = traj.modes[30 * 6 + 4];
+    assert_eq!(
+        v["plan"]["modes"][0].as_u64(),
+        Some(applied as u64),
+        "re-solved first mode differs from the applied one"
+    );
+}

@@ -158,6 +158,7 @@ pub fn run(args: &CoordinatorArgs) -> Result<Summary, CoordinatorError> {
     let t0 = Instant::now();
     let mut buf = Vec::new();
     let ctl = Controller::new(&cfg);
+    let mut hellos: Vec<u32> = (0..n).map(|i| ports.hello_count(i)).collect();
     let model = swarm_control_model(&cfg);
     let result = (|| -> Result<(), CoordinatorError> {
         for k in 0..cfg.steps() {
@@ -252,6 +253,37 @@ pub fn run(args: &CoordinatorArgs) -> Result<Summary, CoordinatorError> {
                     Ok(_) => {}
                     Err(e) if e.is_termination() => return Err(CoordinatorError::Terminated),
                     Err(e) => return Err(failed(e)),
+                }
+            }
+            // Realtime: a missing plan at the deadline may be a dead process.
+            if clock == Clock::Realtime && pending > 0 {
+                for d in ns.dead_agents() {
+                    if d < n && !is_failed[d] && plans[d].is_none() {
+                        is_failed[d] = true;
+                        tracing::error!(agent = d, step = k, "agent failed: its process died");
+                        rec.add_fault(Fault {
+                            agent: d,
+                            step: k,
+                            cause: "process died".into(),
+                        });
+                    }
+                }
+            }
+            // A new process for an agent (its hello count went up): it was restarted.
+            for (i, seen) in hellos.iter_mut().enumerate() {
+                let now = ports.hello_count(i);
+                if now > *seen {
+                    *seen = now;
+                    tracing::warn!(
+                        agent = i,
+                        step = k,
+                        "agent restarted: a new process said hello"
+                    );
+                    rec.add_fault(Fault {
+                        agent: i,
+                        step: k,
+                        cause: "restarted: a new process said hello".into(),
+                    });
                 }
             }
             // Who is still missing, and which of them are the cause (not blocked on someone else).

@@ -265,12 +265,18 @@ impl fmt::Display for ConfigError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             ConfigError::Toml { origin, message } => {
-                write!(f, "invalid configuration in {origin}: {}", message.trim_end())
+                write!(
+                    f,
+                    "invalid configuration in {origin}: {}",
+                    message.trim_end()
+                )
             }
             ConfigError::Invalid { key, value, reason } => {
                 write!(f, "invalid value for `{key}`: {value} ({reason})")
             }
-            ConfigError::Io { path, message } => write!(f, "cannot read configuration file {path}: {message}"),
+            ConfigError::Io { path, message } => {
+                write!(f, "cannot read configuration file {path}: {message}")
+            }
         }
     }
 }
@@ -278,21 +284,29 @@ impl fmt::Display for ConfigError {
 impl std::error::Error for ConfigError {}
 
 fn invalid(key: &str, value: impl fmt::Display, reason: impl Into<String>) -> ConfigError {
-    ConfigError::Invalid { key: key.to_string(), value: value.to_string(), reason: reason.into() }
+    ConfigError::Invalid {
+        key: key.to_string(),
+        value: value.to_string(),
+        reason: reason.into(),
+    }
 }
 
 impl Config {
     /// Parse TOML text on top of the defaults (every key optional, unknown keys refused).
     /// The result is not yet validated.
     pub fn from_toml_str(text: &str, origin: &str) -> Result<Config, ConfigError> {
-        toml::from_str::<Config>(text)
-            .map_err(|e| ConfigError::Toml { origin: origin.to_string(), message: e.to_string() })
+        toml::from_str::<Config>(text).map_err(|e| ConfigError::Toml {
+            origin: origin.to_string(),
+            message: e.to_string(),
+        })
     }
 
     /// Read and parse a TOML file (not yet validated).
     pub fn from_toml_file(path: &std::path::Path) -> Result<Config, ConfigError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| ConfigError::Io { path: path.display().to_string(), message: e.to_string() })?;
+        let text = std::fs::read_to_string(path).map_err(|e| ConfigError::Io {
+            path: path.display().to_string(),
+            message: e.to_string(),
+        })?;
         Config::from_toml_str(&text, &path.display().to_string())
     }
 
@@ -305,9 +319,17 @@ impl Config {
     pub fn set(&mut self, key: &str, value: &str) -> Result<(), ConfigError> {
         let mut table = match toml::Value::try_from(&*self) {
             Ok(toml::Value::Table(t)) => t,
-            _ => return Err(invalid(key, value, "internal: configuration is not a table")),
+            _ => {
+                return Err(invalid(
+                    key,
+                    value,
+                    "internal: configuration is not a table",
+                ))
+            }
         };
-        let old = table.get(key).ok_or_else(|| invalid(key, value, "no such parameter"))?;
+        let old = table
+            .get(key)
+            .ok_or_else(|| invalid(key, value, "no such parameter"))?;
         let new = match old {
             toml::Value::Integer(_) => value
                 .parse::<i64>()
@@ -360,28 +382,48 @@ impl Config {
             }
         }
         if !self.init_half_width.is_finite() || self.init_half_width <= 0.0 {
-            return Err(invalid("init_half_width", self.init_half_width, "must be > 0"));
+            return Err(invalid(
+                "init_half_width",
+                self.init_half_width,
+                "must be > 0",
+            ));
         }
         if self.agents < 2 {
             return Err(invalid("agents", self.agents, "a swarm needs n >= 2"));
         }
         if self.agents > MAX_AGENTS {
-            return Err(invalid("agents", self.agents, format!("at most {MAX_AGENTS} agents are supported")));
+            return Err(invalid(
+                "agents",
+                self.agents,
+                format!("at most {MAX_AGENTS} agents are supported"),
+            ));
         }
         if self.dt <= 0.0 {
             return Err(invalid("dt", self.dt, "the sampling time T must be > 0"));
         }
         if self.horizon < 1 {
-            return Err(invalid("horizon", self.horizon, "the horizon N must be >= 1"));
+            return Err(invalid(
+                "horizon",
+                self.horizon,
+                "the horizon N must be >= 1",
+            ));
         }
         if self.horizon > MAX_HORIZON {
-            return Err(invalid("horizon", self.horizon, format!("at most {MAX_HORIZON} steps are supported")));
+            return Err(invalid(
+                "horizon",
+                self.horizon,
+                format!("at most {MAX_HORIZON} steps are supported"),
+            ));
         }
         if self.duration_s <= 0.0 {
             return Err(invalid("duration_s", self.duration_s, "must be > 0"));
         }
         if self.steps() < 1 {
-            return Err(invalid("duration_s", self.duration_s, "shorter than one sampling time"));
+            return Err(invalid(
+                "duration_s",
+                self.duration_s,
+                "shorter than one sampling time",
+            ));
         }
         if self.frame_length <= 0.0 {
             return Err(invalid("frame_length", self.frame_length, "must be > 0"));
@@ -400,18 +442,28 @@ impl Config {
             return Err(invalid(
                 "dlow",
                 self.dlow,
-                format!("must satisfy l < dlow < dbar - 2 vbar T, i.e. {} < dlow < {upper}", self.frame_length),
+                format!(
+                    "must satisfy l < dlow < dbar - 2 vbar T, i.e. {} < dlow < {upper}",
+                    self.frame_length
+                ),
             ));
         }
         if self.r_cl <= self.dbar {
-            return Err(invalid("r_cl", self.r_cl, format!("the cluster radius must exceed dbar = {}", self.dbar)));
+            return Err(invalid(
+                "r_cl",
+                self.r_cl,
+                format!("the cluster radius must exceed dbar = {}", self.dbar),
+            ));
         }
         let reach = self.r_cl - 2.0 * self.horizon as f64 * self.vbar * self.dt;
         if reach <= self.dlow {
             return Err(invalid(
                 "r_cl",
                 self.r_cl,
-                format!("r_cl - 2 N vbar T = {reach} must exceed dlow = {}", self.dlow),
+                format!(
+                    "r_cl - 2 N vbar T = {reach} must exceed dlow = {}",
+                    self.dlow
+                ),
             ));
         }
         let half_pi = std::f64::consts::FRAC_PI_2;
@@ -419,26 +471,44 @@ impl Config {
             return Err(invalid("phi_max", self.phi_max, "must be in (0, pi/2)"));
         }
         if !(self.theta_max > 0.0 && self.theta_max < half_pi) {
-            return Err(invalid("theta_max", self.theta_max, "must be in (0, pi/2) (R_w is singular at pi/2)"));
+            return Err(invalid(
+                "theta_max",
+                self.theta_max,
+                "must be in (0, pi/2) (R_w is singular at pi/2)",
+            ));
         }
         if self.psi_max <= 0.0 {
             return Err(invalid("psi_max", self.psi_max, "must be > 0"));
         }
         if !(self.far_field_weight > 0.0 && self.far_field_weight <= 1.0) {
-            return Err(invalid("far_field_weight", self.far_field_weight, "must be in (0, 1]"));
+            return Err(invalid(
+                "far_field_weight",
+                self.far_field_weight,
+                "must be in (0, 1]",
+            ));
         }
         if self.init_pitch <= 0.0 {
             return Err(invalid("init_pitch", self.init_pitch, "must be > 0"));
         }
         if self.init_pitch <= self.dlow {
-            return Err(invalid("init_pitch", self.init_pitch, format!("start points must be farther apart than dlow = {}", self.dlow)));
+            return Err(invalid(
+                "init_pitch",
+                self.init_pitch,
+                format!(
+                    "start points must be farther apart than dlow = {}",
+                    self.dlow
+                ),
+            ));
         }
         let points = self.grid_points_per_axis().pow(3);
         if self.agents > points {
             return Err(invalid(
                 "agents",
                 self.agents,
-                format!("the start grid has only {points} points (init_pitch {}, init_half_width {})", self.init_pitch, self.init_half_width),
+                format!(
+                    "the start grid has only {points} points (init_pitch {}, init_half_width {})",
+                    self.init_pitch, self.init_half_width
+                ),
             ));
         }
         Ok(())
@@ -481,7 +551,10 @@ mod tests {
         let e = Config::from_toml_str("strategy = \"xmpc\"\n", "f.toml").unwrap_err();
         assert!(e.to_string().contains("xmpc"), "{e}");
         let e = "xmpc".parse::<Strategy>().unwrap_err();
-        assert!(e.to_string().contains("xmpc") && e.to_string().contains("dsmpc"), "{e}");
+        assert!(
+            e.to_string().contains("xmpc") && e.to_string().contains("dsmpc"),
+            "{e}"
+        );
     }
 
     #[test]
@@ -502,7 +575,10 @@ mod tests {
             c.set(k, v).unwrap();
             let e = c.validate().unwrap_err();
             let s = e.to_string();
-            assert!(s.contains(name) && s.contains(v.trim_start_matches('-')), "{k}={v}: {s}");
+            assert!(
+                s.contains(name) && s.contains(v.trim_start_matches('-')),
+                "{k}={v}: {s}"
+            );
         }
     }
 
@@ -510,8 +586,16 @@ mod tests {
     fn set_rejects_unknown_key_and_bad_number() {
         let mut c = Config::default();
         assert!(c.set("nope", "1").unwrap_err().to_string().contains("nope"));
-        assert!(c.set("dt", "fast").unwrap_err().to_string().contains("fast"));
-        assert!(c.set("policy", "zigzag").unwrap_err().to_string().contains("zigzag"));
+        assert!(c
+            .set("dt", "fast")
+            .unwrap_err()
+            .to_string()
+            .contains("fast"));
+        assert!(c
+            .set("policy", "zigzag")
+            .unwrap_err()
+            .to_string()
+            .contains("zigzag"));
         c.set("policy", "constant").unwrap();
         assert_eq!(c.policy, Policy::Constant);
     }

@@ -28,6 +28,140 @@ pub enum BenchKind {
     Lockstep(BenchFlags),
     /// Realtime runs at T: deadline misses per swarm size.
     Realtime(BenchFlags),
+    /// A long realtime run: RSS of every process at the start and the end, misses, faults.
+    Soak(SoakFlags),
+}
+
+/// Flags of `swarm bench soak`.
+#[derive(Args, Debug)]
+pub struct SoakFlags {
+    /// Swarm size.
+    #[arg(long, short = 'n', default_value_t = 50)]
+    pub agents: usize,
+    /// Wall time (s) of the realtime run.
+    #[arg(long, default_value_t = 600.0)]
+    pub duration: f64,
+    /// Run directory (kept).
+    #[arg(long, default_value = "runs/soak")]
+    pub out: PathBuf,
+}
+
+fn status_kib(pid: u32, key: &str) -> Option<u64> {
+    let t = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
+    t.lines()
+        .find(|l| l.starts_with(key))?
+        .split_whitespace()
+        .nth(1)?
+        .parse()
+        .ok()
+}
+
+fn children_of(pid: u32) -> Vec<u32> {
+    let mut out = Vec::new();
+    for e in std::fs::read_dir("/proc").into_iter().flatten().flatten() {
+        let Ok(p) = e.file_name().to_string_lossy().parse::<u32>() else {
+            continue;
+        };
+        let Ok(stat) = std::fs::read_to_string(format!("/proc/{p}/stat")) else {
+            continue;
+        };
+        let Some(rest) = stat.rsplit_once(')').map(|x| x.1) else {
+            continue;
+        };
+        if rest
+            .split_whitespace()
+            .nth(1)
+            .and_then(|s| s.parse::<u32>().ok())
+            == Some(pid)
+        {
+            out.push(p);
+        }
+    }
+    out
+}
+
+fn soak(f: &SoakFlags) -> Result<(), CliError> {
+    if f.agents < 2 || f.duration < 20.0 {
+        return Err(CliError::Invalid(format!(
+            "invalid soak: need --agents >= 2 and --duration >= 20 (got {} and {})",
+            f.agents, f.duration
+        )));
+    }
+    let _ = std::fs::remove_dir_all(&f.out);
+    let mut child = Command::new(swarm_exe()?)
+        .args([
+            "run",
+            "--clock",
+            "realtime",
+            "--no-plots",
+            "--quiet",
+            "-n",
+            &f.agents.to_string(),
+            "--duration",
+            &f.duration.to_string(),
+            "--out",
+        ])
+        .arg(&f.out)
+        .spawn()
+        .map_err(|e| CliError::Failed(format!("cannot start swarm run: {e}")))?;
+    let sample = |pids: &[u32]| -> Vec<(u32, u64, u64)> {
+        pids.iter()
+            .map(|&p| {
+                (
+                    p,
+                    status_kib(p, "VmRSS:").unwrap_or(0),
+                    status_kib(p, "VmHWM:").unwrap_or(0),
+                )
+            })
+            .collect()
+    };
+    std::thread::sleep(std::time::Duration::from_secs(10));
+    let pids = children_of(child.id());
+    let first = sample(&pids);
+    std::thread::sleep(std::time::Duration::from_secs_f64(
+        (f.duration - 15.0).max(1.0),
+    ));
+    let last = sample(&pids);
+    let st = child.wait().map_err(|e| CliError::Failed(e.to_string()))?;
+    if !st.success() {
+        return Err(CliError::Failed(format!("the soak run failed ({st})")));
+    }
+    let s = swarm_output::read_summary(&f.out.join("summary.json"))
+        .map_err(|e| CliError::Failed(e.to_string()))?;
+    println!(
+        "command: swarm bench soak -n {} --duration {}",
+        f.agents, f.duration
+    );
+    println!(
+        "steps {}, deadline misses {}, faults {}, collisions {}",
+        s.steps,
+        s.deadline_misses,
+        s.faults.len(),
+        s.collisions
+    );
+    println!("| process | RSS at 10 s (KiB) | RSS at end (KiB) | peak RSS (KiB) |");
+    println!("|---|---|---|---|");
+    let mut agent_growth = Vec::new();
+    for (k, (a, b)) in first.iter().zip(&last).enumerate() {
+        let label = if k == 0 {
+            "coordinator".to_string()
+        } else {
+            format!("agent process {k}")
+        };
+        if k == 0 || k <= 3 {
+            println!("| {label} | {} | {} | {} |", a.1, b.1, b.2);
+        }
+        if k > 0 {
+            agent_growth.push(b.1 as i64 - a.1 as i64);
+        }
+    }
+    if let (Some(min), Some(max)) = (agent_growth.iter().min(), agent_growth.iter().max()) {
+        println!(
+            "agents: RSS change from 10 s to the end between {min} and {max} KiB over {} agents",
+            agent_growth.len()
+        );
+    }
+    Ok(())
 }
 
 /// Flags shared by the benchmarks.
@@ -122,6 +256,10 @@ pub fn run(args: &BenchArgs) -> Result<(), CliError> {
         .map(|n| n.get())
         .unwrap_or(1);
     match &args.which {
+        BenchKind::Soak(f) => {
+            println!("machine: {cpu}, {cores} cores");
+            soak(f)?;
+        }
         BenchKind::Lockstep(f) => {
             let ns = sizes(&f.sizes)?;
             println!(

@@ -2,6 +2,8 @@
 //!
 //! * `swarm run` — the multi-process swarm (coordinator + n agent processes);
 //! * `swarm sim` — the single-process reference simulation (all strategies);
+//! * `swarm experiment table2|scaling|ablation` — the paper's studies;
+//! * `swarm plot DIR` — figures of a run or experiment directory;
 //! * `swarm solve FILE` — re-solve a dumped local problem offline;
 //! * `swarm bench lockstep|realtime` — multi-process speed as ratios.
 //!
@@ -10,7 +12,9 @@
 
 mod bench;
 mod common;
+mod experiment;
 mod figures;
+mod plot;
 mod report;
 mod run;
 mod sim;
@@ -39,6 +43,10 @@ enum Command {
     Run(run::RunArgs),
     /// Run the single-process reference simulation.
     Sim(sim::SimArgs),
+    /// The paper's studies: Table II, scaling (Fig. 7), and an ablation of the open options.
+    Experiment(experiment::ExperimentArgs),
+    /// Draw the figures of a run or an experiment directory.
+    Plot(plot::PlotArgs),
     /// Re-solve a dumped local problem and print the plan as JSON.
     Solve(solve::SolveArgs),
     /// Measure the multi-process system against the single-process simulator.
@@ -51,6 +59,8 @@ fn main() -> ExitCode {
     let result = match &cli.command {
         Command::Run(a) => run::run(a),
         Command::Sim(a) => sim::run(a),
+        Command::Experiment(a) => experiment::run(a),
+        Command::Plot(a) => plot::run(a),
         Command::Solve(a) => solve::run(a),
         Command::Bench(a) => bench::run(a),
     };

@@ -1,0 +1,40 @@
+//! `swarm experiment table2 | scaling | ablation` (crate swarm-experiment).
+
+use crate::common::CliError;
+use clap::{Args, Subcommand};
+use swarm_experiment::ExperimentError;
+
+/// Flags of `swarm experiment`.
+#[derive(Args, Debug)]
+pub struct ExperimentArgs {
+    #[command(subcommand)]
+    pub which: Study,
+}
+
+/// Which study.
+#[derive(Subcommand, Debug)]
+pub enum Study {
+    /// The paper's Table II and Figs. 3-6: n = 20, 25 seeds, 100 s, dSMPC / cSMPC / dCLF.
+    Table2(swarm_experiment::table2::Table2Args),
+    /// The paper's Fig. 7: dSMPC solve times for n = 10..150.
+    Scaling(swarm_experiment::scaling::ScalingArgs),
+    /// What the options the paper leaves open do (SPEC §3, Remark 4.1).
+    Ablation(swarm_experiment::ablation::AblationArgs),
+}
+
+fn map(e: ExperimentError) -> CliError {
+    match e {
+        ExperimentError::Invalid(m) => CliError::Invalid(m),
+        ExperimentError::Failed(m) => CliError::Failed(m),
+    }
+}
+
+/// Run `swarm experiment`.
+pub fn run(args: &ExperimentArgs) -> Result<(), CliError> {
+    match &args.which {
+        Study::Table2(a) => swarm_experiment::table2::run(a),
+        Study::Scaling(a) => swarm_experiment::scaling::run(a),
+        Study::Ablation(a) => swarm_experiment::ablation::run(a),
+    }
+    .map_err(map)
+}

@@ -48,8 +48,10 @@ fn alive(pid: u32) -> bool {
 }
 
 /// Start `swarm run` and wait until its n agents and coordinator are up and stepping.
+// The child is returned to the caller, which waits on it (the lint cannot see that).
+#[allow(clippy::zombie_processes)]
 fn start(args: &[&str], out: &std::path::Path, n: usize) -> (Child, Vec<u32>) {
-    let child = Command::new(swarm_bin())
+    let mut child = Command::new(swarm_bin())
         .args(args)
         .arg("--out")
         .arg(out)
@@ -68,10 +70,12 @@ fn start(args: &[&str], out: &std::path::Path, n: usize) -> (Child, Vec<u32>) {
             std::thread::sleep(Duration::from_millis(300));
             return (child, kids);
         }
-        assert!(
-            t.elapsed() < Duration::from_secs(30),
-            "run did not start: {kids:?}"
-        );
+        if t.elapsed() > Duration::from_secs(30) {
+            // Kill only what this test started (the launcher takes its children down).
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("run did not start: {kids:?}");
+        }
         std::thread::sleep(Duration::from_millis(20));
     }
 }

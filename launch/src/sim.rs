@@ -72,7 +72,7 @@ pub fn run(args: &SimArgs) -> Result<(), CliError> {
     );
     bar.set_prefix(format!("sim {} n={}", cfg.strategy, cfg.agents));
     let progress = |k: u64, _total: u64| {
-        if k % 50 == 0 {
+        if k.is_multiple_of(50) {
             bar.set_position(k);
         }
     };

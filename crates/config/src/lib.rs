@@ -532,10 +532,12 @@ mod tests {
 
     #[test]
     fn toml_round_trips() {
-        let mut c = Config::default();
-        c.agents = 7;
-        c.policy = Policy::SingleSwitch;
-        c.lower_index = LowerIndex::ShiftedPlan;
+        let c = Config {
+            agents: 7,
+            policy: Policy::SingleSwitch,
+            lower_index: LowerIndex::ShiftedPlan,
+            ..Config::default()
+        };
         let back = Config::from_toml_str(&c.to_toml_string(), "test").unwrap();
         assert_eq!(back, c);
     }

@@ -7,13 +7,39 @@ use proptest::prelude::*;
 use swarm_config::Config;
 
 fn cases() -> u32 {
-    std::env::var("SWARM_FUZZ_CASES").ok().and_then(|s| s.parse().ok()).unwrap_or(3000)
+    std::env::var("SWARM_FUZZ_CASES")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(3000)
 }
 
 const KEYS: &[&str] = &[
-    "agents", "seed", "duration_s", "strategy", "policy", "solver", "clock", "frame_length", "vbar", "wbar", "dbar",
-    "dlow", "r_cl", "horizon", "dt", "phi_max", "theta_max", "psi_max", "lower_index", "far_field",
-    "far_field_weight", "solve_order", "init_pitch", "init_half_width", "bogus", "",
+    "agents",
+    "seed",
+    "duration_s",
+    "strategy",
+    "policy",
+    "solver",
+    "clock",
+    "frame_length",
+    "vbar",
+    "wbar",
+    "dbar",
+    "dlow",
+    "r_cl",
+    "horizon",
+    "dt",
+    "phi_max",
+    "theta_max",
+    "psi_max",
+    "lower_index",
+    "far_field",
+    "far_field_weight",
+    "solve_order",
+    "init_pitch",
+    "init_half_width",
+    "bogus",
+    "",
 ];
 
 fn value() -> impl Strategy<Value = String> {
@@ -33,8 +59,11 @@ fn value() -> impl Strategy<Value = String> {
 }
 
 fn toml_text() -> impl Strategy<Value = String> {
-    prop::collection::vec((prop::sample::select(KEYS), value()), 0..8)
-        .prop_map(|kv| kv.into_iter().map(|(k, v)| format!("{k} = {v}\n")).collect())
+    prop::collection::vec((prop::sample::select(KEYS), value()), 0..8).prop_map(|kv| {
+        kv.into_iter()
+            .map(|(k, v)| format!("{k} = {v}\n"))
+            .collect()
+    })
 }
 
 proptest! {

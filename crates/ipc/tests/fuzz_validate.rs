@@ -10,11 +10,19 @@ use swarm_ipc::{AgentStateMsg, PlanMsg, SwarmStateMsg};
 use swarm_model::{step, Mode, ModelParams};
 
 fn cases() -> u32 {
-    std::env::var("SWARM_FUZZ_CASES").ok().and_then(|s| s.parse().ok()).unwrap_or(3000)
+    std::env::var("SWARM_FUZZ_CASES")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(3000)
 }
 
 fn f64_any() -> impl Strategy<Value = f64> {
-    prop_oneof![any::<f64>(), Just(f64::NAN), Just(f64::INFINITY), -10.0f64..10.0]
+    prop_oneof![
+        any::<f64>(),
+        Just(f64::NAN),
+        Just(f64::INFINITY),
+        -10.0f64..10.0
+    ]
 }
 
 fn plan_any() -> impl Strategy<Value = PlanMsg> {
@@ -29,18 +37,20 @@ fn plan_any() -> impl Strategy<Value = PlanMsg> {
         prop::array::uniform6(f64_any()),
         prop::array::uniform8(prop::array::uniform6(f64_any())),
     )
-        .prop_map(|(step, agent, horizon, status, modes, t, c, state, predicted)| {
-            let mut p = PlanMsg::hello(agent);
-            p.step = step % 4;
-            p.horizon = horizon;
-            p.status = status;
-            p.modes = modes;
-            p.solve_time_s = t;
-            p.cost = c;
-            p.state = state;
-            p.predicted = predicted;
-            p
-        })
+        .prop_map(
+            |(step, agent, horizon, status, modes, t, c, state, predicted)| {
+                let mut p = PlanMsg::hello(agent);
+                p.step = step % 4;
+                p.horizon = horizon;
+                p.status = status;
+                p.modes = modes;
+                p.solve_time_s = t;
+                p.cost = c;
+                p.state = state;
+                p.predicted = predicted;
+                p
+            },
+        )
 }
 
 /// A valid plan of agent 2 at step 1 from state x.
@@ -51,9 +61,9 @@ fn valid(x: [f64; 6], modes: [u8; 3]) -> PlanMsg {
     p.horizon = 3;
     p.state = x;
     let mut s = x;
-    for t in 0..3 {
-        p.modes[t] = modes[t];
-        s = step(&s, Mode::new(modes[t]).unwrap(), &model);
+    for (t, &m) in modes.iter().enumerate() {
+        p.modes[t] = m;
+        s = step(&s, Mode::new(m).unwrap(), &model);
         p.predicted[t] = s;
     }
     p.solve_time_s = 1e-5;

@@ -7,8 +7,10 @@ use swarm_sim::Simulation;
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
-    let mut cfg = Config::default();
-    cfg.agents = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(20);
+    let cfg = Config {
+        agents: args.get(1).and_then(|s| s.parse().ok()).unwrap_or(20),
+        ..Config::default()
+    };
     let secs: f64 = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(80.0);
     let mut sim = Simulation::new(&cfg);
     let steps = (secs / cfg.dt) as u64;

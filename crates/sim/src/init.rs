@@ -29,13 +29,15 @@ mod tests {
 
     #[test]
     fn distinct_grid_points_determined_by_seed() {
-        let mut cfg = Config::default();
-        cfg.agents = 150;
+        let mut cfg = Config {
+            agents: 150,
+            ..Config::default()
+        };
         let a = initial_states(&cfg);
         assert_eq!(a, initial_states(&cfg));
         for i in 0..a.len() {
-            for r in 0..3 {
-                assert!(a[i][r].abs() <= 3.0 && (a[i][r] - a[i][r].round()).abs() < 1e-12);
+            for v in &a[i][..3] {
+                assert!(v.abs() <= 3.0 && (v - v.round()).abs() < 1e-12);
             }
             for j in 0..i {
                 assert_ne!(a[i][..3], a[j][..3]);

@@ -265,12 +265,18 @@ fn step(
     };
     // Keep subscriptions to everyone near enough to join the cluster soon.
     let pi = swarm_model::position(&d.states[me]);
+    let mut is_subscribed = vec![false; d.states.len()];
+    for j in ports.subscribed() {
+        if j < is_subscribed.len() {
+            is_subscribed[j] = true;
+        }
+    }
     for j in 0..d.states.len() {
         if j == me {
             continue;
         }
         let dj = swarm_model::distance(&pi, &swarm_model::position(&d.states[j]));
-        let subscribed = ports.subscribed().contains(&j);
+        let subscribed = is_subscribed[j];
         if dj <= cfg.r_cl + SUBSCRIBE_MARGIN && !subscribed {
             ports
                 .subscribe_plans_of(j)

@@ -182,9 +182,15 @@ pub fn run(args: &CoordinatorArgs) -> Result<Summary, CoordinatorError> {
             let mut pending = is_failed.iter().filter(|f| !**f).count();
             let mut next_liveness = Instant::now() + LIVENESS_FIRST;
             let mut death = false;
+            let mut full_drain = false;
             while pending > 0 {
                 buf.clear();
-                ports.drain_plans(&mut buf).map_err(failed)?;
+                if full_drain {
+                    ports.drain_plans(&mut buf).map_err(failed)?;
+                    full_drain = false;
+                } else {
+                    ports.drain_woken_plans(&mut buf).map_err(failed)?;
+                }
                 for p in buf.drain(..) {
                     if p.step < k && (p.agent as usize) < n {
                         continue; // a late plan of an earlier step (realtime)
@@ -229,6 +235,7 @@ pub fn run(args: &CoordinatorArgs) -> Result<Summary, CoordinatorError> {
                 }
                 if now >= next_liveness {
                     next_liveness = now + LIVENESS_PERIOD;
+                    full_drain = true;
                     for d in ns.dead_agents() {
                         if d < n && !is_failed[d] && plans[d].is_none() {
                             is_failed[d] = true;
@@ -250,6 +257,7 @@ pub fn run(args: &CoordinatorArgs) -> Result<Summary, CoordinatorError> {
                 }
                 let until = deadline.min(next_liveness);
                 match ports.wait_woken(until.saturating_duration_since(Instant::now())) {
+                    Ok(swarm_ipc::Wake::TimedOut) => full_drain = true,
                     Ok(_) => {}
                     Err(e) if e.is_termination() => return Err(CoordinatorError::Terminated),
                     Err(e) => return Err(failed(e)),

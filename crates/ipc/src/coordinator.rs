@@ -30,6 +30,8 @@ pub struct CoordinatorPorts {
     listener: IpcListener,
     hellos: Vec<u32>,
     pending: Vec<PlanMsg>,
+    woken_flags: Vec<bool>,
+    woken_list: Vec<usize>,
     // Keep the services themselves alive for the whole run.
     _state_service: PubSubFactory<SwarmStateMsg>,
     _plan_services: Vec<PubSubFactory<PlanMsg>>,
@@ -198,6 +200,8 @@ impl CoordinatorPorts {
             listener,
             hellos: vec![0; n],
             pending: Vec::new(),
+            woken_flags: vec![false; n],
+            woken_list: Vec::new(),
             _state_service: state_service,
             _plan_services: plan_services,
             _wake_services: wake_services,
@@ -302,11 +306,19 @@ impl CoordinatorPorts {
                 None => Duration::MAX,
             };
             let mut got = 0u64;
+            let woken_flags = &mut self.woken_flags;
+            let woken_list = &mut self.woken_list;
             wait_slice(
                 &self.listener,
                 WAKE_COORDINATOR_SERVICE,
                 remaining.min(WAIT_SLICE),
-                |_| got += 1,
+                |id| {
+                    got += 1;
+                    if id < woken_flags.len() && !woken_flags[id] {
+                        woken_flags[id] = true;
+                        woken_list.push(id);
+                    }
+                },
             )?;
             check_signal()?;
             if got > 0 {
@@ -324,9 +336,39 @@ impl CoordinatorPorts {
     /// consumed here (they mark the agent attached) and never appear in
     /// `out`. Returns how many plans were appended.
     pub fn drain_plans(&mut self, out: &mut Vec<PlanMsg>) -> Result<usize, ReceiveError> {
+        self.woken_list.clear();
+        self.woken_flags.iter_mut().for_each(|f| *f = false);
+        let all: Vec<usize> = (0..self.plan_subs.len()).collect();
+        self.drain_from(&all, out)
+    }
+
+    /// Like [`Self::drain_plans`], but only from the agents that woke the
+    /// coordinator since the last drain (an agent sends its plan before it
+    /// notifies, so nothing is missed): O(woken) instead of O(n) per wake-up.
+    /// Callers should still call [`Self::drain_plans`] now and then (e.g. on
+    /// a timeout) as a safety net.
+    pub fn drain_woken_plans(&mut self, out: &mut Vec<PlanMsg>) -> Result<usize, ReceiveError> {
+        let list = std::mem::take(&mut self.woken_list);
+        for &i in &list {
+            self.woken_flags[i] = false;
+        }
+        let r = self.drain_from(&list, out);
+        self.woken_list = list;
+        self.woken_list.clear();
+        r
+    }
+
+    fn drain_from(
+        &mut self,
+        agents: &[usize],
+        out: &mut Vec<PlanMsg>,
+    ) -> Result<usize, ReceiveError> {
         let before = out.len();
         out.append(&mut self.pending);
-        for (i, sub) in self.plan_subs.iter().enumerate() {
+        for &i in agents {
+            let Some(sub) = self.plan_subs.get(i) else {
+                continue;
+            };
             loop {
                 match sub.receive() {
                     Ok(Some(sample)) => {

@@ -1,0 +1,531 @@
+//! `swarm experiment ablation`: what the options the paper leaves open do
+//! (SPEC §3, Remark 4.1), for dSMPC.
+//!
+//! Every variant is the baseline (the paper's choices plus SPEC's far field:
+//! `lower_index = hold`, `solve_order = descending`, `far_field = held`,
+//! `far_field_weight = 1`) with one option changed; see [`VARIANTS`].
+//! Writes into `--out DIR`:
+//!
+//! | file | content |
+//! |---|---|
+//! | `runs/{variant}-seed{S}/` | one run directory per run |
+//! | `ablation_runs.csv` | one row per run: variant, seed and the `summary.json` keys |
+//! | `ablation.csv` | one row per variant: means of μδ (end, time-mean), μp, time to μa = 1 and how many runs got there, mean solve time, collisions |
+//! | `ablation.md` | the same as a table, with the settings, the machine and the command |
+//! | `ablation_{variant}` (`.png`, `.svg`) | μa/μp bands of each variant, the baseline faint behind |
+
+use crate::runner::{self, Control, Job, Planned};
+use crate::util::{self, g, go, mean};
+use crate::{figures, ExperimentError};
+use std::fmt::Write as _;
+use std::path::PathBuf;
+use swarm_config::{Config, Strategy};
+use swarm_output::Summary;
+
+/// One ablation variant: name, the settings it changes, what it tests.
+pub struct Variant {
+    /// Name (run directories `{name}-seed{S}`).
+    pub name: &'static str,
+    /// `(key, value)` applied on top of the baseline.
+    pub set: &'static [(&'static str, &'static str)],
+    /// What it tests, for the report.
+    pub what: &'static str,
+}
+
+/// The settings every variant starts from.
+pub const BASELINE: &[(&str, &str)] = &[
+    ("lower_index", "hold"),
+    ("solve_order", "descending"),
+    ("far_field", "held"),
+    ("far_field_weight", "1.0"),
+];
+
+/// The variants, in report order.
+pub const VARIANTS: &[Variant] = &[
+    Variant {
+        name: "baseline",
+        set: &[],
+        what: "paper's choices: lower-index members hold still, descending order; far field held, w = 1",
+    },
+    Variant {
+        name: "lower-index-shifted-plan",
+        set: &[("lower_index", "shifted-plan")],
+        what: "lower-index members repeat their previous plan shifted by one step",
+    },
+    Variant {
+        name: "order-ascending",
+        set: &[("solve_order", "ascending")],
+        what: "agent 1 solves first",
+    },
+    Variant {
+        name: "order-outside-in",
+        set: &[("solve_order", "outside-in")],
+        what: "farthest from the barycentre solves first",
+    },
+    Variant {
+        name: "order-inside-out",
+        set: &[("solve_order", "inside-out")],
+        what: "nearest to the barycentre solves first",
+    },
+    Variant {
+        name: "far-weight-0.5",
+        set: &[("far_field_weight", "0.5")],
+        what: "far pairs weighted 0.5",
+    },
+    Variant {
+        name: "far-weight-0.1",
+        set: &[("far_field_weight", "0.1")],
+        what: "far pairs weighted 0.1",
+    },
+    Variant {
+        name: "far-weight-0.02",
+        set: &[("far_field_weight", "0.02")],
+        what: "far pairs weighted 0.02",
+    },
+    Variant {
+        name: "far-field-none",
+        set: &[("far_field", "none")],
+        what: "literal eq. 15: agents outside the cluster are ignored",
+    },
+];
+
+/// Flags of `swarm experiment ablation`.
+#[derive(clap::Args, Debug, Clone, PartialEq)]
+pub struct AblationArgs {
+    /// Output directory (run directories go to DIR/runs/).
+    #[arg(long, default_value = "results/ablation")]
+    pub out: PathBuf,
+    /// Swarm size n.
+    #[arg(long, default_value_t = 20)]
+    pub agents: usize,
+    /// Number of seeds per variant (seeds 1..=K).
+    #[arg(long, default_value_t = 5)]
+    pub seeds: usize,
+    /// Simulated time per run (s).
+    #[arg(long, default_value_t = 100.0)]
+    pub duration: f64,
+    /// Comma-separated variants, or `all`.
+    #[arg(long, default_value = "all")]
+    pub variants: String,
+    /// Worker threads (default: the number of available cores).
+    #[arg(long)]
+    pub jobs: Option<usize>,
+    /// Override a configuration parameter for every run (TOML key), repeatable;
+    /// the keys the variants change are refused.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// A note to print in ablation.md.
+    #[arg(long)]
+    pub note: Option<String>,
+    /// Do not draw the figures.
+    #[arg(long)]
+    pub no_figures: bool,
+}
+
+impl Default for AblationArgs {
+    /// The same values as the flags' defaults.
+    fn default() -> Self {
+        AblationArgs {
+            out: PathBuf::from("results/ablation"),
+            agents: 20,
+            seeds: 5,
+            duration: 100.0,
+            variants: "all".into(),
+            jobs: None,
+            set: Vec::new(),
+            note: None,
+            no_figures: false,
+        }
+    }
+}
+
+/// Run directory name of one run.
+pub fn run_name(variant: &str, seed: u64) -> String {
+    format!("{variant}-seed{seed}")
+}
+
+struct Plan {
+    variants: Vec<&'static Variant>,
+    planned: Vec<Planned>,
+    workers: usize,
+}
+
+fn apply(cfg: &mut Config, set: &[(&str, &str)]) -> Result<(), ExperimentError> {
+    for (k, v) in set {
+        cfg.set(k, v)
+            .map_err(|e| ExperimentError::Invalid(format!("internal variant setting: {e}")))?;
+    }
+    Ok(())
+}
+
+fn plan(args: &AblationArgs) -> Result<Plan, ExperimentError> {
+    util::check_seeds(args.seeds)?;
+    util::check_duration(args.duration)?;
+    let workers = util::resolve_jobs(args.jobs)?;
+    for s in &args.set {
+        let k = s.split_once('=').map(|(k, _)| k.trim()).unwrap_or(s);
+        if BASELINE.iter().any(|(b, _)| *b == k) {
+            return Err(ExperimentError::Invalid(format!(
+                "--set {s:?}: `{k}` is what the ablation varies (choose variants with --variants)"
+            )));
+        }
+    }
+    let names = util::split_list(&args.variants);
+    let variants: Vec<&'static Variant> = if names == ["all"] {
+        VARIANTS.iter().collect()
+    } else {
+        let mut v: Vec<&'static Variant> = Vec::new();
+        for n in names.iter() {
+            let found = VARIANTS.iter().find(|x| x.name == *n).ok_or_else(|| {
+                ExperimentError::Invalid(format!(
+                    "--variants: unknown variant {n:?} (expected all or some of: {})",
+                    VARIANTS
+                        .iter()
+                        .map(|x| x.name)
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ))
+            })?;
+            if v.iter().any(|x| x.name == found.name) {
+                return Err(ExperimentError::Invalid(format!(
+                    "--variants: {n:?} is listed twice"
+                )));
+            }
+            v.push(found);
+        }
+        v
+    };
+    if variants.is_empty() {
+        return Err(ExperimentError::Invalid(format!(
+            "--variants {:?}: no variant given",
+            args.variants
+        )));
+    }
+    let mut base = util::base_config(&args.set)?;
+    apply(&mut base, BASELINE)?;
+    let mut jobs = Vec::new();
+    for v in &variants {
+        let mut vb = base.clone();
+        apply(&mut vb, v.set)?;
+        for seed in 1..=args.seeds as u64 {
+            let cfg = util::run_config(&vb, args.agents, seed, args.duration, Strategy::Dsmpc)?;
+            jobs.push(Job {
+                name: run_name(v.name, seed),
+                cfg,
+            });
+        }
+    }
+    let planned = runner::prepare(&args.out, jobs)?;
+    Ok(Plan {
+        variants,
+        planned,
+        workers,
+    })
+}
+
+/// Run the study with Ctrl-C handling and progress bars.
+pub fn run(args: &AblationArgs) -> Result<(), ExperimentError> {
+    let ctl = Control {
+        stop: runner::ctrlc_stop_flag(),
+        progress: true,
+        on_step: None,
+    };
+    run_with(args, &ctl)
+}
+
+/// Run the study under the given control (stop flag, progress, step hook).
+pub fn run_with(args: &AblationArgs, ctl: &Control) -> Result<(), ExperimentError> {
+    let plan = plan(args)?;
+    let stats = runner::execute(&plan.planned, plan.workers, ctl)?;
+    let summaries = runner::summaries(&plan.planned)?;
+    let out = &args.out;
+    let per_run = args.seeds;
+
+    let rows: Vec<(Vec<String>, &Summary)> = plan
+        .planned
+        .iter()
+        .zip(&summaries)
+        .enumerate()
+        .map(|(i, (p, s))| {
+            (
+                vec![
+                    plan.variants[i / per_run].name.to_string(),
+                    p.job.cfg.seed.to_string(),
+                ],
+                s,
+            )
+        })
+        .collect();
+    util::write_atomic(
+        &out.join("ablation_runs.csv"),
+        &util::runs_csv(&["variant", "seed"], &rows),
+    )?;
+
+    let groups: Vec<(&Variant, Vec<(&Planned, &Summary)>)> = plan
+        .variants
+        .iter()
+        .enumerate()
+        .map(|(k, v)| {
+            let r = k * per_run..(k + 1) * per_run;
+            (
+                *v,
+                plan.planned[r.clone()].iter().zip(&summaries[r]).collect(),
+            )
+        })
+        .collect();
+
+    let mut csv = String::from(
+        "variant,changes,runs,mu_a_mean,mu_p_mean,mu_p_time_mean,mu_delta_mean,mu_delta_time_mean,\
+         runs_aggregated,time_to_aggregate_mean_s,solve_time_mean_s,cost_j_mean,collisions,\
+         infeasible_solves,min_distance_m\n",
+    );
+    let o = |x: Option<f64>| x.map(|v| v.to_string()).unwrap_or_default();
+    for (v, rs) in &groups {
+        let s: Vec<&Summary> = rs.iter().map(|(_, s)| *s).collect();
+        let tta: Vec<f64> = s.iter().filter_map(|x| x.time_to_aggregate_s).collect();
+        let _ = writeln!(
+            csv,
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            v.name,
+            util::csv_text(&changes(v)),
+            s.len(),
+            o(mean(s.iter().map(|x| x.mu_a))),
+            o(mean(s.iter().map(|x| x.mu_p))),
+            o(mean(s.iter().map(|x| x.mu_p_time_mean))),
+            o(mean(s.iter().filter_map(|x| x.mu_delta))),
+            o(mean(s.iter().filter_map(|x| x.mu_delta_time_mean))),
+            tta.len(),
+            o(mean(tta.iter().copied())),
+            o(mean(s.iter().map(|x| x.solve_time_mean_s))),
+            o(mean(s.iter().map(|x| x.cost_j))),
+            s.iter().map(|x| x.collisions).sum::<u64>(),
+            s.iter().map(|x| x.infeasible_solves).sum::<u64>(),
+            s.iter()
+                .map(|x| x.min_distance_m)
+                .fold(f64::INFINITY, f64::min),
+        );
+    }
+    util::write_atomic(&out.join("ablation.csv"), &csv)?;
+
+    let (fig_lines, fig_err) = if args.no_figures {
+        (vec!["(figures not drawn: --no-figures)".to_string()], None)
+    } else {
+        let v: Vec<(String, Vec<PathBuf>)> = groups
+            .iter()
+            .map(|(v, rs)| {
+                (
+                    v.name.to_string(),
+                    rs.iter().map(|(p, _)| p.dir.clone()).collect(),
+                )
+            })
+            .collect();
+        let opt = summaries.iter().find_map(|s| s.mu_p_opt);
+        figures::ablation_figures(out, &v, opt)
+    };
+
+    let md = markdown(args, &plan, &groups, &summaries, &stats, &fig_lines);
+    util::write_atomic(&out.join("ablation.md"), &md)?;
+    if let Some(e) = fig_err {
+        return Err(ExperimentError::Failed(format!(
+            "tables written, but a figure failed: {e}"
+        )));
+    }
+    Ok(())
+}
+
+fn changes(v: &Variant) -> String {
+    if v.set.is_empty() {
+        "(none)".into()
+    } else {
+        v.set
+            .iter()
+            .map(|(k, x)| format!("{k}={x}"))
+            .collect::<Vec<_>>()
+            .join(" ")
+    }
+}
+
+fn markdown(
+    args: &AblationArgs,
+    plan: &Plan,
+    groups: &[(&Variant, Vec<(&Planned, &Summary)>)],
+    all: &[Summary],
+    stats: &runner::ExecStats,
+    fig_lines: &[String],
+) -> String {
+    let mut md = String::new();
+    let _ = writeln!(
+        md,
+        "# Ablation — the options the paper leaves open (dSMPC, n = {}, {} seed(s), {} s)\n",
+        args.agents, args.seeds, args.duration
+    );
+    let _ = writeln!(
+        md,
+        "Each variant is the baseline (`{}`) with one setting changed. Means over seeds 1..={}.\n",
+        BASELINE
+            .iter()
+            .map(|(k, v)| format!("{k}={v}"))
+            .collect::<Vec<_>>()
+            .join(" "),
+        args.seeds
+    );
+    md.push_str("| variant | change | runs | μa (end) | μp (end) | μp (time-mean) | μδ (end) | μδ (time-mean) | time to μa = 1 (s) | mean solve time (s) | μJ (m²) | collisions | infeasible solves |\n");
+    md.push_str("|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+    for (v, rs) in groups {
+        let s: Vec<&Summary> = rs.iter().map(|(_, s)| *s).collect();
+        let tta: Vec<Option<f64>> = s.iter().map(|x| x.time_to_aggregate_s).collect();
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+            v.name,
+            changes(v),
+            s.len(),
+            go(mean(s.iter().map(|x| x.mu_a))),
+            go(mean(s.iter().map(|x| x.mu_p))),
+            go(mean(s.iter().map(|x| x.mu_p_time_mean))),
+            go(mean(s.iter().filter_map(|x| x.mu_delta))),
+            go(mean(s.iter().filter_map(|x| x.mu_delta_time_mean))),
+            util::time_to_aggregate_cell(&tta),
+            go(mean(s.iter().map(|x| x.solve_time_mean_s))),
+            go(mean(s.iter().map(|x| x.cost_j))),
+            s.iter().map(|x| x.collisions).sum::<u64>(),
+            s.iter().map(|x| x.infeasible_solves).sum::<u64>(),
+        );
+    }
+    md.push('\n');
+    let refs: Vec<&Summary> = all.iter().collect();
+    let _ = writeln!(
+        md,
+        "Packing reference: {}. μδ = |μp − μp_opt| / μp_opt (a fraction).\n",
+        util::mu_p_opt_line(&refs)
+    );
+
+    md.push_str("## Reading\n\n");
+    for (v, rs) in groups {
+        let never = rs
+            .iter()
+            .filter(|(_, s)| s.time_to_aggregate_s.is_none())
+            .count();
+        let coll: u64 = rs.iter().map(|(_, s)| s.collisions).sum();
+        let mut line = format!("- `{}`: {}.", v.name, v.what);
+        if never == rs.len() {
+            let _ = write!(
+                line,
+                " **Never reached μa = 1 in any of its {} run(s)** (final μa {}).",
+                rs.len(),
+                go(mean(rs.iter().map(|(_, s)| s.mu_a)))
+            );
+            if v.name == "far-field-none" {
+                line.push_str(
+                    " Expected (SPEC §3): with r_cl = 4 l and a 1 m grid start most clusters are \
+                     empty, so the literal eq. 15 gives agents nothing to move towards.",
+                );
+            }
+        } else if never > 0 {
+            let _ = write!(
+                line,
+                " {never} of {} run(s) never reached μa = 1.",
+                rs.len()
+            );
+        }
+        if coll > 0 {
+            let _ = write!(line, " {coll} collision step(s).");
+        }
+        md.push_str(&line);
+        md.push('\n');
+    }
+    md.push('\n');
+
+    md.push_str("## Settings\n\n");
+    let _ = writeln!(
+        md,
+        "- dSMPC, n = {}, seeds 1..={}, {} s per run ({} steps)",
+        args.agents,
+        args.seeds,
+        args.duration,
+        plan.planned.first().map(|p| p.job.cfg.steps()).unwrap_or(0)
+    );
+    let _ = writeln!(
+        md,
+        "- configuration overrides: {}",
+        util::sets_line(&args.set)
+    );
+    if let Some(n) = &args.note {
+        let _ = writeln!(md, "- note: {n}");
+    }
+    let _ = writeln!(
+        md,
+        "- solve time measured around the solver call in the single-process simulation, {} run(s) in parallel",
+        plan.workers
+    );
+    let total_wall: f64 = all.iter().map(|s| s.wall_time_s).sum();
+    let _ = writeln!(
+        md,
+        "- compute: sum of the runs' wall times {} s; this invocation computed {} run(s) in {} s \
+         ({} reused)",
+        g(total_wall),
+        stats.ran,
+        g(stats.wall_s),
+        stats.skipped
+    );
+    let _ = writeln!(md, "- machine: {}", util::machine_line());
+    let _ = writeln!(md, "- written: {}", util::utc_now());
+    let _ = writeln!(md, "- command: `{}`\n", util::command_line());
+    md.push_str(
+        "Per-variant values: `ablation.csv`; per run: `ablation_runs.csv`.\n\n## Figures\n\n",
+    );
+    for l in fig_lines {
+        md.push_str(l);
+        md.push('\n');
+    }
+    md
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Parser)]
+    struct Cli {
+        #[command(flatten)]
+        a: AblationArgs,
+    }
+
+    #[test]
+    fn defaults_match_flags() {
+        let c = Cli::try_parse_from(["x"]).unwrap();
+        assert_eq!(c.a, AblationArgs::default());
+    }
+
+    #[test]
+    fn every_variant_is_a_valid_configuration() {
+        let a = AblationArgs {
+            out: std::env::temp_dir().join("swarm-exp-ablation-never-written"),
+            ..Default::default()
+        };
+        let p = plan(&a).unwrap();
+        assert_eq!(p.planned.len(), VARIANTS.len() * 5);
+        let none = p
+            .planned
+            .iter()
+            .find(|x| x.job.name == "far-field-none-seed1")
+            .unwrap();
+        assert_eq!(none.job.cfg.far_field, swarm_config::FarField::None);
+        assert!(!a.out.exists());
+    }
+
+    #[test]
+    fn refuses_varied_keys_and_unknown_variants() {
+        let a = AblationArgs {
+            set: vec!["solve_order=ascending".into()],
+            ..Default::default()
+        };
+        assert!(matches!(plan(&a), Err(ExperimentError::Invalid(m)) if m.contains("solve_order")));
+        let a = AblationArgs {
+            variants: "baseline,bogus".into(),
+            ..Default::default()
+        };
+        assert!(matches!(plan(&a), Err(ExperimentError::Invalid(m)) if m.contains("bogus")));
+    }
+}

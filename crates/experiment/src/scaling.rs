@@ -1,0 +1,508 @@
+//! `swarm experiment scaling`: dSMPC solve time against swarm size (paper Fig. 7).
+//!
+//! n = 10, 20, ..., 150, `--seeds` runs each. Writes into `--out DIR`:
+//!
+//! | file | content |
+//! |---|---|
+//! | `runs/n{n}-seed{S}/` | one run directory per run |
+//! | `scaling_runs.csv` | one row per run: n, seed and the `summary.json` keys |
+//! | `scaling.csv` | one row per n: solve time mean/p50/p99/max over all solves of all runs of that n (from each run's `trajectory.bin`), mean μa, μp, μδ, wall time per step |
+//! | `scaling.md` | the table, the ratio mean(largest n)/mean(smallest n) next to the paper's growth, the settings, the machine and the command |
+//! | `fig7_solve_times` (`.png`, `.svg`) | box plot per n of at most ~20 000 solve times subsampled evenly from all that n's solves |
+
+use crate::runner::{self, Control, Job, Planned};
+use crate::util::{self, g, go, mean};
+use crate::{figures, ExperimentError};
+use std::fmt::Write as _;
+use std::path::PathBuf;
+use swarm_config::Strategy;
+use swarm_output::{Summary, Trajectory};
+
+/// Most solve times per n kept for the box plot.
+pub const BOX_SAMPLES: usize = 20_000;
+
+/// The paper's Fig. 7 values: mean solve time over all n (s), and at n = 150 (s).
+pub const PAPER_MEAN_ALL: f64 = 8.36e-4;
+/// See [`PAPER_MEAN_ALL`].
+pub const PAPER_MEAN_150: f64 = 1.2e-3;
+
+/// Flags of `swarm experiment scaling`.
+#[derive(clap::Args, Debug, Clone, PartialEq)]
+pub struct ScalingArgs {
+    /// Output directory (run directories go to DIR/runs/).
+    #[arg(long, default_value = "results/scaling")]
+    pub out: PathBuf,
+    /// Comma-separated swarm sizes.
+    #[arg(
+        long,
+        default_value = "10,20,30,40,50,60,70,80,90,100,110,120,130,140,150"
+    )]
+    pub sizes: String,
+    /// Number of seeds per size (seeds 1..=K).
+    #[arg(long, default_value_t = 25)]
+    pub seeds: usize,
+    /// Simulated time per run (s).
+    #[arg(long, default_value_t = 100.0)]
+    pub duration: f64,
+    /// Worker threads (default: the number of available cores).
+    #[arg(long)]
+    pub jobs: Option<usize>,
+    /// Override a configuration parameter for every run (TOML key), repeatable.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Measure inside real agent processes (`swarm run`); not available in this build.
+    #[arg(long)]
+    pub processes: bool,
+    /// A note to print in scaling.md (e.g. why the settings are reduced).
+    #[arg(long)]
+    pub note: Option<String>,
+    /// Do not draw the figure.
+    #[arg(long)]
+    pub no_figures: bool,
+}
+
+impl Default for ScalingArgs {
+    /// The paper's protocol (the same values as the flags' defaults).
+    fn default() -> Self {
+        ScalingArgs {
+            out: PathBuf::from("results/scaling"),
+            sizes: "10,20,30,40,50,60,70,80,90,100,110,120,130,140,150".into(),
+            seeds: 25,
+            duration: 100.0,
+            jobs: None,
+            set: Vec::new(),
+            processes: false,
+            note: None,
+            no_figures: false,
+        }
+    }
+}
+
+/// Run directory name of one run.
+pub fn run_name(n: usize, seed: u64) -> String {
+    format!("n{n}-seed{seed}")
+}
+
+/// Solve-time statistics of one size over all its runs' solves.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SizeStats {
+    /// Swarm size.
+    pub n: usize,
+    /// Runs.
+    pub runs: usize,
+    /// Solves counted (finite entries of the trajectories' solve times).
+    pub solves: usize,
+    /// Mean solve time (s).
+    pub mean: f64,
+    /// Median (nearest rank).
+    pub p50: f64,
+    /// 99th percentile (nearest rank).
+    pub p99: f64,
+    /// Maximum.
+    pub max: f64,
+    /// Evenly spaced subsample for the box plot (at most [`BOX_SAMPLES`]).
+    pub sample: Vec<f64>,
+}
+
+/// Nearest-rank quantile of `v` (reorders it); `v` must not be empty.
+fn rank(v: &mut [f32], q: f64) -> f64 {
+    let n = v.len();
+    let k = ((q * n as f64).ceil() as usize).clamp(1, n) - 1;
+    let (_, x, _) = v.select_nth_unstable_by(k, f32::total_cmp);
+    f64::from(*x)
+}
+
+/// Statistics of all solves of the given run directories.
+pub fn size_stats(n: usize, dirs: &[PathBuf]) -> Result<SizeStats, ExperimentError> {
+    let mut all: Vec<f32> = Vec::new();
+    for d in dirs {
+        let path = d.join("trajectory.bin");
+        let t = Trajectory::read(&path)
+            .map_err(|e| ExperimentError::Failed(format!("{}: {e}", path.display())))?;
+        all.extend(t.solve_times.iter().copied().filter(|x| x.is_finite()));
+    }
+    if all.is_empty() {
+        return Ok(SizeStats {
+            n,
+            runs: dirs.len(),
+            solves: 0,
+            mean: f64::NAN,
+            p50: f64::NAN,
+            p99: f64::NAN,
+            max: f64::NAN,
+            sample: Vec::new(),
+        });
+    }
+    let stride = all.len().div_ceil(BOX_SAMPLES);
+    let sample: Vec<f64> = all.iter().step_by(stride).map(|&x| f64::from(x)).collect();
+    let mean = all.iter().map(|&x| f64::from(x)).sum::<f64>() / all.len() as f64;
+    let max = all.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+    let p50 = rank(&mut all, 0.5);
+    let p99 = rank(&mut all, 0.99);
+    Ok(SizeStats {
+        n,
+        runs: dirs.len(),
+        solves: all.len(),
+        mean,
+        p50,
+        p99,
+        max: f64::from(max),
+        sample,
+    })
+}
+
+struct Plan {
+    sizes: Vec<usize>,
+    planned: Vec<Planned>,
+    workers: usize,
+}
+
+fn plan(args: &ScalingArgs) -> Result<Plan, ExperimentError> {
+    if args.processes {
+        return Err(ExperimentError::Invalid(
+            "--processes needs the multi-process runner (not available in this build)".into(),
+        ));
+    }
+    util::check_seeds(args.seeds)?;
+    util::check_duration(args.duration)?;
+    let workers = util::resolve_jobs(args.jobs)?;
+    let mut sizes = Vec::new();
+    for s in util::split_list(&args.sizes) {
+        let n: usize = s
+            .parse()
+            .map_err(|_| ExperimentError::Invalid(format!("--sizes: {s:?} is not a swarm size")))?;
+        if sizes.contains(&n) {
+            return Err(ExperimentError::Invalid(format!(
+                "--sizes: {n} is listed twice"
+            )));
+        }
+        sizes.push(n);
+    }
+    if sizes.is_empty() {
+        return Err(ExperimentError::Invalid(format!(
+            "--sizes {:?}: no size given",
+            args.sizes
+        )));
+    }
+    let base = util::base_config(&args.set)?;
+    let mut jobs = Vec::new();
+    // Seed-major order: an interrupted study has whole seeds of every size
+    // (re-run with a smaller --seeds to report those), and the workers mix
+    // small and large swarms.
+    for seed in 1..=args.seeds as u64 {
+        for &n in &sizes {
+            let cfg =
+                util::run_config(&base, n, seed, args.duration, Strategy::Dsmpc).map_err(|e| {
+                    match e {
+                        ExperimentError::Invalid(m) => {
+                            ExperimentError::Invalid(format!("--sizes {n}: {m}"))
+                        }
+                        other => other,
+                    }
+                })?;
+            jobs.push(Job {
+                name: run_name(n, seed),
+                cfg,
+            });
+        }
+    }
+    let planned = runner::prepare(&args.out, jobs)?;
+    Ok(Plan {
+        sizes,
+        planned,
+        workers,
+    })
+}
+
+/// Run the study with Ctrl-C handling and progress bars.
+pub fn run(args: &ScalingArgs) -> Result<(), ExperimentError> {
+    let ctl = Control {
+        stop: runner::ctrlc_stop_flag(),
+        progress: true,
+        on_step: None,
+    };
+    run_with(args, &ctl)
+}
+
+/// Run the study under the given control (stop flag, progress, step hook).
+pub fn run_with(args: &ScalingArgs, ctl: &Control) -> Result<(), ExperimentError> {
+    let plan = plan(args)?;
+    let stats = runner::execute(&plan.planned, plan.workers, ctl)?;
+    let summaries = runner::summaries(&plan.planned)?;
+    let out = &args.out;
+
+    let mut order: Vec<usize> = (0..plan.planned.len()).collect();
+    order.sort_by_key(|&i| (plan.planned[i].job.cfg.agents, plan.planned[i].job.cfg.seed));
+    let rows: Vec<(Vec<String>, &Summary)> = order
+        .iter()
+        .map(|&i| {
+            let c = &plan.planned[i].job.cfg;
+            (
+                vec![c.agents.to_string(), c.seed.to_string()],
+                &summaries[i],
+            )
+        })
+        .collect();
+    util::write_atomic(
+        &out.join("scaling_runs.csv"),
+        &util::runs_csv(&["n", "seed"], &rows),
+    )?;
+
+    let mut per: Vec<(SizeStats, Vec<&Summary>)> = Vec::new();
+    for &n in &plan.sizes {
+        let (dirs, sums): (Vec<PathBuf>, Vec<&Summary>) = plan
+            .planned
+            .iter()
+            .zip(&summaries)
+            .filter(|(p, _)| p.job.cfg.agents == n)
+            .map(|(p, s)| (p.dir.clone(), s))
+            .unzip();
+        per.push((size_stats(n, &dirs)?, sums));
+    }
+
+    let mut csv = String::from(
+        "n,runs,solves,solve_time_mean_s,solve_time_p50_s,solve_time_p99_s,solve_time_max_s,\
+         mu_a_mean,mu_p_mean,mu_delta_mean,mu_delta_time_mean,runs_aggregated,time_to_aggregate_mean_s,\
+         collisions,infeasible_solves,wall_time_per_step_s\n",
+    );
+    let o = |x: Option<f64>| x.map(|v| v.to_string()).unwrap_or_default();
+    for (st, sums) in &per {
+        let tta: Vec<f64> = sums.iter().filter_map(|s| s.time_to_aggregate_s).collect();
+        let _ = writeln!(
+            csv,
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            st.n,
+            st.runs,
+            st.solves,
+            st.mean,
+            st.p50,
+            st.p99,
+            st.max,
+            o(mean(sums.iter().map(|s| s.mu_a))),
+            o(mean(sums.iter().map(|s| s.mu_p))),
+            o(mean(sums.iter().filter_map(|s| s.mu_delta))),
+            o(mean(sums.iter().filter_map(|s| s.mu_delta_time_mean))),
+            tta.len(),
+            o(mean(tta.iter().copied())),
+            sums.iter().map(|s| s.collisions).sum::<u64>(),
+            sums.iter().map(|s| s.infeasible_solves).sum::<u64>(),
+            o(mean(sums.iter().map(|s| s.wall_time_per_step_s))),
+        );
+    }
+    util::write_atomic(&out.join("scaling.csv"), &csv)?;
+
+    let (fig_lines, fig_err) = if args.no_figures {
+        (vec!["(figure not drawn: --no-figures)".to_string()], None)
+    } else {
+        let groups: Vec<(usize, Vec<f64>)> =
+            per.iter().map(|(s, _)| (s.n, s.sample.clone())).collect();
+        figures::scaling_figure(out, &groups)
+    };
+
+    let md = markdown(args, &plan, &per, &summaries, &stats, &fig_lines);
+    util::write_atomic(&out.join("scaling.md"), &md)?;
+    if let Some(e) = fig_err {
+        return Err(ExperimentError::Failed(format!(
+            "tables written, but the figure failed: {e}"
+        )));
+    }
+    Ok(())
+}
+
+fn markdown(
+    args: &ScalingArgs,
+    plan: &Plan,
+    per: &[(SizeStats, Vec<&Summary>)],
+    all: &[Summary],
+    stats: &runner::ExecStats,
+    fig_lines: &[String],
+) -> String {
+    let mut md = String::new();
+    let _ = writeln!(
+        md,
+        "# Scaling — dSMPC local solve time against swarm size (paper Fig. 7)\n"
+    );
+    let _ = writeln!(
+        md,
+        "{} seed(s) per n, {} s per run. Solve-time statistics are over every local solve of every \
+         run of that n (read from the runs' `trajectory.bin`); p50/p99 are nearest-rank.\n",
+        args.seeds,
+        args.duration
+    );
+    md.push_str("| n | runs | solves | mean solve (s) | p50 (s) | p99 (s) | max (s) | μa (end) | μp (end) | μδ (end) | μδ (time-mean) | time to μa = 1 (s) | collisions | wall time per step (s) |\n");
+    md.push_str("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+    for (st, sums) in per {
+        let tta: Vec<Option<f64>> = sums.iter().map(|s| s.time_to_aggregate_s).collect();
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+            st.n,
+            st.runs,
+            st.solves,
+            g(st.mean),
+            g(st.p50),
+            g(st.p99),
+            g(st.max),
+            go(mean(sums.iter().map(|s| s.mu_a))),
+            go(mean(sums.iter().map(|s| s.mu_p))),
+            go(mean(sums.iter().filter_map(|s| s.mu_delta))),
+            go(mean(sums.iter().filter_map(|s| s.mu_delta_time_mean))),
+            util::time_to_aggregate_cell(&tta),
+            sums.iter().map(|s| s.collisions).sum::<u64>(),
+            go(mean(sums.iter().map(|s| s.wall_time_per_step_s))),
+        );
+    }
+    md.push('\n');
+    let smallest = per.iter().min_by_key(|(s, _)| s.n);
+    let largest = per.iter().max_by_key(|(s, _)| s.n);
+    if let (Some((a, _)), Some((b, _))) = (smallest, largest) {
+        if a.n != b.n && a.mean > 0.0 {
+            let ratio = b.mean / a.mean;
+            let _ = writeln!(
+                md,
+                "**Growth: mean solve time at n = {} / at n = {} = {}** (goal <= 2). \
+                 {}",
+                b.n,
+                a.n,
+                g(ratio),
+                if ratio <= 2.0 {
+                    "Goal met."
+                } else {
+                    "Goal NOT met."
+                }
+            );
+        }
+    }
+    let total_solves: usize = per.iter().map(|(s, _)| s.solves).sum();
+    let overall = per
+        .iter()
+        .map(|(s, _)| s.mean * s.solves as f64)
+        .sum::<f64>()
+        / total_solves.max(1) as f64;
+    let _ = writeln!(
+        md,
+        "\nMean over all solves of all sizes: {} s. Paper (25 runs per n, its own machine): \
+         {} s overall, {} s at n = 150, growing about 3x from n = 10 to 150.\n",
+        g(overall),
+        g(PAPER_MEAN_ALL),
+        g(PAPER_MEAN_150)
+    );
+    let refs: Vec<&Summary> = all.iter().collect();
+    let _ = writeln!(md, "Packing references: {}.\n", util::mu_p_opt_line(&refs));
+    let bad: Vec<String> = per
+        .iter()
+        .flat_map(|(_, sums)| sums.iter())
+        .filter(|s| s.mu_a < 1.0 || s.collisions > 0)
+        .map(|s| {
+            format!(
+                "`{}` (μa {}, {} collision steps)",
+                run_name(s.n_agents, s.seed),
+                g(s.mu_a),
+                s.collisions
+            )
+        })
+        .collect();
+    let _ = writeln!(
+        md,
+        "Runs with μa < 1 at the end or any collision: {}.\n",
+        if bad.is_empty() {
+            "none".to_string()
+        } else {
+            bad.join(", ")
+        }
+    );
+    md.push_str("## Settings\n\n");
+    let full = args.seeds == 25
+        && args.duration == 100.0
+        && plan.sizes == (1..=15).map(|k| k * 10).collect::<Vec<_>>();
+    let _ = writeln!(
+        md,
+        "- sizes {:?}, seeds 1..={}, {} s per run, dSMPC{}",
+        plan.sizes,
+        args.seeds,
+        args.duration,
+        if full {
+            " (the paper's protocol)"
+        } else {
+            " — **reduced settings, not the paper's protocol** (n = 10..150, 25 seeds, 100 s)"
+        }
+    );
+    let _ = writeln!(
+        md,
+        "- configuration overrides: {}",
+        util::sets_line(&args.set)
+    );
+    if let Some(n) = &args.note {
+        let _ = writeln!(md, "- note: {n}");
+    }
+    let _ = writeln!(
+        md,
+        "- solve time measured around the solver call in the single-process simulation, \
+         {} run(s) in parallel on {} core(s); the multi-process measurement (`--processes`) is not \
+         available in this build",
+        plan.workers,
+        util::nproc()
+    );
+    let total_wall: f64 = all.iter().map(|s| s.wall_time_s).sum();
+    let _ = writeln!(
+        md,
+        "- compute: sum of the runs' wall times {} s; this invocation computed {} run(s) in {} s \
+         ({} reused)",
+        g(total_wall),
+        stats.ran,
+        g(stats.wall_s),
+        stats.skipped
+    );
+    let _ = writeln!(md, "- machine: {}", util::machine_line());
+    let _ = writeln!(md, "- written: {}", util::utc_now());
+    let _ = writeln!(md, "- command: `{}`\n", util::command_line());
+    md.push_str("Per-size values: `scaling.csv`; per run: `scaling_runs.csv`.\n\n## Figures\n\n");
+    for l in fig_lines {
+        md.push_str(l);
+        md.push('\n');
+    }
+    md
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Parser)]
+    struct Cli {
+        #[command(flatten)]
+        a: ScalingArgs,
+    }
+
+    #[test]
+    fn defaults_match_flags() {
+        let c = Cli::try_parse_from(["x"]).unwrap();
+        assert_eq!(c.a, ScalingArgs::default());
+    }
+
+    #[test]
+    fn nearest_rank() {
+        let mut v: Vec<f32> = (1..=100).map(|x| x as f32).collect();
+        assert_eq!(rank(&mut v, 0.5), 50.0);
+        assert_eq!(rank(&mut v, 0.99), 99.0);
+    }
+
+    #[test]
+    fn processes_refused() {
+        let a = ScalingArgs {
+            processes: true,
+            out: std::env::temp_dir().join("swarm-exp-never-written"),
+            ..Default::default()
+        };
+        let stop = std::sync::atomic::AtomicBool::new(false);
+        let ctl = Control {
+            stop: &stop,
+            progress: false,
+            on_step: None,
+        };
+        let e = run_with(&a, &ctl).unwrap_err();
+        assert!(matches!(e, ExperimentError::Invalid(ref m) if m.contains("--processes")));
+        assert!(!a.out.exists());
+    }
+}

@@ -1,0 +1,366 @@
+//! Shared helpers: flag parsing, configurations, tables, machine facts.
+
+use crate::ExperimentError;
+use std::fmt::Write as _;
+use std::fs;
+use std::path::Path;
+use swarm_config::{Config, Strategy};
+use swarm_output::Summary;
+
+/// Keys that a study sets itself per run; `--set` may not change them.
+const RESERVED_KEYS: &[(&str, &str)] = &[
+    ("agents", "--agents / --sizes"),
+    ("seed", "--seeds"),
+    ("duration_s", "--duration"),
+    ("strategy", "--strategies"),
+];
+
+/// Parse the `--set KEY=VALUE` flags onto the defaults (the base of every run).
+pub(crate) fn base_config(sets: &[String]) -> Result<Config, ExperimentError> {
+    let mut cfg = Config::default();
+    for s in sets {
+        let (k, v) = s
+            .split_once('=')
+            .ok_or_else(|| ExperimentError::Invalid(format!("--set {s:?}: expected KEY=VALUE")))?;
+        let (k, v) = (k.trim(), v.trim());
+        if let Some((_, flag)) = RESERVED_KEYS.iter().find(|(r, _)| *r == k) {
+            return Err(ExperimentError::Invalid(format!(
+                "--set {s:?}: `{k}` is set by the experiment itself (use {flag})"
+            )));
+        }
+        cfg.set(k, v)
+            .map_err(|e| ExperimentError::Invalid(format!("--set {s:?}: {e}")))?;
+    }
+    Ok(cfg)
+}
+
+/// A validated run configuration.
+pub(crate) fn run_config(
+    base: &Config,
+    agents: usize,
+    seed: u64,
+    duration: f64,
+    strategy: Strategy,
+) -> Result<Config, ExperimentError> {
+    let mut cfg = base.clone();
+    cfg.agents = agents;
+    cfg.seed = seed;
+    cfg.duration_s = duration;
+    cfg.strategy = strategy;
+    cfg.validate()
+        .map_err(|e| ExperimentError::Invalid(e.to_string()))?;
+    Ok(cfg)
+}
+
+pub(crate) fn check_seeds(seeds: usize) -> Result<(), ExperimentError> {
+    if seeds == 0 {
+        return Err(ExperimentError::Invalid(
+            "--seeds 0: at least one seed is needed".into(),
+        ));
+    }
+    Ok(())
+}
+
+pub(crate) fn check_duration(d: f64) -> Result<(), ExperimentError> {
+    if !(d.is_finite() && d > 0.0) {
+        return Err(ExperimentError::Invalid(format!(
+            "--duration {d}: must be a positive number of seconds"
+        )));
+    }
+    Ok(())
+}
+
+/// `--jobs`: `None` = the number of available cores.
+pub(crate) fn resolve_jobs(jobs: Option<usize>) -> Result<usize, ExperimentError> {
+    match jobs {
+        Some(0) => Err(ExperimentError::Invalid(
+            "--jobs 0: at least one worker is needed".into(),
+        )),
+        Some(j) => Ok(j),
+        None => Ok(nproc()),
+    }
+}
+
+/// Split a comma-separated list, dropping empty items.
+pub(crate) fn split_list(s: &str) -> Vec<&str> {
+    s.split(',')
+        .map(str::trim)
+        .filter(|x| !x.is_empty())
+        .collect()
+}
+
+/// Number of cores this process may use.
+pub(crate) fn nproc() -> usize {
+    std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1)
+}
+
+/// CPU model from /proc/cpuinfo.
+pub(crate) fn cpu_model() -> String {
+    fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|t| {
+            t.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split_once(':'))
+                .map(|(_, v)| v.trim().to_string())
+        })
+        .unwrap_or_else(|| "unknown".into())
+}
+
+/// The command line of this process, shell-quoted.
+pub(crate) fn command_line() -> String {
+    std::env::args()
+        .map(|a| shell_quote(&a))
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
+fn shell_quote(a: &str) -> String {
+    let plain = !a.is_empty()
+        && a.chars()
+            .all(|c| c.is_ascii_alphanumeric() || "-_./=,:+@%".contains(c));
+    if plain {
+        a.to_string()
+    } else {
+        format!("'{}'", a.replace('\'', "'\\''"))
+    }
+}
+
+/// UTC date and time now, `YYYY-MM-DD HH:MM UTC`.
+pub(crate) fn utc_now() -> String {
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_secs() as i64)
+        .unwrap_or(0);
+    let (days, rem) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
+    // Civil date from days since 1970-01-01 (H. Hinnant's algorithm).
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    format!(
+        "{y:04}-{m:02}-{d:02} {:02}:{:02} UTC",
+        rem / 3600,
+        (rem % 3600) / 60
+    )
+}
+
+/// The machine, one line for the reports.
+pub(crate) fn machine_line() -> String {
+    format!("{} cores (nproc), CPU: {}", nproc(), cpu_model())
+}
+
+/// Write a file atomically (temporary file, then rename).
+pub(crate) fn write_atomic(path: &Path, text: &str) -> Result<(), ExperimentError> {
+    let mut tmp = path.as_os_str().to_os_string();
+    tmp.push(".tmp");
+    let tmp = std::path::PathBuf::from(tmp);
+    fs::write(&tmp, text)
+        .and_then(|_| fs::rename(&tmp, path))
+        .map_err(|e| ExperimentError::Failed(format!("cannot write {}: {e}", path.display())))
+}
+
+/// The summary keys in the per-run CSVs, in order.
+pub(crate) const SUMMARY_KEYS: &[&str] = &[
+    "n_agents",
+    "policy",
+    "steps",
+    "duration_s",
+    "mu_a",
+    "mu_p",
+    "mu_p_opt",
+    "mu_p_opt_source",
+    "mu_delta",
+    "mu_p_time_mean",
+    "mu_delta_time_mean",
+    "time_to_aggregate_s",
+    "cost_j",
+    "solve_time_mean_s",
+    "solve_time_p50_s",
+    "solve_time_p99_s",
+    "solve_time_max_s",
+    "solves",
+    "min_distance_m",
+    "collisions",
+    "infeasible_solves",
+    "deadline_misses",
+    "wall_time_s",
+    "wall_time_per_step_s",
+];
+
+/// Columns that hold measured times (they differ between two computations
+/// of the same run; everything else is determined by the configuration).
+pub const MEASURED_COLUMNS: &[&str] = &[
+    "solve_time_mean_s",
+    "solve_time_p50_s",
+    "solve_time_p99_s",
+    "solve_time_max_s",
+    "wall_time_s",
+    "wall_time_per_step_s",
+];
+
+fn csv_cell(v: &serde_json::Value) -> String {
+    match v {
+        serde_json::Value::Null => String::new(),
+        serde_json::Value::String(s) => csv_text(s),
+        other => other.to_string(),
+    }
+}
+
+/// Quote a CSV text field if needed.
+pub(crate) fn csv_text(s: &str) -> String {
+    if s.contains([',', '"', '\n']) {
+        format!("\"{}\"", s.replace('"', "\"\""))
+    } else {
+        s.to_string()
+    }
+}
+
+/// A per-run CSV: `lead` columns given by the caller, then [`SUMMARY_KEYS`].
+pub(crate) fn runs_csv(lead: &[&str], rows: &[(Vec<String>, &Summary)]) -> String {
+    let mut out = String::new();
+    let header: Vec<&str> = lead.iter().chain(SUMMARY_KEYS).copied().collect();
+    out.push_str(&header.join(","));
+    out.push('\n');
+    for (cells, s) in rows {
+        let v = serde_json::to_value(s).unwrap_or(serde_json::Value::Null);
+        let mut line: Vec<String> = cells.iter().map(|c| csv_text(c)).collect();
+        for k in SUMMARY_KEYS {
+            line.push(v.get(*k).map(csv_cell).unwrap_or_default());
+        }
+        out.push_str(&line.join(","));
+        out.push('\n');
+    }
+    out
+}
+
+/// Arithmetic mean; `None` when empty.
+pub(crate) fn mean(xs: impl IntoIterator<Item = f64>) -> Option<f64> {
+    let (mut s, mut n) = (0.0, 0usize);
+    for x in xs {
+        s += x;
+        n += 1;
+    }
+    (n > 0).then(|| s / n as f64)
+}
+
+/// A number for a Markdown table: 4 significant digits, scientific when small or large.
+pub(crate) fn g(x: f64) -> String {
+    if !x.is_finite() {
+        return format!("{x}");
+    }
+    if x == 0.0 {
+        return "0".into();
+    }
+    let a = x.abs();
+    if !(1e-2..1e4).contains(&a) {
+        let s = format!("{x:.3e}");
+        // 1.234e-4 -> 1.234e-4 (Rust already writes no '+' and no padding)
+        return s;
+    }
+    let digits = 3 - a.log10().floor() as i32;
+    format!("{x:.*}", digits.max(0) as usize)
+}
+
+/// [`g`] of an optional value, `—` when absent.
+pub(crate) fn go(x: Option<f64>) -> String {
+    x.map(g).unwrap_or_else(|| "—".into())
+}
+
+/// Time to reach μa = 1 over a set of runs: "mean [min–max]" of those that
+/// did, plus how many never did.
+pub(crate) fn time_to_aggregate_cell(ts: &[Option<f64>]) -> String {
+    let hit: Vec<f64> = ts.iter().flatten().copied().collect();
+    let never = ts.len() - hit.len();
+    if hit.is_empty() {
+        return format!("never ({never}/{})", ts.len());
+    }
+    let lo = hit.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = hit.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let mut s = format!(
+        "{} [{}–{}]",
+        g(mean(hit.iter().copied()).unwrap_or(0.0)),
+        g(lo),
+        g(hi)
+    );
+    if never > 0 {
+        let _ = write!(s, "; never in {never}/{}", ts.len());
+    }
+    s
+}
+
+/// The `--set` overrides, for the reports.
+pub(crate) fn sets_line(sets: &[String]) -> String {
+    if sets.is_empty() {
+        "none (paper Table I parameters, SPEC defaults)".into()
+    } else {
+        sets.iter()
+            .map(|s| format!("`{s}`"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
+}
+
+/// The mu_p_opt of a set of summaries with its provenance, for the reports.
+pub(crate) fn mu_p_opt_line(summaries: &[&Summary]) -> String {
+    let mut seen: Vec<(usize, Option<f64>, String)> = Vec::new();
+    for s in summaries {
+        let key = (s.n_agents, s.mu_p_opt, s.mu_p_opt_source.clone());
+        if !seen.contains(&key) {
+            seen.push(key);
+        }
+    }
+    seen.iter()
+        .map(|(n, v, src)| format!("n = {n}: μp_opt = {} ({src})", go(*v)))
+        .collect::<Vec<_>>()
+        .join("; ")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn number_format() {
+        assert_eq!(g(0.41971), "0.4197");
+        assert_eq!(g(169.4553), "169.5");
+        assert_eq!(g(3.8e-4), "3.800e-4");
+        assert_eq!(g(1.0), "1.000");
+        assert_eq!(g(0.0), "0");
+    }
+
+    #[test]
+    fn quoting() {
+        assert_eq!(shell_quote("--set"), "--set");
+        assert_eq!(shell_quote("a b"), "'a b'");
+        assert_eq!(csv_text("a,b"), "\"a,b\"");
+    }
+
+    #[test]
+    fn date_is_plausible() {
+        let d = utc_now();
+        assert!(d.starts_with("20"), "{d}");
+        assert!(d.ends_with("UTC"));
+    }
+
+    #[test]
+    fn reserved_keys_refused() {
+        let e = base_config(&["seed=3".into()]).unwrap_err();
+        assert!(matches!(e, ExperimentError::Invalid(ref m) if m.contains("seed")));
+        let e = base_config(&["nonsense=3".into()]).unwrap_err();
+        assert!(matches!(e, ExperimentError::Invalid(ref m) if m.contains("nonsense")));
+        assert_eq!(
+            base_config(&["far_field_weight=0.5".into()])
+                .unwrap()
+                .far_field_weight,
+            0.5
+        );
+    }
+}

@@ -212,6 +212,7 @@ fn plan(args: &AblationArgs) -> Result<Plan, ExperimentError> {
             jobs.push(Job {
                 name: run_name(v.name, seed),
                 cfg,
+                processes: false,
             });
         }
     }

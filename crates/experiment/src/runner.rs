@@ -57,6 +57,11 @@ pub fn ctrlc_stop_flag() -> &'static AtomicBool {
     &STOP
 }
 
+enum RunFailure {
+    Interrupted,
+    Other(String),
+}
+
 /// One run of a study.
 #[derive(Clone, Debug)]
 pub struct Job {
@@ -64,6 +69,49 @@ pub struct Job {
     pub name: String,
     /// The validated configuration.
     pub cfg: Config,
+    /// Run it as a real multi-process swarm (`swarm run`, lockstep) instead of
+    /// in the single-process simulator: solve times are then measured inside
+    /// the agent processes.
+    pub processes: bool,
+}
+
+/// Run one job as `swarm run` (the `swarm` executable beside this one, or
+/// `SWARM_EXE`), lockstep, writing its run directory.
+fn run_in_processes(cfg: &Config, dir: &Path) -> Result<Summary, String> {
+    let exe = match std::env::var_os("SWARM_EXE") {
+        Some(p) => PathBuf::from(p),
+        None => std::env::current_exe()
+            .map_err(|e| format!("cannot find the swarm executable: {e}"))?
+            .with_file_name("swarm"),
+    };
+    let cfg_file = dir.with_file_name(format!(
+        "{}.config.toml",
+        dir.file_name()
+            .map(|s| s.to_string_lossy())
+            .unwrap_or_default()
+    ));
+    std::fs::write(&cfg_file, cfg.to_toml_string())
+        .map_err(|e| format!("{}: {e}", cfg_file.display()))?;
+    let status = std::process::Command::new(&exe)
+        .args([
+            "run",
+            "--clock",
+            "lockstep",
+            "--no-plots",
+            "--quiet",
+            "--config",
+        ])
+        .arg(&cfg_file)
+        .arg("--out")
+        .arg(dir)
+        .status()
+        .map_err(|e| format!("cannot start {}: {e}", exe.display()));
+    let _ = std::fs::remove_file(&cfg_file);
+    let status = status?;
+    if !status.success() {
+        return Err(format!("swarm run failed ({status})"));
+    }
+    swarm_output::read_summary(&dir.join("summary.json")).map_err(|e| e.to_string())
 }
 
 /// A job with its directory and whether it is already finished.
@@ -275,8 +323,16 @@ pub fn execute(
                             continue;
                         }
                     }
-                    match swarm_sim::run(&p.job.cfg, &opts) {
-                        Ok((s, _)) => {
+                    let result = if p.job.processes {
+                        run_in_processes(&p.job.cfg, &p.dir).map_err(RunFailure::Other)
+                    } else {
+                        swarm_sim::run(&p.job.cfg, &opts).map(|(s, _)| s).map_err(|e| match e {
+                            SimError::Interrupted { .. } => RunFailure::Interrupted,
+                            other => RunFailure::Other(other.to_string()),
+                        })
+                    };
+                    match result {
+                        Ok(s) => {
                             let k = finished.fetch_add(1, Ordering::SeqCst) + 1;
                             overall.inc(1);
                             let el = started.elapsed().as_secs_f64();
@@ -294,8 +350,8 @@ pub fn execute(
                                 fmt_dur(eta)
                             ));
                         }
-                        Err(SimError::Interrupted { .. }) => break,
-                        Err(e) => {
+                        Err(RunFailure::Interrupted) => break,
+                        Err(RunFailure::Other(e)) => {
                             log(format!("{name} FAILED: {e}"));
                             failures
                                 .lock()

@@ -158,14 +158,14 @@ struct Plan {
 }
 
 fn plan(args: &ScalingArgs) -> Result<Plan, ExperimentError> {
-    if args.processes {
-        return Err(ExperimentError::Invalid(
-            "--processes needs the multi-process runner (not available in this build)".into(),
-        ));
-    }
     util::check_seeds(args.seeds)?;
     util::check_duration(args.duration)?;
-    let workers = util::resolve_jobs(args.jobs)?;
+    // Real processes compete for the cores: one swarm at a time.
+    let workers = if args.processes {
+        1
+    } else {
+        util::resolve_jobs(args.jobs)?
+    };
     let mut sizes = Vec::new();
     for s in util::split_list(&args.sizes) {
         let n: usize = s
@@ -201,8 +201,13 @@ fn plan(args: &ScalingArgs) -> Result<Plan, ExperimentError> {
                     }
                 })?;
             jobs.push(Job {
-                name: run_name(n, seed),
+                name: if args.processes {
+                    format!("{}-processes", run_name(n, seed))
+                } else {
+                    run_name(n, seed)
+                },
                 cfg,
+                processes: args.processes,
             });
         }
     }
@@ -437,9 +442,12 @@ fn markdown(
     }
     let _ = writeln!(
         md,
-        "- solve time measured around the solver call in the single-process simulation, \
-         {} run(s) in parallel on {} core(s); the multi-process measurement (`--processes`) is not \
-         available in this build",
+        "- solve time measured around the solver call {}, {} run(s) in parallel on {} core(s)",
+        if plan.planned.iter().any(|p| p.job.processes) {
+            "inside the agent processes of real `swarm run` swarms (lockstep)"
+        } else {
+            "in the single-process simulation"
+        },
         plan.workers,
         util::nproc()
     );
@@ -489,20 +497,20 @@ mod tests {
     }
 
     #[test]
-    fn processes_refused() {
+    fn processes_runs_are_kept_apart_and_sequential() {
         let a = ScalingArgs {
             processes: true,
-            out: std::env::temp_dir().join("swarm-exp-never-written"),
+            sizes: "4".into(),
+            seeds: 1,
+            out: std::env::temp_dir().join("swarm-exp-processes-plan"),
             ..Default::default()
         };
-        let stop = std::sync::atomic::AtomicBool::new(false);
-        let ctl = Control {
-            stop: &stop,
-            progress: false,
-            on_step: None,
-        };
-        let e = run_with(&a, &ctl).unwrap_err();
-        assert!(matches!(e, ExperimentError::Invalid(ref m) if m.contains("--processes")));
-        assert!(!a.out.exists());
+        let p = plan(&a).unwrap();
+        assert_eq!(p.workers, 1);
+        assert!(p
+            .planned
+            .iter()
+            .all(|j| j.job.processes && j.job.name.ends_with("-processes")));
+        assert!(!a.out.exists(), "planning writes nothing");
     }
 }

@@ -161,6 +161,7 @@ fn plan(args: &Table2Args) -> Result<Plan, ExperimentError> {
             jobs.push(Job {
                 name: run_name(s, seed),
                 cfg,
+                processes: false,
             });
         }
     }

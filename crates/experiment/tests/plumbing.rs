@@ -252,9 +252,10 @@ fn invalid_flags_are_refused_before_writing() {
     let s = ScalingArgs {
         out: out.clone(),
         processes: true,
+        sizes: "1".into(),
         ..Default::default()
     };
-    assert_invalid_writes_nothing(scaling::run_with(&s, &c), &out, "--processes");
+    assert_invalid_writes_nothing(scaling::run_with(&s, &c), &out, "--sizes 1");
     let a = AblationArgs {
         out: out.clone(),
         variants: "nope".into(),

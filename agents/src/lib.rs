@@ -271,12 +271,11 @@ fn step(
             is_subscribed[j] = true;
         }
     }
-    for j in 0..d.states.len() {
+    for (j, (xj, &subscribed)) in d.states.iter().zip(&is_subscribed).enumerate() {
         if j == me {
             continue;
         }
-        let dj = swarm_model::distance(&pi, &swarm_model::position(&d.states[j]));
-        let subscribed = is_subscribed[j];
+        let dj = swarm_model::distance(&pi, &swarm_model::position(xj));
         if dj <= cfg.r_cl + SUBSCRIBE_MARGIN && !subscribed {
             ports
                 .subscribe_plans_of(j)

@@ -7,7 +7,7 @@
 //! approaches at most `2 vbar T` per step), **wait** for the plans of the
 //! members that solve earlier, **solve** the local problem of eq. 16 with the
 //! same code as `swarm sim`, **publish** the plan, and wake the members that
-//! solve later plus the coordinator; **stop** on the coordinator's stop
+//! coordinator (which wakes the members that solve later, level by level); **stop** on the coordinator's stop
 //! command, a termination signal, or when the coordinator process is gone.
 //!
 //! Run one agent by hand against a live coordinator:
@@ -369,18 +369,8 @@ fn step(
     ports
         .publish_plan(&msg)
         .map_err(|e| AgentError::Failed(format!("agent {me}: {e}")))?;
-    // Wake the members that solve after me (they wait for this plan), then the coordinator.
-    let later: Vec<usize> = if ctl.strategy == swarm_config::Strategy::Dclf {
-        Vec::new()
-    } else {
-        ctl.cluster(&d.states, me)
-            .into_iter()
-            .filter(|&j| ranks[j] < ranks[me] && !d.failed[j])
-            .collect()
-    };
-    ports
-        .wake_agents(&later)
-        .map_err(|e| AgentError::Failed(format!("agent {me}: {e}")))?;
+    // The coordinator releases the members that solve after me once their
+    // dependencies are in (one wake-up each), so only the coordinator is woken.
     ports
         .wake_coordinator()
         .map_err(|e| AgentError::Failed(format!("agent {me}: {e}")))?;

@@ -23,6 +23,7 @@ use std::io::Write;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 use swarm_config::{Clock, Config, Strategy};
+use swarm_control::cluster::solve_sequence;
 use swarm_control::{Controller, StepView};
 use swarm_ipc::validate::check_plan;
 use swarm_ipc::{
@@ -172,7 +173,50 @@ pub fn run(args: &CoordinatorArgs) -> Result<Summary, CoordinatorError> {
                     &state_msgs(&states, &previous, &is_failed),
                 )
                 .map_err(failed)?;
-            ports.wake_all().map_err(failed)?;
+            // Release the agents level by level: an agent is woken once, when
+            // every member it waits for (eq. 12 cluster, higher rank) has
+            // published, instead of once per published member.
+            let ranks_k = ctl.ranks(&states);
+            let level = {
+                let view = StepView {
+                    step: k,
+                    states: &states,
+                    ranks: &ranks_k,
+                    failed: &is_failed,
+                    previous: &previous,
+                };
+                let mut level = vec![0usize; n];
+                for i in solve_sequence(&ranks_k) {
+                    if !is_failed[i] {
+                        level[i] = ctl
+                            .dependencies(&view, i)
+                            .iter()
+                            .map(|&j| level[j] + 1)
+                            .max()
+                            .unwrap_or(0);
+                    }
+                }
+                level
+            };
+            let max_level = (0..n)
+                .filter(|&i| !is_failed[i])
+                .map(|i| level[i])
+                .max()
+                .unwrap_or(0);
+            let mut members_at: Vec<Vec<usize>> = vec![Vec::new(); max_level + 1];
+            for i in (0..n).filter(|&i| !is_failed[i]) {
+                members_at[level[i]].push(i);
+            }
+            let mut waiting_at: Vec<usize> = members_at.iter().map(Vec::len).collect();
+            let mut released = 0;
+            let wake_level =
+                |ports: &mut CoordinatorPorts, l: usize| -> Result<(), CoordinatorError> {
+                    for &i in &members_at[l] {
+                        ports.wake_agent(i).map_err(failed)?;
+                    }
+                    Ok(())
+                };
+            wake_level(&mut ports, 0)?;
             let deadline = match clock {
                 Clock::Lockstep => Instant::now() + Duration::from_secs_f64(args.agent_timeout_s),
                 Clock::Realtime => t0 + period * (k as u32 + 1),
@@ -215,6 +259,7 @@ pub fn run(args: &CoordinatorArgs) -> Result<Summary, CoordinatorError> {
                                     });
                                 } else {
                                     pending -= 1;
+                                    waiting_at[level[i]] -= 1;
                                 }
                                 plans[i] = Some(p);
                                 modes_of[i] = modes;
@@ -226,6 +271,10 @@ pub fn run(args: &CoordinatorArgs) -> Result<Summary, CoordinatorError> {
                         }
                     }
                 }
+                while released < max_level && waiting_at[released] == 0 {
+                    released += 1;
+                    wake_level(&mut ports, released)?;
+                }
                 if pending == 0 {
                     break;
                 }
@@ -236,10 +285,13 @@ pub fn run(args: &CoordinatorArgs) -> Result<Summary, CoordinatorError> {
                 if now >= next_liveness {
                     next_liveness = now + LIVENESS_PERIOD;
                     full_drain = true;
+                    // Safety net for a slow step: wake everyone (spurious wake-ups are harmless).
+                    ports.wake_all().map_err(failed)?;
                     for d in ns.dead_agents() {
                         if d < n && !is_failed[d] && plans[d].is_none() {
                             is_failed[d] = true;
                             pending -= 1;
+                            waiting_at[level[d]] -= 1;
                             death = true;
                             tracing::error!(agent = d, step = k, "agent failed: its process died");
                             rec.add_fault(Fault {

@@ -156,7 +156,7 @@ pub fn run(args: &CoordinatorArgs) -> Result<Summary, CoordinatorError> {
     let clock = cfg.clock;
     let mut rec = Recorder::new(&cfg, clock.as_str(), &states, Some(&args.out)).map_err(failed)?;
     let period = Duration::from_secs_f64(cfg.dt);
-    let t0 = Instant::now();
+    let mut t0 = Instant::now();
     let mut buf = Vec::new();
     let ctl = Controller::new(&cfg);
     let mut hellos: Vec<u32> = (0..n).map(|i| ports.hello_count(i)).collect();
@@ -217,7 +217,15 @@ pub fn run(args: &CoordinatorArgs) -> Result<Summary, CoordinatorError> {
                     Ok(())
                 };
             wake_level(&mut ports, 0)?;
-            let deadline = match clock {
+            // Failed agents may be alive (slow, or restarted): wake them too, so
+            // they can plan this step and rejoin.
+            for i in (0..n).filter(|&i| is_failed[i]) {
+                ports.wake_agent(i).map_err(failed)?;
+            }
+            // Step 0 is always waited for (agents set up their subscriptions
+            // then); the realtime clock starts when it is done.
+            let step_clock = if k == 0 { Clock::Lockstep } else { clock };
+            let deadline = match step_clock {
                 Clock::Lockstep => Instant::now() + Duration::from_secs_f64(args.agent_timeout_s),
                 Clock::Realtime => t0 + period * (k as u32 + 1),
             };
@@ -430,6 +438,10 @@ pub fn run(args: &CoordinatorArgs) -> Result<Summary, CoordinatorError> {
             }
             rec.record_step(k, &applied, &times, None, &states)
                 .map_err(failed)?;
+            if k == 0 {
+                // The realtime clock starts now: step 1 is due one period from here.
+                t0 = Instant::now() - period;
+            }
             if clock == Clock::Realtime {
                 let next = t0 + period * (k as u32 + 1);
                 let now = Instant::now();

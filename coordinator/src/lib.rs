@@ -163,6 +163,11 @@ pub fn run(args: &CoordinatorArgs) -> Result<Summary, CoordinatorError> {
     let model = swarm_control_model(&cfg);
     let result = (|| -> Result<(), CoordinatorError> {
         for k in 0..cfg.steps() {
+            // A termination request must end the run even when no wait is
+            // pending (e.g. every agent failed and the clock only sleeps).
+            if swarm_ipc::signal::termination_requested().is_some() {
+                return Err(CoordinatorError::Terminated);
+            }
             let span = tracing::debug_span!("step", step = k);
             let _g = span.enter();
             ports

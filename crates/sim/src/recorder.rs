@@ -106,6 +106,14 @@ impl Recorder {
             last: None,
             steps: 0,
         };
+        // Reserve the whole run up front: growing these by doubling copies tens
+        // of megabytes mid-run (at n = 150), a hiccup a realtime clock feels.
+        let steps = cfg.steps() as usize;
+        let n = initial.len();
+        r.trajectory.states.reserve_exact((steps + 1) * n);
+        r.trajectory.modes.reserve_exact(steps * n);
+        r.trajectory.solve_times.reserve_exact(steps * n);
+        r.solve_samples.reserve_exact(steps * n);
         r.observe(0, initial, None)
             .map_err(|e| RunDirError::Io(out.unwrap_or(Path::new(".")).to_path_buf(), e))?;
         Ok(r)

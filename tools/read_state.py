@@ -21,7 +21,9 @@ class AgentStateMsg(ctypes.Structure):
         ("state", ctypes.c_double * 6),
         ("last_modes", ctypes.c_uint8 * MAX_HORIZON),
         ("status", ctypes.c_uint8),
-        ("_pad", ctypes.c_uint8 * 7),
+        ("flags", ctypes.c_uint8),
+        ("_pad", ctypes.c_uint8 * 6),
+        ("wake", ctypes.c_uint64 * 4),
     ]
 
     @staticmethod
@@ -48,7 +50,7 @@ def main() -> None:
     if len(sys.argv) < 2:
         sys.exit(__doc__)
     count = int(sys.argv[2]) if len(sys.argv) > 2 else 5
-    assert ctypes.sizeof(SwarmStateMsg) == 16408, ctypes.sizeof(SwarmStateMsg)
+    assert ctypes.sizeof(SwarmStateMsg) == 24600, ctypes.sizeof(SwarmStateMsg)
     config = iox2.config.from_file(iox2.FilePath.new(sys.argv[1]))
     node = iox2.NodeBuilder.new().config(config).create(iox2.ServiceType.Ipc)
     service = (

@@ -6,8 +6,9 @@
 //! `r_cl + SUBSCRIBE_MARGIN` (a subscription costs milliseconds, a member
 //! approaches at most `2 vbar T` per step), **wait** for the plans of the
 //! members that solve earlier, **solve** the local problem of eq. 16 with the
-//! same code as `swarm sim`, **publish** the plan, and wake the members that
-//! coordinator (which wakes the members that solve later, level by level); **stop** on the coordinator's stop
+//! same code as `swarm sim`, **publish** the plan, and wake the members the
+//! broadcast's schedule names (those due right after it) and, if no one
+//! waits for it, the coordinator; **stop** on the coordinator's stop
 //! command, a termination signal, or when the coordinator process is gone.
 //!
 //! Run one agent by hand against a live coordinator:
@@ -93,6 +94,48 @@ impl std::fmt::Display for AgentError {
     }
 }
 
+/// Where an agent's time goes, summed over its steps (logged at `info` when
+/// it stops; `swarm run --process-log-level info` shows it per agent).
+#[derive(Debug, Default, Clone, Copy)]
+pub struct StepTimes {
+    /// Steps planned.
+    pub steps: u64,
+    /// Validating and decoding the state broadcast.
+    pub decode: Duration,
+    /// Ranks, subscriptions, dependencies (includes `connect`).
+    pub prepare: Duration,
+    /// Creating plan subscriptions and wake notifiers for new neighbours.
+    pub connect: Duration,
+    /// Number of neighbours connected.
+    pub connects: u64,
+    /// Waiting for the plans of the members that solve earlier.
+    pub wait: Duration,
+    /// Assembling the local problem.
+    pub build: Duration,
+    /// The solver call alone.
+    pub solve: Duration,
+    /// Encoding, publishing and waking.
+    pub publish: Duration,
+}
+
+impl StepTimes {
+    fn log(&self) {
+        let per = |d: Duration| d.as_secs_f64() * 1e6 / self.steps.max(1) as f64;
+        tracing::info!(
+            steps = self.steps,
+            decode_us = per(self.decode),
+            prepare_us = per(self.prepare),
+            connect_us = per(self.connect),
+            connects = self.connects,
+            wait_us = per(self.wait),
+            build_us = per(self.build),
+            solve_us = per(self.solve),
+            publish_us = per(self.publish),
+            "mean time per step"
+        );
+    }
+}
+
 /// Is a process with this PID alive?
 pub fn process_alive(pid: u32) -> bool {
     // SAFETY: kill with signal 0 only checks for existence and permission.
@@ -110,10 +153,15 @@ pub struct Decoded {
     pub failed: Vec<bool>,
     /// Previous plans' modes.
     pub previous: Vec<Vec<Mode>>,
+    /// The agents this agent wakes after publishing (its entry's wake set).
+    pub wake: Vec<usize>,
+    /// Whether it wakes the coordinator after publishing.
+    pub wake_coordinator: bool,
 }
 
-/// Decode a state broadcast (unknown mode indices become "no previous plan").
-pub fn decode_state(msg: &SwarmStateMsg, horizon: usize) -> Decoded {
+/// Decode a state broadcast for agent `me` (unknown mode indices become "no
+/// previous plan"; `me`'s wake set and flag are taken from its entry).
+pub fn decode_state(msg: &SwarmStateMsg, horizon: usize, me: usize) -> Decoded {
     let n = (msg.n_agents as usize).min(msg.agents.len());
     let mut states = Vec::with_capacity(n);
     let mut failed = Vec::with_capacity(n);
@@ -127,11 +175,15 @@ pub fn decode_state(msg: &SwarmStateMsg, horizon: usize) -> Decoded {
             .collect();
         previous.push(modes.unwrap_or_default());
     }
+    let own = msg.agents[..n].get(me);
     Decoded {
         step: msg.step,
         states,
         failed,
         previous,
+        wake: own.map(|a| a.wakes().collect()).unwrap_or_default(),
+        // Without an entry (malformed broadcast) waking the coordinator is the safe choice.
+        wake_coordinator: own.is_none_or(|a| a.wakes_coordinator()),
     }
 }
 
@@ -201,6 +253,7 @@ pub fn run(args: &AgentArgs) -> Result<(), AgentError> {
     let coordinator_alive = || args.coordinator_pid.is_none_or(process_alive);
     let mut last_step: Option<u64> = None;
     let mut newer: Option<swarm_ipc::StateSample> = None;
+    let mut times = StepTimes::default();
     loop {
         let next = match newer.take() {
             Some(s) => Ok(Some(s)),
@@ -221,16 +274,18 @@ pub fn run(args: &AgentArgs) -> Result<(), AgentError> {
         };
         if sample.command == COMMAND_STOP {
             tracing::info!("stop received");
+            times.log();
             return Ok(());
         }
         if last_step.is_some_and(|s| sample.step <= s) {
             continue;
         }
+        let t_decode = Instant::now();
         if let Err(why) = swarm_ipc::validate::check_state(&sample, n, ctl.horizon) {
             tracing::warn!(step = sample.step, "state broadcast rejected: {why}");
             continue;
         }
-        let view = decode_state(&sample, ctl.horizon);
+        let view = decode_state(&sample, ctl.horizon, me);
         drop(sample);
         if view.states.len() != n {
             tracing::warn!(
@@ -242,7 +297,16 @@ pub fn run(args: &AgentArgs) -> Result<(), AgentError> {
         last_step = Some(view.step);
         let step_span = tracing::debug_span!("step", agent = me, step = view.step);
         let _s = step_span.enter();
-        newer = step(&mut ports, &ctl, &cfg, args, &view, &coordinator_alive)?;
+        times.decode += t_decode.elapsed();
+        newer = step(
+            &mut ports,
+            &ctl,
+            &cfg,
+            args,
+            &view,
+            &coordinator_alive,
+            &mut times,
+        )?;
     }
 }
 
@@ -253,8 +317,10 @@ fn step(
     args: &AgentArgs,
     d: &Decoded,
     coordinator_alive: &dyn Fn() -> bool,
+    times: &mut StepTimes,
 ) -> Result<Option<swarm_ipc::StateSample>, AgentError> {
     let me = args.agent;
+    let t_prepare = Instant::now();
     let ranks = ctl.ranks(&d.states);
     let view = StepView {
         step: d.step,
@@ -276,15 +342,25 @@ fn step(
             continue;
         }
         let dj = swarm_model::distance(&pi, &swarm_model::position(xj));
+        // The members j may have to wake are the same neighbours: connect
+        // to their wake services now, off the critical path.
         if dj <= cfg.r_cl + SUBSCRIBE_MARGIN && !subscribed {
+            let t_connect = Instant::now();
             ports
                 .subscribe_plans_of(j)
                 .map_err(|e| AgentError::Failed(format!("agent {me}: {e}")))?;
+            ports
+                .connect_wake(j)
+                .map_err(|e| AgentError::Failed(format!("agent {me}: {e}")))?;
+            times.connect += t_connect.elapsed();
+            times.connects += 1;
         } else if dj > cfg.r_cl + UNSUBSCRIBE_MARGIN && subscribed {
             ports.unsubscribe(j);
+            ports.disconnect_wake(j);
         }
     }
     let deps = ctl.dependencies(&view, me);
+    times.prepare += t_prepare.elapsed();
     let mut plans: Vec<Option<PlanMsg>> = vec![None; d.states.len()];
     let mut missing: Vec<usize> = deps.clone();
     let started = Instant::now();
@@ -337,10 +413,16 @@ fn step(
             }
         }
     }
+    times.wait += started.elapsed();
+    let t_build = Instant::now();
     let pb = ctl.build_problem(&view, me, &|j| plans[j].as_ref().map(plan_positions));
     let t0 = Instant::now();
+    times.build += t0 - t_build;
     let plan = ctl.solve(&pb);
-    let dt = t0.elapsed().as_secs_f64();
+    let solve_time = t0.elapsed();
+    times.solve += solve_time;
+    let dt = solve_time.as_secs_f64();
+    let t_publish = Instant::now();
     if plan.status == SolveStatus::InfeasibleFallback {
         tracing::warn!(
             agent = me,
@@ -369,11 +451,18 @@ fn step(
     ports
         .publish_plan(&msg)
         .map_err(|e| AgentError::Failed(format!("agent {me}: {e}")))?;
-    // The coordinator releases the members that solve after me once their
-    // dependencies are in (one wake-up each), so only the coordinator is woken.
+    // Wake the members due right after me (the broadcast's schedule), and
+    // the coordinator if no one waits for me.
     ports
-        .wake_coordinator()
+        .wake_agents(&d.wake)
         .map_err(|e| AgentError::Failed(format!("agent {me}: {e}")))?;
+    if d.wake_coordinator {
+        ports
+            .wake_coordinator()
+            .map_err(|e| AgentError::Failed(format!("agent {me}: {e}")))?;
+    }
+    times.publish += t_publish.elapsed();
+    times.steps += 1;
     tracing::debug!(
         mode = plan.modes[0].index(),
         solve_us = dt * 1e6,

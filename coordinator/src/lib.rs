@@ -23,12 +23,11 @@ use std::io::Write;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 use swarm_config::{Clock, Config, Strategy};
-use swarm_control::cluster::solve_sequence;
-use swarm_control::{Controller, StepView};
+use swarm_control::{Controller, Schedule, StepView};
 use swarm_ipc::validate::check_plan;
 use swarm_ipc::{
     AgentStateMsg, Command, CoordinatorPorts, PlanMsg, RunNamespace, AGENT_ACTIVE, AGENT_FAILED,
-    MAX_HORIZON,
+    FLAG_WAKE_COORDINATOR, MAX_HORIZON,
 };
 use swarm_model::{step, Mode, State};
 use swarm_output::{Fault, Summary};
@@ -170,58 +169,36 @@ pub fn run(args: &CoordinatorArgs) -> Result<Summary, CoordinatorError> {
             }
             let span = tracing::debug_span!("step", step = k);
             let _g = span.enter();
-            ports
-                .publish_state(
-                    k,
-                    horizon as u32,
-                    Command::Plan,
-                    &state_msgs(&states, &previous, &is_failed),
-                )
-                .map_err(failed)?;
-            // Release the agents level by level: an agent is woken once, when
-            // every member it waits for (eq. 12 cluster, higher rank) has
-            // published, instead of once per published member.
+            // The step's wake schedule (see `swarm_control::schedule`): the
+            // agents wake each other along the dependency graph and only the
+            // sinks wake the coordinator, so the coordinator is off the chain.
             let ranks_k = ctl.ranks(&states);
-            let level = {
-                let view = StepView {
+            let schedule = Schedule::new(
+                &ctl,
+                &StepView {
                     step: k,
                     states: &states,
                     ranks: &ranks_k,
                     failed: &is_failed,
                     previous: &previous,
-                };
-                let mut level = vec![0usize; n];
-                for i in solve_sequence(&ranks_k) {
-                    if !is_failed[i] {
-                        level[i] = ctl
-                            .dependencies(&view, i)
-                            .iter()
-                            .map(|&j| level[j] + 1)
-                            .max()
-                            .unwrap_or(0);
-                    }
+                },
+            );
+            tracing::debug!(levels = schedule.levels, "dependency levels");
+            let mut msgs = state_msgs(&states, &previous, &is_failed);
+            for (i, m) in msgs.iter_mut().enumerate() {
+                for &j in &schedule.wakes[i] {
+                    m.add_wake(j);
                 }
-                level
-            };
-            let max_level = (0..n)
-                .filter(|&i| !is_failed[i])
-                .map(|i| level[i])
-                .max()
-                .unwrap_or(0);
-            let mut members_at: Vec<Vec<usize>> = vec![Vec::new(); max_level + 1];
-            for i in (0..n).filter(|&i| !is_failed[i]) {
-                members_at[level[i]].push(i);
+                if schedule.wakes_coordinator[i] {
+                    m.flags |= FLAG_WAKE_COORDINATOR;
+                }
             }
-            let mut waiting_at: Vec<usize> = members_at.iter().map(Vec::len).collect();
-            let mut released = 0;
-            let wake_level =
-                |ports: &mut CoordinatorPorts, l: usize| -> Result<(), CoordinatorError> {
-                    for &i in &members_at[l] {
-                        ports.wake_agent(i).map_err(failed)?;
-                    }
-                    Ok(())
-                };
-            wake_level(&mut ports, 0)?;
+            ports
+                .publish_state(k, horizon as u32, Command::Plan, &msgs)
+                .map_err(failed)?;
+            for i in schedule.first_level(&is_failed) {
+                ports.wake_agent(i).map_err(failed)?;
+            }
             // Failed agents may be alive (slow, or restarted): wake them too, so
             // they can plan this step and rejoin.
             for i in (0..n).filter(|&i| is_failed[i]) {
@@ -240,13 +217,32 @@ pub fn run(args: &CoordinatorArgs) -> Result<Summary, CoordinatorError> {
             let mut next_liveness = Instant::now() + LIVENESS_FIRST;
             let mut death = false;
             let mut full_drain = false;
+            // Agents whose plan queue was drained this step after they or a
+            // member waiting for them woke the coordinator.
+            let mut drained = vec![false; n];
+            let mut visit: Vec<usize> = Vec::new();
+            let mut drain_list: Vec<usize> = Vec::new();
             while pending > 0 {
                 buf.clear();
                 if full_drain {
                     ports.drain_plans(&mut buf).map_err(failed)?;
                     full_drain = false;
                 } else {
-                    ports.drain_woken_plans(&mut buf).map_err(failed)?;
+                    // A sink that woke us has published, so has everyone it
+                    // waited for, transitively: drain them all, each once.
+                    visit.clear();
+                    ports.take_woken(&mut visit);
+                    drain_list.clear();
+                    while let Some(i) = visit.pop() {
+                        if i < n && !drained[i] {
+                            drained[i] = true;
+                            drain_list.push(i);
+                            visit.extend_from_slice(&schedule.deps[i]);
+                        }
+                    }
+                    ports
+                        .drain_plans_of(&drain_list, &mut buf)
+                        .map_err(failed)?;
                 }
                 for p in buf.drain(..) {
                     if p.step < k && (p.agent as usize) < n {
@@ -272,7 +268,6 @@ pub fn run(args: &CoordinatorArgs) -> Result<Summary, CoordinatorError> {
                                     });
                                 } else {
                                     pending -= 1;
-                                    waiting_at[level[i]] -= 1;
                                 }
                                 plans[i] = Some(p);
                                 modes_of[i] = modes;
@@ -283,10 +278,6 @@ pub fn run(args: &CoordinatorArgs) -> Result<Summary, CoordinatorError> {
                             rec.add_rejected(&format!("agent{}", p.agent));
                         }
                     }
-                }
-                while released < max_level && waiting_at[released] == 0 {
-                    released += 1;
-                    wake_level(&mut ports, released)?;
                 }
                 if pending == 0 {
                     break;
@@ -304,7 +295,6 @@ pub fn run(args: &CoordinatorArgs) -> Result<Summary, CoordinatorError> {
                         if d < n && !is_failed[d] && plans[d].is_none() {
                             is_failed[d] = true;
                             pending -= 1;
-                            waiting_at[level[d]] -= 1;
                             death = true;
                             tracing::error!(agent = d, step = k, "agent failed: its process died");
                             rec.add_fault(Fault {
@@ -319,6 +309,7 @@ pub fn run(args: &CoordinatorArgs) -> Result<Summary, CoordinatorError> {
                         ns.cleanup();
                         break;
                     }
+                    continue;
                 }
                 let until = deadline.min(next_liveness);
                 match ports.wait_woken(until.saturating_duration_since(Instant::now())) {
@@ -365,19 +356,8 @@ pub fn run(args: &CoordinatorArgs) -> Result<Summary, CoordinatorError> {
                 .collect();
             let mut root_cause = vec![false; n];
             if clock == Clock::Lockstep && !death && !missing.is_empty() {
-                let ranks = ctl.ranks(&states);
-                let view = StepView {
-                    step: k,
-                    states: &states,
-                    ranks: &ranks,
-                    failed: &is_failed,
-                    previous: &previous,
-                };
                 for &i in &missing {
-                    root_cause[i] = ctl
-                        .dependencies(&view, i)
-                        .iter()
-                        .all(|&j| plans[j].is_some());
+                    root_cause[i] = schedule.deps[i].iter().all(|&j| plans[j].is_some());
                 }
             }
             let mut applied = vec![Mode::HOLD; n];

@@ -114,9 +114,12 @@ fn main() -> std::process::ExitCode {
     }
     let until = Instant::now() + Duration::from_secs_f64(secs);
     let mut wakes = 0u64;
+    let mut tries = 0usize;
     while Instant::now() < until {
         for (k, nf) in notifiers.iter().enumerate() {
-            let id = [k, 256, 300, 513][(wakes as usize) % 4];
+            tries += 1;
+            // In range for the agents' services (0..=2) or the coordinator's (0..n), and beyond.
+            let id = [0, 1, 2, 3, k, 513][tries % 6];
             if nf.notify_with_custom_event_id(EventId::new(id)).is_ok() {
                 wakes += 1;
             }

@@ -27,6 +27,7 @@ pub mod exhaustive;
 pub mod fast;
 pub mod policy;
 pub mod problem;
+pub mod schedule;
 
 pub use assemble::{model_params, Controller, StepView};
 pub use exhaustive::{fallback, solve_exhaustive};
@@ -36,4 +37,5 @@ pub use problem::{
     exact_far_field, FarFieldSummary, LocalProblem, NeighbourTrack, Plan, PlanRecord, ProblemDump,
     ProblemError, DUMP_FORMAT,
 };
+pub use schedule::Schedule;
 pub use swarm_clf::SolveStatus;

@@ -60,8 +60,13 @@ pub struct AgentPorts {
     coord_notifier: IpcNotifier,
     plans: BTreeMap<usize, PlanLink>,
     notifiers: BTreeMap<usize, IpcNotifier>,
-    resync: Vec<usize>,
+    resync_until: Option<Instant>,
 }
+
+/// How long after a new subscription [`AgentPorts::wait_woken`] polls.
+const RESYNC_WINDOW: Duration = Duration::from_millis(50);
+/// The poll period meanwhile.
+const RESYNC_POLL: Duration = Duration::from_millis(1);
 
 impl core::fmt::Debug for AgentPorts {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
@@ -179,7 +184,7 @@ impl AgentPorts {
             coord_notifier,
             plans: BTreeMap::new(),
             notifiers: BTreeMap::new(),
-            resync: Vec::new(),
+            resync_until: None,
         };
         ports
             .publish_plan(&PlanMsg::hello(agent as u32))
@@ -297,8 +302,10 @@ impl AgentPorts {
                 cause: cause(e),
             })?;
         self.plans.insert(j, PlanLink { sub, latest: None });
-        // Ask j to refresh its connections (delivers its history to us) and wake us.
-        let _ = self.notify_agent(j, RESYNC_EVENT_BASE + self.agent);
+        // Ask j to refresh its connections (delivers its history to us); we
+        // poll for it for a short while (see `wait_woken`).
+        let _ = self.notify_agent(j, RESYNC_EVENT_ID);
+        self.resync_until = Some(Instant::now() + RESYNC_WINDOW);
         Ok(())
     }
 
@@ -378,7 +385,7 @@ impl AgentPorts {
                 })?;
             let notifier = svc
                 .notifier_builder()
-                .default_event_id(EventId::new(agent_event_id(self.agent)))
+                .default_event_id(EventId::new(PLAN_EVENT_ID))
                 .create()
                 .map_err(|e| NotifyError::Connect {
                     service: name.clone(),
@@ -415,7 +422,7 @@ impl AgentPorts {
     /// creating and caching notifiers on first use. Stops at the first error.
     pub fn wake_agents(&mut self, agents: &[usize]) -> Result<(), NotifyError> {
         for &j in agents {
-            self.notify_agent(j, agent_event_id(self.agent))?;
+            self.notify_agent(j, PLAN_EVENT_ID)?;
         }
         Ok(())
     }
@@ -437,37 +444,41 @@ impl AgentPorts {
     /// purpose, so re-check. SIGINT/SIGTERM end the wait with
     /// [`WaitError::Interrupt`] / [`WaitError::TerminationRequest`].
     pub fn wait_woken(&mut self, timeout: Duration) -> Result<Wake, WaitError> {
+        let mut timeout = timeout;
+        // Right after a new subscription the publisher's history arrives
+        // without a wake-up to us: poll for it in short slices.
+        if let Some(until) = self.resync_until {
+            if Instant::now() < until {
+                timeout = timeout.min(RESYNC_POLL);
+            } else {
+                self.resync_until = None;
+            }
+        }
         let deadline = Instant::now().checked_add(timeout);
         loop {
             check_signal()?;
+            // Hands our latest plan (history) to subscribers that joined late.
             let _ = self.plan_pub.update_connections();
             let remaining = match deadline {
                 Some(d) => d.saturating_duration_since(Instant::now()),
                 None => Duration::MAX,
             };
             let mut relevant = false;
-            let resync = &mut self.resync;
-            resync.clear();
+            let mut resync = false;
             wait_slice(
                 &self.listener,
                 "swarm/wake/{agent}",
                 remaining.min(WAIT_SLICE),
                 |id| {
-                    if (RESYNC_EVENT_BASE..RESYNC_EVENT_BASE + MAX_AGENTS).contains(&id) {
-                        resync.push(id - RESYNC_EVENT_BASE);
+                    if id == RESYNC_EVENT_ID {
+                        resync = true;
                     } else {
                         relevant = true;
                     }
                 },
             )?;
-            if !self.resync.is_empty() {
-                // Deliver our latest plan (history) to the new subscribers, then wake them.
+            if resync {
                 let _ = self.plan_pub.update_connections();
-                let requesters = core::mem::take(&mut self.resync);
-                for &j in &requesters {
-                    let _ = self.notify_agent(j, agent_event_id(self.agent));
-                }
-                self.resync = requesters;
             }
             check_signal()?;
             if relevant {

@@ -49,13 +49,18 @@ impl core::fmt::Debug for CoordinatorPorts {
     }
 }
 
-fn create_event(node: &IpcNode, name: &str, s: &Sizing) -> Result<EventFactory, CreateError> {
+fn create_event(
+    node: &IpcNode,
+    name: &str,
+    s: &Sizing,
+    event_id_max: usize,
+) -> Result<EventFactory, CreateError> {
     node.service_builder(&service_name(name))
         .event()
         .max_listeners(s.wake_max_listeners)
         .max_notifiers(s.wake_max_notifiers)
         .max_nodes(s.max_nodes)
-        .event_id_max_value(s.event_id_max)
+        .event_id_max_value(event_id_max)
         .create()
         .map_err(|e| match cause(e) {
             c if c == "AlreadyExists" => CreateError::AlreadyExists {
@@ -143,7 +148,12 @@ impl CoordinatorPorts {
                 cause: cause(e),
             })?;
 
-        let coord_wake_service = create_event(&node, WAKE_COORDINATOR_SERVICE, &s)?;
+        let coord_wake_service = create_event(
+            &node,
+            WAKE_COORDINATOR_SERVICE,
+            &s,
+            s.coordinator_event_id_max,
+        )?;
         let listener = coord_wake_service
             .listener_builder()
             .create()
@@ -178,7 +188,7 @@ impl CoordinatorPorts {
             plan_subs.push(sub);
 
             let name = wake_service(i);
-            let svc = create_event(&node, &name, &s)?;
+            let svc = create_event(&node, &name, &s, s.agent_event_id_max)?;
             let notifier = svc
                 .notifier_builder()
                 .default_event_id(EventId::new(COORDINATOR_EVENT_ID))
@@ -356,6 +366,26 @@ impl CoordinatorPorts {
         self.woken_list = list;
         self.woken_list.clear();
         r
+    }
+
+    /// Moves the ids of the agents that woke the coordinator since the last
+    /// drain or call into `out` (appended, each once) and forgets them.
+    pub fn take_woken(&mut self, out: &mut Vec<usize>) {
+        for &i in &self.woken_list {
+            self.woken_flags[i] = false;
+        }
+        out.append(&mut self.woken_list);
+    }
+
+    /// Like [`Self::drain_plans`], but only from the given agents (ids out of
+    /// range are skipped). With [`Self::take_woken`] this lets the caller
+    /// drain the agents that woke it plus everyone it knows they waited for.
+    pub fn drain_plans_of(
+        &mut self,
+        agents: &[usize],
+        out: &mut Vec<PlanMsg>,
+    ) -> Result<usize, ReceiveError> {
+        self.drain_from(agents, out)
     }
 
     fn drain_from(

@@ -7,10 +7,15 @@
 //! every service before any agent starts ([`CoordinatorPorts::create`]);
 //! agents only **open** them ([`AgentPorts::open`]).
 //!
-//! One step `k`: the coordinator publishes the state broadcast and wakes
-//! every agent; agent `i` waits for the plans of the higher-index members of
-//! its cluster, solves, publishes its plan, wakes the lower-index members
-//! that need it and the coordinator; the coordinator drains the plans.
+//! One step `k`: the coordinator publishes the state broadcast, which also
+//! carries the step's wake schedule, and wakes the agents that wait for no
+//! one (level 0 of the dependency graph); agent `i` waits for the plans of
+//! the members of its cluster that solve earlier, solves, publishes its
+//! plan, and wakes the agents of its entry's `wake` set directly (the
+//! members due right after it) — and the coordinator only if its entry's
+//! `flags` say so (no member waits for it). The coordinator drains the plans
+//! of the agents that woke it and of everyone they waited for. One wake-up
+//! per dependency level, agent to agent: the coordinator is off the chain.
 //! Plans travel on the cluster graph only (an agent subscribes to the
 //! neighbours it chooses), never all-to-all.
 //!
@@ -30,10 +35,13 @@
 //! 2, history 1; `swarm/plan/{i}` subscriber buffer 4, history 1.
 //! See [`Sizing`].
 //!
-//! **Event ids.** `j` (0..256): agent `j` woke you (it published a plan).
-//! `256`: the coordinator woke you (a new state broadcast). `257 + j`:
-//! internal "agent `j` subscribed to your plans, hand it your latest plan"
-//! (handled inside [`AgentPorts::wait_woken`], never surfaced).
+//! **Event ids.** On `swarm/wake/coordinator`: `j` = agent `j` woke you (it
+//! published a plan; ids `0..n`). On `swarm/wake/{i}`: `0` a member you may
+//! wait for published its plan, `1` the coordinator woke you (new broadcast,
+//! stop, liveness nudge), `2` internal "someone subscribed to your plans,
+//! refresh your connections" (handled inside [`AgentPorts::wait_woken`],
+//! never surfaced). The id ranges are kept this small because iceoryx2 0.10
+//! swaps one atomic counter per possible id on every wait.
 //!
 //! **Hello.** No separate service: once its ports exist an agent publishes
 //! a [`PlanMsg`] with `step = u64::MAX` ([`HELLO_STEP`]), all other fields
@@ -46,8 +54,8 @@
 //!
 //! | type | iceoryx2 type name | size | align |
 //! |---|---|---|---|
-//! | `AgentStateMsg` | `swarm::AgentStateMsg` | 64 | 8 |
-//! | `SwarmStateMsg` | `swarm::SwarmStateMsg` | 16408 | 8 |
+//! | `AgentStateMsg` | `swarm::AgentStateMsg` | 96 | 8 |
+//! | `SwarmStateMsg` | `swarm::SwarmStateMsg` | 24600 | 8 |
 //! | `PlanMsg` | `swarm::PlanMsg` | 480 | 8 |
 //!
 //! ## Fields
@@ -57,13 +65,15 @@
 //! | `AgentStateMsg` | `state` | `[f64; 6]` | 0 | 48 | measured state `[px, py, pz, phi, theta, psi]` |
 //! | `AgentStateMsg` | `last_modes` | `[u8; 8]` | 48 | 8 | previous plan's mode sequence, 0 = none |
 //! | `AgentStateMsg` | `status` | `u8` | 56 | 1 | 0 active, 1 failed |
-//! | `AgentStateMsg` | `_pad` | `[u8; 7]` | 57 | 7 | zero |
+//! | `AgentStateMsg` | `flags` | `u8` | 57 | 1 | bit 0: wake the coordinator after publishing |
+//! | `AgentStateMsg` | `_pad` | `[u8; 6]` | 58 | 6 | zero |
+//! | `AgentStateMsg` | `wake` | `[u64; 4]` | 64 | 32 | agents to wake after publishing (bit j = agent j) |
 //! | `SwarmStateMsg` | `step` | `u64` | 0 | 8 | step index k |
 //! | `SwarmStateMsg` | `n_agents` | `u32` | 8 | 4 | number of agents n |
 //! | `SwarmStateMsg` | `horizon` | `u32` | 12 | 4 | prediction horizon N |
 //! | `SwarmStateMsg` | `command` | `u32` | 16 | 4 | 0 plan this step, 1 stop |
 //! | `SwarmStateMsg` | `_pad` | `u32` | 20 | 4 | zero |
-//! | `SwarmStateMsg` | `agents` | `[AgentStateMsg; 256]` | 24 | 16384 | entry i = agent i; entries ≥ n zero |
+//! | `SwarmStateMsg` | `agents` | `[AgentStateMsg; 256]` | 24 | 24576 | entry i = agent i; entries ≥ n zero |
 //! | `PlanMsg` | `step` | `u64` | 0 | 8 | step k planned for (`u64::MAX` = hello) |
 //! | `PlanMsg` | `agent` | `u32` | 8 | 4 | planning agent i |
 //! | `PlanMsg` | `horizon` | `u32` | 12 | 4 | meaningful entries of `modes` / `predicted` |
@@ -86,7 +96,7 @@
 //!   latest sample sent before the subscriber existed) is handed over only
 //!   when the publisher next sends or refreshes its connections; agents
 //!   refresh in every wait, and [`AgentPorts::subscribe_plans_of`] asks the
-//!   publisher to do so at once (event `257 + j`).
+//!   publisher to do so at once (event `2`) and polls for it for 50 ms.
 //! * Waits block on the listener's socket (epoll underneath), in slices of at
 //!   most 100 ms; no busy polling.
 //! * Signals: see [`signal`]. After the ports exist, SIGINT/SIGTERM no
@@ -175,7 +185,9 @@ mod layout_tests {
         field!(AgentStateMsg, state);
         field!(AgentStateMsg, last_modes);
         field!(AgentStateMsg, status);
+        field!(AgentStateMsg, flags);
         field!(AgentStateMsg, _pad);
+        field!(AgentStateMsg, wake);
         field!(SwarmStateMsg, step);
         field!(SwarmStateMsg, n_agents);
         field!(SwarmStateMsg, horizon);
@@ -290,8 +302,10 @@ mod layout_tests {
                 "{name} not in the service table"
             );
         }
-        assert_eq!(services::COORDINATOR_EVENT_ID, 256);
-        assert_eq!(services::RESYNC_EVENT_BASE, 257);
+        assert_eq!(services::PLAN_EVENT_ID, 0);
+        assert_eq!(services::COORDINATOR_EVENT_ID, 1);
+        assert_eq!(services::RESYNC_EVENT_ID, 2);
+        assert_eq!(Sizing::for_agents(10).coordinator_event_id_max, 9);
         assert_eq!(Sizing::for_agents(10).max_nodes, 13);
         assert_eq!(Sizing::for_agents(10).plan_max_subscribers, 12);
     }

@@ -22,6 +22,13 @@ pub const AGENT_ACTIVE: u8 = 0;
 /// `AgentStateMsg::status`: the agent has failed (no longer plans).
 pub const AGENT_FAILED: u8 = 1;
 
+/// `AgentStateMsg::flags` bit: after publishing its plan for this step the
+/// agent wakes the coordinator (it is a sink of the step's dependency graph:
+/// no member waits for it, so the coordinator must be told).
+pub const FLAG_WAKE_COORDINATOR: u8 = 1;
+/// Number of `u64` words of [`AgentStateMsg::wake`] (one bit per agent).
+pub const WAKE_WORDS: usize = MAX_AGENTS / 64;
+
 /// `PlanMsg::status`: the local problem was solved.
 pub const PLAN_SOLVED: u8 = 0;
 /// `PlanMsg::status`: the local problem was infeasible; the plan is a fallback.
@@ -69,8 +76,17 @@ pub struct AgentStateMsg {
     pub last_modes: [u8; MAX_HORIZON],
     /// [`AGENT_ACTIVE`] or [`AGENT_FAILED`].
     pub status: u8,
+    /// Bit set: [`FLAG_WAKE_COORDINATOR`]; other bits zero.
+    pub flags: u8,
     /// Explicit padding, always zero.
-    pub _pad: [u8; 7],
+    pub _pad: [u8; 6],
+    /// The agents this agent wakes once it has published its plan for this
+    /// step (bit `j % 64` of word `j / 64` = agent `j`): the members that
+    /// wait for its plan and are due right after it in the dependency order
+    /// (SPEC §3). Computed by the coordinator from the same clusters and
+    /// ranks the agents compute; a schedule, never trusted for correctness
+    /// (an agent always re-checks every plan it waits for).
+    pub wake: [u64; WAKE_WORDS],
 }
 
 /// The coordinator's state broadcast of one step (service `swarm/state`).
@@ -120,10 +136,10 @@ pub struct PlanMsg {
 }
 
 // ---- compile-time layout pins (the crate doc table is checked by a test) ----
-const _: () = assert!(core::mem::size_of::<AgentStateMsg>() == 64);
+const _: () = assert!(core::mem::size_of::<AgentStateMsg>() == 96);
 const _: () = assert!(core::mem::align_of::<AgentStateMsg>() == 8);
-const _: () = assert!(core::mem::size_of::<SwarmStateMsg>() == 24 + 64 * MAX_AGENTS);
-const _: () = assert!(core::mem::size_of::<SwarmStateMsg>() == 16408);
+const _: () = assert!(core::mem::size_of::<SwarmStateMsg>() == 24 + 96 * MAX_AGENTS);
+const _: () = assert!(core::mem::size_of::<SwarmStateMsg>() == 24600);
 const _: () = assert!(core::mem::align_of::<SwarmStateMsg>() == 8);
 const _: () = assert!(core::mem::size_of::<PlanMsg>() == 480);
 const _: () = assert!(core::mem::align_of::<PlanMsg>() == 8);
@@ -136,17 +152,43 @@ impl AgentStateMsg {
         state: [0.0; 6],
         last_modes: [0; MAX_HORIZON],
         status: AGENT_ACTIVE,
-        _pad: [0; 7],
+        flags: 0,
+        _pad: [0; 6],
+        wake: [0; WAKE_WORDS],
     };
 
-    /// An entry with the given state, previous modes and status (padding zeroed).
+    /// An entry with the given state, previous modes and status (padding,
+    /// flags and wake set zeroed).
     pub const fn new(state: [f64; 6], last_modes: [u8; MAX_HORIZON], status: u8) -> Self {
         AgentStateMsg {
             state,
             last_modes,
             status,
-            _pad: [0; 7],
+            flags: 0,
+            _pad: [0; 6],
+            wake: [0; WAKE_WORDS],
         }
+    }
+
+    /// Adds agent `j` (< [`MAX_AGENTS`]) to the wake set; larger `j` is ignored.
+    pub fn add_wake(&mut self, j: usize) {
+        if j < MAX_AGENTS {
+            self.wake[j / 64] |= 1u64 << (j % 64);
+        }
+    }
+
+    /// The agents of the wake set, ascending.
+    pub fn wakes(&self) -> impl Iterator<Item = usize> + '_ {
+        self.wake.iter().enumerate().flat_map(|(w, &bits)| {
+            (0..64)
+                .filter(move |b| bits >> b & 1 == 1)
+                .map(move |b| w * 64 + b)
+        })
+    }
+
+    /// True when [`FLAG_WAKE_COORDINATOR`] is set.
+    pub const fn wakes_coordinator(&self) -> bool {
+        self.flags & FLAG_WAKE_COORDINATOR != 0
     }
 
     /// True when every float of the entry is finite.

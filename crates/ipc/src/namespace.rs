@@ -216,6 +216,11 @@ impl RunNamespace {
         // unreadable, iceoryx2 falls back to the global default config).
         config.global.node.cleanup_dead_nodes_on_creation = false;
         config.global.node.cleanup_dead_nodes_on_destruction = false;
+        // The same for every service open: by default iceoryx2 0.10 reads the
+        // details file of every node attached to the service (O(n) file reads
+        // and TOML parses) on each open, which made one new plan subscription
+        // cost ~2 ms at n = 30 and grow with n.
+        config.global.service.cleanup_dead_nodes_on_open = false;
         Ok(RunNamespace {
             run_id: run_id.to_string(),
             base: base.to_string(),

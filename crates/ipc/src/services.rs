@@ -1,7 +1,5 @@
 //! Service names, event ids and the sizing the coordinator fixes for `n`.
 
-use crate::msg::MAX_AGENTS;
-
 /// The coordinator's state broadcast (publish-subscribe, [`crate::SwarmStateMsg`]).
 pub const STATE_SERVICE: &str = "swarm/state";
 /// The coordinator's wake-up event service (listener: the coordinator).
@@ -17,19 +15,27 @@ pub fn wake_service(i: usize) -> String {
     format!("swarm/wake/{i}")
 }
 
-/// Event id `j` (`0 <= j < MAX_AGENTS`): "agent `j` woke you" (it published a plan).
+/// On `swarm/wake/coordinator`, event id `j` (`0 <= j < n`): "agent `j`
+/// woke you" (it published a plan). The coordinator drains by these ids.
 pub const fn agent_event_id(j: usize) -> usize {
     j
 }
-/// Event id the coordinator notifies with: "a new state broadcast is out".
-pub const COORDINATOR_EVENT_ID: usize = MAX_AGENTS;
-/// Event ids `RESYNC_EVENT_BASE + j`: "agent `j` has just subscribed to your
-/// plans". Internal to the ports: the woken agent refreshes its publisher's
-/// connections (which delivers its latest plan, the history, to `j`) and
-/// wakes `j`. Never surfaces to callers.
-pub const RESYNC_EVENT_BASE: usize = MAX_AGENTS + 1;
-/// Largest event id in use; every event service is created with it.
-pub const EVENT_ID_MAX: usize = RESYNC_EVENT_BASE + MAX_AGENTS;
+/// On `swarm/wake/{i}`: "a member you may wait for published its plan".
+pub const PLAN_EVENT_ID: usize = 0;
+/// On `swarm/wake/{i}`: "the coordinator woke you" (a new state broadcast,
+/// the stop command, or a liveness nudge).
+pub const COORDINATOR_EVENT_ID: usize = 1;
+/// On `swarm/wake/{i}`: "someone has just subscribed to your plans".
+/// Internal to the ports: the woken agent refreshes its publisher's
+/// connections, which delivers its latest plan (the history) to the new
+/// subscriber; never surfaces to callers.
+pub const RESYNC_EVENT_ID: usize = 2;
+/// Largest event id of the agents' `swarm/wake/{i}` services.
+///
+/// Kept small on purpose: iceoryx2 0.10 keeps one atomic counter per event
+/// id and swaps every one of them on each wait, so the id range is a
+/// per-wake-up cost (514 ids cost ~5 us per wait here).
+pub const AGENT_EVENT_ID_MAX: usize = RESYNC_EVENT_ID;
 
 /// Extra ports/nodes every service admits beyond the swarm's own, for
 /// observers such as `iox2 service subscribe` or a Python reader.
@@ -70,8 +76,10 @@ pub struct Sizing {
     pub wake_max_notifiers: usize,
     /// Every service: `n + 1 + SPARE` nodes (every process of the run + observers).
     pub max_nodes: usize,
-    /// Every event service: largest event id ([`EVENT_ID_MAX`]).
-    pub event_id_max: usize,
+    /// `swarm/wake/{i}`: largest event id ([`AGENT_EVENT_ID_MAX`]).
+    pub agent_event_id_max: usize,
+    /// `swarm/wake/coordinator`: largest event id, `n - 1` (one per agent).
+    pub coordinator_event_id_max: usize,
 }
 
 impl Sizing {
@@ -92,7 +100,8 @@ impl Sizing {
             wake_max_listeners: 1,
             wake_max_notifiers: n + SPARE,
             max_nodes: n + 1 + SPARE,
-            event_id_max: EVENT_ID_MAX,
+            agent_event_id_max: AGENT_EVENT_ID_MAX,
+            coordinator_event_id_max: n.saturating_sub(1),
         }
     }
 }

@@ -29,6 +29,14 @@ pub trait CoordinatorTransport {
     fn wait_woken(&mut self, timeout: Duration) -> Result<Wake, WaitError>;
     /// Appends every plan received since the last call to `out`.
     fn drain_plans(&mut self, out: &mut Vec<PlanMsg>) -> Result<usize, ReceiveError>;
+    /// Moves the ids of the agents that woke the coordinator into `out`.
+    fn take_woken(&mut self, out: &mut Vec<usize>);
+    /// Appends the plans received from the given agents to `out`.
+    fn drain_plans_of(
+        &mut self,
+        agents: &[usize],
+        out: &mut Vec<PlanMsg>,
+    ) -> Result<usize, ReceiveError>;
     /// Number of agents that said hello.
     fn attached_agents(&self) -> usize;
     /// Blocks until every agent said hello or `timeout`.
@@ -82,6 +90,16 @@ impl CoordinatorTransport for crate::CoordinatorPorts {
     }
     fn drain_plans(&mut self, out: &mut Vec<PlanMsg>) -> Result<usize, ReceiveError> {
         crate::CoordinatorPorts::drain_plans(self, out)
+    }
+    fn take_woken(&mut self, out: &mut Vec<usize>) {
+        crate::CoordinatorPorts::take_woken(self, out)
+    }
+    fn drain_plans_of(
+        &mut self,
+        agents: &[usize],
+        out: &mut Vec<PlanMsg>,
+    ) -> Result<usize, ReceiveError> {
+        crate::CoordinatorPorts::drain_plans_of(self, agents, out)
     }
     fn attached_agents(&self) -> usize {
         crate::CoordinatorPorts::attached_agents(self)

@@ -5,14 +5,15 @@
 //! are what an honest agent would have sent — in particular the predicted
 //! states must be exactly the Euler rollout (eq. 8) of its modes from the
 //! measured state the receiver knows. A state broadcast is checked for its
-//! swarm size, horizon, command and finite states.
+//! swarm size, horizon, command, finite states, flags and wake sets.
 //!
 //! In every variant, `got` is the value received and `expected` the one
 //! required.
 #![allow(missing_docs)]
 
 use crate::msg::{
-    PlanMsg, SwarmStateMsg, AGENT_ACTIVE, AGENT_FAILED, COMMAND_PLAN, COMMAND_STOP, MAX_HORIZON,
+    PlanMsg, SwarmStateMsg, AGENT_ACTIVE, AGENT_FAILED, COMMAND_PLAN, COMMAND_STOP,
+    FLAG_WAKE_COORDINATOR, MAX_HORIZON,
 };
 use swarm_model::{step, Mode, ModelParams, State};
 
@@ -141,6 +142,10 @@ pub enum StateDefect {
     BadStatus { agent: usize, value: u8 },
     /// An agent's state is not finite.
     NotFinite { agent: usize },
+    /// An agent's flags byte has unknown bits set.
+    BadFlags { agent: usize, value: u8 },
+    /// An agent's wake set names itself or an agent outside `0..n`.
+    BadWake { agent: usize, wakes: usize },
 }
 
 impl std::fmt::Display for StateDefect {
@@ -155,6 +160,10 @@ impl std::fmt::Display for StateDefect {
             StateDefect::BadCommand(c) => write!(f, "command {c}"),
             StateDefect::BadStatus { agent, value } => write!(f, "agent {agent} status {value}"),
             StateDefect::NotFinite { agent } => write!(f, "agent {agent} state not finite"),
+            StateDefect::BadFlags { agent, value } => write!(f, "agent {agent} flags {value:#x}"),
+            StateDefect::BadWake { agent, wakes } => {
+                write!(f, "agent {agent} is told to wake agent {wakes}")
+            }
         }
     }
 }
@@ -187,6 +196,29 @@ pub fn check_state(m: &SwarmStateMsg, n: usize, horizon: usize) -> Result<(), St
         }
         if !a.state.iter().all(|v| v.is_finite()) {
             return Err(StateDefect::NotFinite { agent: i });
+        }
+        if a.flags & !FLAG_WAKE_COORDINATOR != 0 {
+            return Err(StateDefect::BadFlags {
+                agent: i,
+                value: a.flags,
+            });
+        }
+        // Allowed: agents 0..n except i itself (word-wise, no bit loop).
+        let bad = a.wake.iter().enumerate().any(|(w, &bits)| {
+            let lo = w * 64;
+            let valid = if n >= lo + 64 {
+                u64::MAX
+            } else if n > lo {
+                (1u64 << (n - lo)) - 1
+            } else {
+                0
+            };
+            let own = if i / 64 == w { 1u64 << (i % 64) } else { 0 };
+            bits & !(valid & !own) != 0
+        });
+        if bad {
+            let j = a.wakes().find(|&j| j >= n || j == i).unwrap_or(i);
+            return Err(StateDefect::BadWake { agent: i, wakes: j });
         }
     }
     Ok(())

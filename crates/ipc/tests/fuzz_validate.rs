@@ -115,6 +115,10 @@ proptest! {
         command in 0u32..4,
         status in 0u8..4,
         v in f64_any(),
+        flags in 0u8..4,
+        wake_target in 0usize..256,
+        wake_from in 0usize..5,
+        with_wake in proptest::bool::ANY,
     ) {
         let mut m = SwarmStateMsg::ZERO;
         m.n_agents = n;
@@ -123,10 +127,24 @@ proptest! {
         let mut a = AgentStateMsg::ZERO;
         a.status = status;
         a.state[2] = v;
+        a.flags = flags;
         for e in m.agents.iter_mut().take(5) {
             *e = a;
         }
+        if with_wake {
+            m.agents[wake_from].add_wake(wake_target);
+        }
+        let wake_ok = !with_wake || (wake_target < 5 && wake_target != wake_from);
         let ok = check_state(&m, 5, 3).is_ok();
-        prop_assert_eq!(ok, n == 5 && (horizon == 3 || command == 1) && command <= 1 && status <= 1 && v.is_finite());
+        prop_assert_eq!(
+            ok,
+            n == 5
+                && (horizon == 3 || command == 1)
+                && command <= 1
+                && status <= 1
+                && v.is_finite()
+                && flags <= 1
+                && wake_ok
+        );
     }
 }

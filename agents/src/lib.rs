@@ -27,10 +27,15 @@ use swarm_ipc::{
 };
 use swarm_model::{Mode, State};
 
-/// Extra radius beyond r_cl within which an agent subscribes to plans in advance.
-pub const SUBSCRIBE_MARGIN: f64 = 0.3;
-/// Beyond r_cl + this, a subscription is dropped (hysteresis).
-pub const UNSUBSCRIBE_MARGIN: f64 = 0.6;
+/// Extra radius beyond r_cl within which an agent subscribes to plans in
+/// advance: two agents close in by at most `2 vbar T` = 2 mm per step at the
+/// paper's parameters, so 0.1 m is 50 steps of warning for a subscription
+/// that takes one. (Every neighbour in the shell costs a plan subscription
+/// and a wake notifier, ~1-2 ms of CPU each; 0.3 m more than doubled the
+/// connections of a packed swarm.)
+pub const SUBSCRIBE_MARGIN: f64 = 0.1;
+/// Beyond r_cl + this, a subscription is dropped (hysteresis of 0.3 m).
+pub const UNSUBSCRIBE_MARGIN: f64 = 0.4;
 
 /// Command line of `swarm-agent`.
 #[derive(Parser, Debug, Clone)]
@@ -144,6 +149,7 @@ pub fn process_alive(pid: u32) -> bool {
 }
 
 /// The swarm as one broadcast describes it.
+#[derive(Debug, Default, Clone)]
 pub struct Decoded {
     /// Step k.
     pub step: u64,
@@ -162,29 +168,42 @@ pub struct Decoded {
 /// Decode a state broadcast for agent `me` (unknown mode indices become "no
 /// previous plan"; `me`'s wake set and flag are taken from its entry).
 pub fn decode_state(msg: &SwarmStateMsg, horizon: usize, me: usize) -> Decoded {
+    let mut d = Decoded::default();
+    decode_state_into(msg, horizon, me, &mut d);
+    d
+}
+
+/// [`decode_state`] into an existing buffer, reusing its allocations (the
+/// agent decodes every step; at n = 150 fresh vectors per step made the
+/// allocator a sizeable share of an agent's time).
+pub fn decode_state_into(msg: &SwarmStateMsg, horizon: usize, me: usize, d: &mut Decoded) {
     let n = (msg.n_agents as usize).min(msg.agents.len());
-    let mut states = Vec::with_capacity(n);
-    let mut failed = Vec::with_capacity(n);
-    let mut previous = Vec::with_capacity(n);
-    for a in &msg.agents[..n] {
-        states.push(a.state);
-        failed.push(a.status == AGENT_FAILED);
-        let modes: Option<Vec<Mode>> = a.last_modes[..horizon.min(MAX_HORIZON)]
-            .iter()
-            .map(|&m| Mode::new(m))
-            .collect();
-        previous.push(modes.unwrap_or_default());
+    d.step = msg.step;
+    d.states.clear();
+    d.failed.clear();
+    d.previous.resize_with(n, Vec::new);
+    d.previous.truncate(n);
+    for (a, prev) in msg.agents[..n].iter().zip(d.previous.iter_mut()) {
+        d.states.push(a.state);
+        d.failed.push(a.status == AGENT_FAILED);
+        prev.clear();
+        for &m in &a.last_modes[..horizon.min(MAX_HORIZON)] {
+            match Mode::new(m) {
+                Some(mode) => prev.push(mode),
+                None => {
+                    prev.clear();
+                    break;
+                }
+            }
+        }
     }
     let own = msg.agents[..n].get(me);
-    Decoded {
-        step: msg.step,
-        states,
-        failed,
-        previous,
-        wake: own.map(|a| a.wakes().collect()).unwrap_or_default(),
-        // Without an entry (malformed broadcast) waking the coordinator is the safe choice.
-        wake_coordinator: own.is_none_or(|a| a.wakes_coordinator()),
+    d.wake.clear();
+    if let Some(a) = own {
+        d.wake.extend(a.wakes());
     }
+    // Without an entry (malformed broadcast) waking the coordinator is the safe choice.
+    d.wake_coordinator = own.is_none_or(|a| a.wakes_coordinator());
 }
 
 /// Encode a plan for the wire.
@@ -254,6 +273,7 @@ pub fn run(args: &AgentArgs) -> Result<(), AgentError> {
     let mut last_step: Option<u64> = None;
     let mut newer: Option<swarm_ipc::StateSample> = None;
     let mut times = StepTimes::default();
+    let mut view = Decoded::default();
     loop {
         let next = match newer.take() {
             Some(s) => Ok(Some(s)),
@@ -285,7 +305,7 @@ pub fn run(args: &AgentArgs) -> Result<(), AgentError> {
             tracing::warn!(step = sample.step, "state broadcast rejected: {why}");
             continue;
         }
-        let view = decode_state(&sample, ctl.horizon, me);
+        decode_state_into(&sample, ctl.horizon, me, &mut view);
         drop(sample);
         if view.states.len() != n {
             tracing::warn!(
@@ -361,7 +381,8 @@ fn step(
     }
     let deps = ctl.dependencies(&view, me);
     times.prepare += t_prepare.elapsed();
-    let mut plans: Vec<Option<PlanMsg>> = vec![None; d.states.len()];
+    // The members' predicted positions, for the members waited for only.
+    let mut plans: Vec<(usize, Vec<[f64; 3]>)> = Vec::with_capacity(deps.len());
     let mut missing: Vec<usize> = deps.clone();
     let started = Instant::now();
     while !missing.is_empty() {
@@ -377,7 +398,7 @@ fn step(
                         &d.states[j],
                         &ctl.model,
                     ) {
-                        Ok(_) => plans[j] = Some(p),
+                        Ok(_) => plans.push((j, plan_positions(&p))),
                         Err(why) => {
                             tracing::warn!(from = j, step = d.step, "plan rejected: {why}");
                             still.push(j);
@@ -415,7 +436,9 @@ fn step(
     }
     times.wait += started.elapsed();
     let t_build = Instant::now();
-    let pb = ctl.build_problem(&view, me, &|j| plans[j].as_ref().map(plan_positions));
+    let pb = ctl.build_problem(&view, me, &|j| {
+        plans.iter().find(|(m, _)| *m == j).map(|(_, p)| p.clone())
+    });
     let t0 = Instant::now();
     times.build += t0 - t_build;
     let plan = ctl.solve(&pb);

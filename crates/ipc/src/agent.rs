@@ -457,8 +457,6 @@ impl AgentPorts {
         let deadline = Instant::now().checked_add(timeout);
         loop {
             check_signal()?;
-            // Hands our latest plan (history) to subscribers that joined late.
-            let _ = self.plan_pub.update_connections();
             let remaining = match deadline {
                 Some(d) => d.saturating_duration_since(Instant::now()),
                 None => Duration::MAX,
@@ -478,6 +476,9 @@ impl AgentPorts {
                 },
             )?;
             if resync {
+                // Hands our latest plan (history) to the new subscriber. (Not
+                // done on every wait: it walks all of the publisher's
+                // subscribers, and sending a plan refreshes them anyway.)
                 let _ = self.plan_pub.update_connections();
             }
             check_signal()?;

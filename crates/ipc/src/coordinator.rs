@@ -32,6 +32,7 @@ pub struct CoordinatorPorts {
     pending: Vec<PlanMsg>,
     woken_flags: Vec<bool>,
     woken_list: Vec<usize>,
+    last_refresh: Instant,
     // Keep the services themselves alive for the whole run.
     _state_service: PubSubFactory<SwarmStateMsg>,
     _plan_services: Vec<PubSubFactory<PlanMsg>>,
@@ -48,6 +49,10 @@ impl core::fmt::Debug for CoordinatorPorts {
             .finish_non_exhaustive()
     }
 }
+
+/// How often [`CoordinatorPorts::wait_woken`] refreshes the state
+/// publisher's connections (history for late subscribers).
+const REFRESH_PERIOD: Duration = Duration::from_millis(5);
 
 fn create_event(
     node: &IpcNode,
@@ -212,6 +217,7 @@ impl CoordinatorPorts {
             pending: Vec::new(),
             woken_flags: vec![false; n],
             woken_list: Vec::new(),
+            last_refresh: Instant::now(),
             _state_service: state_service,
             _plan_services: plan_services,
             _wake_services: wake_services,
@@ -309,8 +315,13 @@ impl CoordinatorPorts {
         let deadline = Instant::now().checked_add(timeout);
         loop {
             check_signal()?;
-            // Hand the current broadcast (history) to subscribers that joined late.
-            let _ = self.state_pub.update_connections();
+            // Hand the current broadcast (history) to subscribers that joined
+            // late. Rate-limited: it walks all n subscribers, and the
+            // coordinator waits several times per step.
+            if self.last_refresh.elapsed() >= REFRESH_PERIOD {
+                let _ = self.state_pub.update_connections();
+                self.last_refresh = Instant::now();
+            }
             let remaining = match deadline {
                 Some(d) => d.saturating_duration_since(Instant::now()),
                 None => Duration::MAX,

@@ -94,9 +94,10 @@
 //!   subscriber was created — no call on the publisher side is needed, the
 //!   publisher picks new subscribers up on its next send. History (the
 //!   latest sample sent before the subscriber existed) is handed over only
-//!   when the publisher next sends or refreshes its connections; agents
-//!   refresh in every wait, and [`AgentPorts::subscribe_plans_of`] asks the
-//!   publisher to do so at once (event `2`) and polls for it for 50 ms.
+//!   when the publisher next sends or refreshes its connections: an agent
+//!   refreshes when [`AgentPorts::subscribe_plans_of`] asks it to (event
+//!   `2`; the subscriber polls for 50 ms meanwhile), the coordinator at most
+//!   every 5 ms while it waits.
 //! * Waits block on the listener's socket (epoll underneath), in slices of at
 //!   most 100 ms; no busy polling.
 //! * Signals: see [`signal`]. After the ports exist, SIGINT/SIGTERM no

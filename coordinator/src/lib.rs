@@ -161,6 +161,9 @@ pub fn run(args: &CoordinatorArgs) -> Result<Summary, CoordinatorError> {
     let mut hellos: Vec<u32> = (0..n).map(|i| ports.hello_count(i)).collect();
     let model = swarm_control_model(&cfg);
     let result = (|| -> Result<(), CoordinatorError> {
+        // A finished step's record (metrics, trajectory), written while the
+        // agents plan the next one instead of on the critical path.
+        let mut unrecorded: Option<(u64, Vec<Mode>, Vec<f64>)> = None;
         for k in 0..cfg.steps() {
             // A termination request must end the run even when no wait is
             // pending (e.g. every agent failed and the clock only sleeps).
@@ -203,6 +206,11 @@ pub fn run(args: &CoordinatorArgs) -> Result<Summary, CoordinatorError> {
             // they can plan this step and rejoin.
             for i in (0..n).filter(|&i| is_failed[i]) {
                 ports.wake_agent(i).map_err(failed)?;
+            }
+            // `states` still holds the previous step's result here.
+            if let Some((kp, applied_p, times_p)) = unrecorded.take() {
+                rec.record_step(kp, &applied_p, &times_p, None, &states)
+                    .map_err(failed)?;
             }
             // Step 0 is always waited for (agents set up their subscriptions
             // then); the realtime clock starts when it is done.
@@ -421,8 +429,7 @@ pub fn run(args: &CoordinatorArgs) -> Result<Summary, CoordinatorError> {
             for (i, x) in states.iter_mut().enumerate() {
                 *x = step(x, applied[i], &model);
             }
-            rec.record_step(k, &applied, &times, None, &states)
-                .map_err(failed)?;
+            unrecorded = Some((k, applied, times));
             if k == 0 {
                 // The realtime clock starts now: step 1 is due one period from here.
                 t0 = Instant::now() - period;
@@ -434,6 +441,10 @@ pub fn run(args: &CoordinatorArgs) -> Result<Summary, CoordinatorError> {
                     std::thread::sleep(next - now);
                 }
             }
+        }
+        if let Some((kp, applied_p, times_p)) = unrecorded.take() {
+            rec.record_step(kp, &applied_p, &times_p, None, &states)
+                .map_err(failed)?;
         }
         Ok(())
     })();

@@ -502,6 +502,8 @@ pub fn main_entry() -> std::process::ExitCode {
     let _ = tracing_subscriber::fmt()
         .with_env_filter(filter)
         .with_writer(std::io::stderr)
+        // Colour only on a terminal: `--log-dir` files stay plain text.
+        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
         .try_init();
     match run(&args) {
         Ok(()) => std::process::ExitCode::SUCCESS,

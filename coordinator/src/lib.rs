@@ -172,6 +172,22 @@ pub fn run(args: &CoordinatorArgs) -> Result<Summary, CoordinatorError> {
             }
             let span = tracing::debug_span!("step", step = k);
             let _g = span.enter();
+            // Realtime: a clock that fell behind (the machine stalled, a step
+            // overran) re-anchors so this step still gets a full period,
+            // instead of racing through deadlines already past, where every
+            // agent would miss and, three steps on, be declared failed.
+            if clock == Clock::Realtime && k > 0 {
+                let due = t0 + period * k as u32;
+                let now = Instant::now();
+                if now > due + period {
+                    tracing::warn!(
+                        step = k,
+                        behind_ms = (now - due).as_secs_f64() * 1e3,
+                        "realtime clock fell behind; re-anchored"
+                    );
+                    t0 = now - period * k as u32;
+                }
+            }
             // The step's wake schedule (see `swarm_control::schedule`): the
             // agents wake each other along the dependency graph and only the
             // sinks wake the coordinator, so the coordinator is off the chain.
@@ -230,7 +246,10 @@ pub fn run(args: &CoordinatorArgs) -> Result<Summary, CoordinatorError> {
             let mut drained = vec![false; n];
             let mut visit: Vec<usize> = Vec::new();
             let mut drain_list: Vec<usize> = Vec::new();
-            while pending > 0 {
+            // Realtime with failed agents: keep draining until the deadline,
+            // so an agent that plans again rejoins even if it is the only one.
+            let rejoin_window = clock == Clock::Realtime && k > 0 && is_failed.iter().any(|&f| f);
+            while pending > 0 || (rejoin_window && Instant::now() < deadline) {
                 buf.clear();
                 if full_drain {
                     ports.drain_plans(&mut buf).map_err(failed)?;
@@ -287,7 +306,7 @@ pub fn run(args: &CoordinatorArgs) -> Result<Summary, CoordinatorError> {
                         }
                     }
                 }
-                if pending == 0 {
+                if pending == 0 && !rejoin_window {
                     break;
                 }
                 let now = Instant::now();
@@ -484,6 +503,8 @@ pub fn main_entry() -> std::process::ExitCode {
     let _ = tracing_subscriber::fmt()
         .with_env_filter(filter)
         .with_writer(std::io::stderr)
+        // Colour only on a terminal: `--log-dir` files stay plain text.
+        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
         .try_init();
     match run(&args) {
         Ok(s) => {

@@ -1,6 +1,7 @@
 //! Reliability end to end: an agent SIGKILLed mid-run (lockstep and
-//! realtime), a restarted agent rejoining, a SIGKILLed coordinator, and a
-//! rogue process in a live run's namespace.
+//! realtime), a restarted agent rejoining, every agent stalled at once in
+//! realtime, a SIGKILLed coordinator, and a rogue process in a live run's
+//! namespace.
 
 mod common;
 use common::*;
@@ -341,6 +342,70 @@ fn a_rogue_process_changes_nothing() {
         assert!(
             tr.states == ts.states && tr.modes == ts.modes,
             "the rogue changed the trajectory"
+        );
+    }
+}
+
+#[test]
+fn every_agent_stalled_at_once_fails_and_rejoins_in_realtime() {
+    // SIGSTOP every agent for longer than three periods: each misses three
+    // deadlines in a row and is declared failed, so for a while no agent is
+    // active at all. After SIGCONT they plan again and must rejoin — which
+    // needs the coordinator to keep draining plans with every agent failed.
+    let base = scratch("stall-all");
+    let out = base.join("r");
+    let id = run_id("sa");
+    let n = 4;
+    let (child, kids) = start(
+        &[
+            "run",
+            "--run-id",
+            &id,
+            "-n",
+            "4",
+            "--duration",
+            "3",
+            "--clock",
+            "realtime",
+            "--no-plots",
+            "--quiet",
+        ],
+        &out,
+        n,
+    );
+    let agents: Vec<u32> = kids
+        .iter()
+        .copied()
+        .filter(|&k| cmdline(k).contains("swarm-agent"))
+        .collect();
+    assert_eq!(agents.len(), n, "{kids:?}");
+    for &a in &agents {
+        // SAFETY: SIGSTOP to an agent this test's launcher started.
+        unsafe { libc::kill(a as i32, libc::SIGSTOP) };
+    }
+    std::thread::sleep(Duration::from_millis(200));
+    for &a in &agents {
+        // SAFETY: as above, SIGCONT.
+        unsafe { libc::kill(a as i32, libc::SIGCONT) };
+    }
+    let out_status = child.wait_with_output().expect("launcher");
+    assert!(out_status.status.success(), "{out_status:?}");
+    let s = summary(&out);
+    assert_eq!(s["collisions"].as_u64(), Some(0), "{s}");
+    let faults = s["faults"].as_array().cloned().unwrap_or_default();
+    for i in 0..n as u64 {
+        let of_i: Vec<&str> = faults
+            .iter()
+            .filter(|f| f["agent"].as_u64() == Some(i))
+            .filter_map(|f| f["cause"].as_str())
+            .collect();
+        let failed_at = of_i
+            .iter()
+            .position(|c| c.contains("consecutive deadline misses"))
+            .unwrap_or_else(|| panic!("agent {i} was not declared failed: {s}"));
+        assert!(
+            of_i[failed_at..].contains(&"rejoined: planning again"),
+            "agent {i} did not rejoin: {s}"
         );
     }
 }

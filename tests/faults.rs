@@ -51,6 +51,25 @@ fn start(args: &[&str], out: &std::path::Path, n: usize) -> (Child, Vec<u32>) {
     }
 }
 
+/// [`start`] a 3 s realtime run of 4 agents with `extra` arguments.
+fn start_realtime_4(id: &str, extra: &[&str], out: &std::path::Path) -> (Child, Vec<u32>) {
+    let mut args = vec![
+        "run",
+        "--run-id",
+        id,
+        "-n",
+        "4",
+        "--duration",
+        "3",
+        "--clock",
+        "realtime",
+        "--no-plots",
+        "--quiet",
+    ];
+    args.extend_from_slice(extra);
+    start(&args, out, 4)
+}
+
 fn find(kids: &[u32], needle: &str) -> u32 {
     *kids
         .iter()
@@ -267,25 +286,7 @@ fn a_rogue_process_changes_nothing() {
     let out = base.join("r");
     let id = run_id("rg");
     // A realtime run, so the rogue acts while the swarm is flying.
-    let (mut child, _) = start(
-        &[
-            "run",
-            "--run-id",
-            &id,
-            "-n",
-            "4",
-            "--seed",
-            "6",
-            "--duration",
-            "3",
-            "--clock",
-            "realtime",
-            "--no-plots",
-            "--quiet",
-        ],
-        &out,
-        4,
-    );
+    let (mut child, _) = start_realtime_4(&id, &["--seed", "6"], &out);
     let rogue = Command::new(env!("CARGO_BIN_EXE_swarm-rogue"))
         .args(["--run-id", &id, "--agents", "4", "--seconds", "1"])
         .output()
@@ -356,23 +357,7 @@ fn every_agent_stalled_at_once_fails_and_rejoins_in_realtime() {
     let out = base.join("r");
     let id = run_id("sa");
     let n = 4;
-    let (child, kids) = start(
-        &[
-            "run",
-            "--run-id",
-            &id,
-            "-n",
-            "4",
-            "--duration",
-            "3",
-            "--clock",
-            "realtime",
-            "--no-plots",
-            "--quiet",
-        ],
-        &out,
-        n,
-    );
+    let (child, kids) = start_realtime_4(&id, &[], &out);
     let agents: Vec<u32> = kids
         .iter()
         .copied()

@@ -163,6 +163,8 @@ pub struct Decoded {
     pub wake: Vec<usize>,
     /// Whether it wakes the coordinator after publishing.
     pub wake_coordinator: bool,
+    /// Per agent: its entry's spin flag (a serial stretch of the graph).
+    pub spins: Vec<bool>,
 }
 
 /// Decode a state broadcast for agent `me` (unknown mode indices become "no
@@ -181,11 +183,13 @@ pub fn decode_state_into(msg: &SwarmStateMsg, horizon: usize, me: usize, d: &mut
     d.step = msg.step;
     d.states.clear();
     d.failed.clear();
+    d.spins.clear();
     d.previous.resize_with(n, Vec::new);
     d.previous.truncate(n);
     for (a, prev) in msg.agents[..n].iter().zip(d.previous.iter_mut()) {
         d.states.push(a.state);
         d.failed.push(a.status == AGENT_FAILED);
+        d.spins.push(a.spins());
         prev.clear();
         for &m in &a.last_modes[..horizon.min(MAX_HORIZON)] {
             match Mode::new(m) {
@@ -238,6 +242,10 @@ pub fn plan_positions(m: &PlanMsg) -> Vec<[f64; 3]> {
         .map(|x| [x[0], x[1], x[2]])
         .collect()
 }
+
+/// How long an agent on a serial stretch of the dependency graph busy-polls
+/// for the plans it waits for before it blocks (see [`swarm_ipc::FLAG_SPIN`]).
+pub const SPIN_BUDGET: Duration = Duration::from_micros(50);
 
 /// Run one agent until the coordinator says stop.
 pub fn run(args: &AgentArgs) -> Result<(), AgentError> {
@@ -385,6 +393,7 @@ fn step(
     let mut plans: Vec<(usize, Vec<[f64; 3]>)> = Vec::with_capacity(deps.len());
     let mut missing: Vec<usize> = deps.clone();
     let started = Instant::now();
+    let spin = d.spins.get(me).copied().unwrap_or(false);
     while !missing.is_empty() {
         let mut still = Vec::new();
         for &j in &missing {
@@ -413,6 +422,13 @@ fn step(
         if missing.is_empty() {
             break;
         }
+        // On a serial stretch the member we wait for is solving on the other
+        // core right now: poll its plan in shared memory for a moment rather
+        // than pay a blocking wake-up.
+        if spin && started.elapsed() < SPIN_BUDGET {
+            std::hint::spin_loop();
+            continue;
+        }
         match ports.wait_woken(Duration::from_millis(200)) {
             Ok(_) => {}
             Err(e) if e.is_termination() => return Err(AgentError::Terminated),
@@ -435,6 +451,22 @@ fn step(
         }
     }
     times.wait += started.elapsed();
+    // Members on a serial stretch are woken now, before the solve, so they
+    // are up and polling when the plan lands (they are woken again after it).
+    if d.wake
+        .iter()
+        .any(|&j| d.spins.get(j).copied().unwrap_or(false))
+    {
+        let early: Vec<usize> = d
+            .wake
+            .iter()
+            .copied()
+            .filter(|&j| d.spins.get(j).copied().unwrap_or(false))
+            .collect();
+        ports
+            .wake_agents(&early)
+            .map_err(|e| AgentError::Failed(format!("agent {me}: {e}")))?;
+    }
     let t_build = Instant::now();
     let pb = ctl.build_problem(&view, me, &|j| {
         plans.iter().find(|(m, _)| *m == j).map(|(_, p)| p.clone())

@@ -27,7 +27,7 @@ use swarm_control::{Controller, Schedule, StepView};
 use swarm_ipc::validate::check_plan;
 use swarm_ipc::{
     AgentStateMsg, Command, CoordinatorPorts, PlanMsg, RunNamespace, AGENT_ACTIVE, AGENT_FAILED,
-    FLAG_WAKE_COORDINATOR, MAX_HORIZON,
+    FLAG_SPIN, FLAG_WAKE_COORDINATOR, MAX_HORIZON,
 };
 use swarm_model::{step, Mode, State};
 use swarm_output::{Fault, Summary};
@@ -160,6 +160,8 @@ pub fn run(args: &CoordinatorArgs) -> Result<Summary, CoordinatorError> {
     let ctl = Controller::new(&cfg);
     let mut hellos: Vec<u32> = (0..n).map(|i| ports.hello_count(i)).collect();
     let model = swarm_control_model(&cfg);
+    // The agents run on this machine (iceoryx2 is shared memory).
+    let cores = std::thread::available_parallelism().map_or(1, |c| c.get());
     let result = (|| -> Result<(), CoordinatorError> {
         // A finished step's record (metrics, trajectory), written while the
         // agents plan the next one instead of on the critical path.
@@ -201,8 +203,13 @@ pub fn run(args: &CoordinatorArgs) -> Result<Summary, CoordinatorError> {
                     failed: &is_failed,
                     previous: &previous,
                 },
+                cores,
             );
-            tracing::debug!(levels = schedule.levels, "dependency levels");
+            tracing::debug!(
+                levels = schedule.levels,
+                serial = schedule.serial.iter().filter(|&&x| x).count(),
+                "dependency levels"
+            );
             let mut msgs = state_msgs(&states, &previous, &is_failed);
             for (i, m) in msgs.iter_mut().enumerate() {
                 for &j in &schedule.wakes[i] {
@@ -210,6 +217,9 @@ pub fn run(args: &CoordinatorArgs) -> Result<Summary, CoordinatorError> {
                 }
                 if schedule.wakes_coordinator[i] {
                     m.flags |= FLAG_WAKE_COORDINATOR;
+                }
+                if schedule.serial[i] {
+                    m.flags |= FLAG_SPIN;
                 }
             }
             ports

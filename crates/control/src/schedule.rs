@@ -41,11 +41,17 @@ pub struct Schedule {
     pub wakes_coordinator: Vec<bool>,
     /// Number of levels among the active agents (0 when none is active).
     pub levels: usize,
+    /// `serial[i]`: agent i's level and the level below it together hold
+    /// at most `cores` active agents — a narrow stretch of the graph, where
+    /// the agents solving and the agents next can all be on a core at once,
+    /// so the next ones may busy-wait instead of blocking.
+    pub serial: Vec<bool>,
 }
 
 impl Schedule {
-    /// The schedule of the step described by `view`.
-    pub fn new(ctl: &Controller, view: &StepView) -> Schedule {
+    /// The schedule of the step described by `view`, for a machine with
+    /// `cores` cores (it only decides [`Schedule::serial`]).
+    pub fn new(ctl: &Controller, view: &StepView, cores: usize) -> Schedule {
         let n = view.states.len();
         let deps: Vec<Vec<usize>> = (0..n).map(|i| ctl.dependencies(view, i)).collect();
         let mut level = vec![0usize; n];
@@ -92,12 +98,22 @@ impl Schedule {
             .map(|i| level[i] + 1)
             .max()
             .unwrap_or(0);
+        let mut width = vec![0usize; levels];
+        for i in (0..n).filter(|&i| !view.failed[i]) {
+            width[level[i]] += 1;
+        }
+        let serial = (0..n)
+            .map(|i| {
+                !view.failed[i] && level[i] > 0 && width[level[i]] + width[level[i] - 1] <= cores
+            })
+            .collect();
         Schedule {
             deps,
             level,
             wakes,
             wakes_coordinator,
             levels,
+            serial,
         }
     }
 
@@ -132,7 +148,7 @@ mod tests {
             failed,
             previous: &previous,
         };
-        Schedule::new(&ctl, &view)
+        Schedule::new(&ctl, &view, 2)
     }
 
     fn is_ancestor(s: &Schedule, a: usize, of: usize) -> bool {
@@ -196,6 +212,7 @@ mod tests {
         assert_eq!(s.wakes[1], vec![0]);
         assert_eq!(s.wakes_coordinator, vec![true, false, false, false, false]);
         assert_eq!(s.first_level(&failed), vec![4]);
+        assert_eq!(s.serial, vec![true, true, true, true, false]);
     }
 
     #[test]
@@ -209,6 +226,7 @@ mod tests {
         assert!(s.wakes.iter().all(Vec::is_empty));
         assert!(s.wakes_coordinator.iter().all(|&w| w));
         assert_eq!(s.first_level(&failed), vec![0, 1, 2, 3]);
+        assert!(s.serial.iter().all(|&x| !x));
     }
 
     #[test]

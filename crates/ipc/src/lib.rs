@@ -65,7 +65,7 @@
 //! | `AgentStateMsg` | `state` | `[f64; 6]` | 0 | 48 | measured state `[px, py, pz, phi, theta, psi]` |
 //! | `AgentStateMsg` | `last_modes` | `[u8; 8]` | 48 | 8 | previous plan's mode sequence, 0 = none |
 //! | `AgentStateMsg` | `status` | `u8` | 56 | 1 | 0 active, 1 failed |
-//! | `AgentStateMsg` | `flags` | `u8` | 57 | 1 | bit 0: wake the coordinator after publishing |
+//! | `AgentStateMsg` | `flags` | `u8` | 57 | 1 | bit 0: wake the coordinator after publishing; bit 1: spin-wait (serial stretch) |
 //! | `AgentStateMsg` | `_pad` | `[u8; 6]` | 58 | 6 | zero |
 //! | `AgentStateMsg` | `wake` | `[u64; 4]` | 64 | 32 | agents to wake after publishing (bit j = agent j) |
 //! | `SwarmStateMsg` | `step` | `u64` | 0 | 8 | step index k |

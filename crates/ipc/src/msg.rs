@@ -26,6 +26,14 @@ pub const AGENT_FAILED: u8 = 1;
 /// agent wakes the coordinator (it is a sink of the step's dependency graph:
 /// no member waits for it, so the coordinator must be told).
 pub const FLAG_WAKE_COORDINATOR: u8 = 1;
+/// `AgentStateMsg::flags` bit: the agent sits on a serial stretch of the
+/// step's dependency graph (its level and the one below hold one agent
+/// each), so a core is likely idle: the members it waits for wake it early
+/// (before they solve) and it busy-polls for their plans for a few tens of
+/// microseconds before blocking, saving a blocking wake-up per level.
+pub const FLAG_SPIN: u8 = 2;
+/// Every defined `AgentStateMsg::flags` bit.
+pub const FLAGS_KNOWN: u8 = FLAG_WAKE_COORDINATOR | FLAG_SPIN;
 /// Number of `u64` words of [`AgentStateMsg::wake`] (one bit per agent).
 pub const WAKE_WORDS: usize = MAX_AGENTS / 64;
 
@@ -76,7 +84,7 @@ pub struct AgentStateMsg {
     pub last_modes: [u8; MAX_HORIZON],
     /// [`AGENT_ACTIVE`] or [`AGENT_FAILED`].
     pub status: u8,
-    /// Bit set: [`FLAG_WAKE_COORDINATOR`]; other bits zero.
+    /// Bit set: [`FLAG_WAKE_COORDINATOR`], [`FLAG_SPIN`]; other bits zero.
     pub flags: u8,
     /// Explicit padding, always zero.
     pub _pad: [u8; 6],
@@ -184,6 +192,11 @@ impl AgentStateMsg {
                 .filter(move |b| bits >> b & 1 == 1)
                 .map(move |b| w * 64 + b)
         })
+    }
+
+    /// True when [`FLAG_SPIN`] is set.
+    pub const fn spins(&self) -> bool {
+        self.flags & FLAG_SPIN != 0
     }
 
     /// True when [`FLAG_WAKE_COORDINATOR`] is set.

@@ -12,8 +12,8 @@
 #![allow(missing_docs)]
 
 use crate::msg::{
-    PlanMsg, SwarmStateMsg, AGENT_ACTIVE, AGENT_FAILED, COMMAND_PLAN, COMMAND_STOP,
-    FLAG_WAKE_COORDINATOR, MAX_HORIZON,
+    PlanMsg, SwarmStateMsg, AGENT_ACTIVE, AGENT_FAILED, COMMAND_PLAN, COMMAND_STOP, FLAGS_KNOWN,
+    MAX_HORIZON,
 };
 use swarm_model::{step, Mode, ModelParams, State};
 
@@ -197,7 +197,7 @@ pub fn check_state(m: &SwarmStateMsg, n: usize, horizon: usize) -> Result<(), St
         if !a.state.iter().all(|v| v.is_finite()) {
             return Err(StateDefect::NotFinite { agent: i });
         }
-        if a.flags & !FLAG_WAKE_COORDINATOR != 0 {
+        if a.flags & !FLAGS_KNOWN != 0 {
             return Err(StateDefect::BadFlags {
                 agent: i,
                 value: a.flags,

@@ -115,7 +115,7 @@ proptest! {
         command in 0u32..4,
         status in 0u8..4,
         v in f64_any(),
-        flags in 0u8..4,
+        flags in 0u8..8,
         wake_target in 0usize..256,
         wake_from in 0usize..5,
         with_wake in proptest::bool::ANY,
@@ -143,7 +143,7 @@ proptest! {
                 && command <= 1
                 && status <= 1
                 && v.is_finite()
-                && flags <= 1
+                && flags <= 3
                 && wake_ok
         );
     }

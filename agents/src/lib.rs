@@ -167,17 +167,11 @@ pub struct Decoded {
     pub spins: Vec<bool>,
 }
 
-/// Decode a state broadcast for agent `me` (unknown mode indices become "no
-/// previous plan"; `me`'s wake set and flag are taken from its entry).
-pub fn decode_state(msg: &SwarmStateMsg, horizon: usize, me: usize) -> Decoded {
-    let mut d = Decoded::default();
-    decode_state_into(msg, horizon, me, &mut d);
-    d
-}
-
-/// [`decode_state`] into an existing buffer, reusing its allocations (the
-/// agent decodes every step; at n = 150 fresh vectors per step made the
-/// allocator a sizeable share of an agent's time).
+/// Decode a state broadcast for agent `me` into `d`, reusing its
+/// allocations (the agent decodes every step; at n = 150 fresh vectors per
+/// step made the allocator a sizeable share of an agent's time). Unknown
+/// mode indices become "no previous plan"; `me`'s wake set and flags are
+/// taken from its entry.
 pub fn decode_state_into(msg: &SwarmStateMsg, horizon: usize, me: usize, d: &mut Decoded) {
     let n = (msg.n_agents as usize).min(msg.agents.len());
     d.step = msg.step;
@@ -453,16 +447,13 @@ fn step(
     times.wait += started.elapsed();
     // Members on a serial stretch are woken now, before the solve, so they
     // are up and polling when the plan lands (they are woken again after it).
-    if d.wake
+    let early: Vec<usize> = d
+        .wake
         .iter()
-        .any(|&j| d.spins.get(j).copied().unwrap_or(false))
-    {
-        let early: Vec<usize> = d
-            .wake
-            .iter()
-            .copied()
-            .filter(|&j| d.spins.get(j).copied().unwrap_or(false))
-            .collect();
+        .copied()
+        .filter(|&j| d.spins.get(j).copied().unwrap_or(false))
+        .collect();
+    if !early.is_empty() {
         ports
             .wake_agents(&early)
             .map_err(|e| AgentError::Failed(format!("agent {me}: {e}")))?;

@@ -316,6 +316,14 @@ pub fn run(args: &CoordinatorArgs) -> Result<Summary, CoordinatorError> {
                         }
                     }
                 }
+                // Who woke us before publishing (or is named by a bogus
+                // wake-up) must be drainable again when its plan does come.
+                for &i in &drain_list {
+                    if plans[i].is_none() {
+                        drained[i] = false;
+                    }
+                }
+                drain_list.clear();
                 if pending == 0 && !rejoin_window {
                     break;
                 }

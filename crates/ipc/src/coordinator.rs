@@ -363,22 +363,6 @@ impl CoordinatorPorts {
         self.drain_from(&all, out)
     }
 
-    /// Like [`Self::drain_plans`], but only from the agents that woke the
-    /// coordinator since the last drain (an agent sends its plan before it
-    /// notifies, so nothing is missed): O(woken) instead of O(n) per wake-up.
-    /// Callers should still call [`Self::drain_plans`] now and then (e.g. on
-    /// a timeout) as a safety net.
-    pub fn drain_woken_plans(&mut self, out: &mut Vec<PlanMsg>) -> Result<usize, ReceiveError> {
-        let list = std::mem::take(&mut self.woken_list);
-        for &i in &list {
-            self.woken_flags[i] = false;
-        }
-        let r = self.drain_from(&list, out);
-        self.woken_list = list;
-        self.woken_list.clear();
-        r
-    }
-
     /// Moves the ids of the agents that woke the coordinator since the last
     /// drain or call into `out` (appended, each once) and forgets them.
     pub fn take_woken(&mut self, out: &mut Vec<usize>) {

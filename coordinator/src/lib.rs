@@ -4,9 +4,14 @@
 //! Lifecycle: **create** and size every service of the run's namespace for n
 //! (before any agent starts), print `READY <pid>` on stdout, wait for every
 //! agent's hello; then each step k: **broadcast** `x_k` (with each agent's
-//! status and previous plan), **collect** plans, **apply** each first mode
-//! with eq. 8 (the same `step` as `swarm sim`), **record** the metrics; at
-//! the end broadcast stop and write the run directory.
+//! status, previous plan and the step's wake schedule, see
+//! `swarm_control::schedule`) and wake the agents that wait for no one,
+//! **record** step k-1's metrics while the agents plan, **collect** plans
+//! (drained when a sink of the dependency graph wakes the coordinator),
+//! **apply** each first mode with eq. 8 (the same `step` as `swarm sim`); at
+//! the end record the last step, broadcast stop and write the run directory.
+//! A realtime clock that fell behind re-anchors so each step gets a full
+//! period.
 //!
 //! Clocks. `lockstep`: a step waits for every active agent's plan, so the
 //! run is deterministic and bit-identical to `swarm sim`; an agent silent for

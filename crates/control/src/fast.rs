@@ -37,14 +37,14 @@
 //!
 //! * **Children are bounded before they are evaluated**: a child's own
 //!   stage cost is replaced by its Taylor bound with the remainder at the
-//!   child's actual displacement `|p - p_k|` ([`Search::stage_lower`]), and
+//!   child's actual displacement `|p - p_k|` (`Search::stage_lower`), and
 //!   the stage cost is computed only if the subtree bound still does not
 //!   exceed the incumbent.
 //! * **A node one step before the end** bounds its children separately:
 //!   those that stay at its position, and its six translations
 //!   `p +- |e| u_a` along its body axes, with the positive curvature
 //!   `u_a' H u_a |e|^2 / 2` that makes every move cost more near an
-//!   equilibrium ([`Search::tail_last`]).
+//!   equilibrium (`Search::tail_last`).
 //! * **Exact duplicates are skipped**: under a prefix-independent policy,
 //!   `(rotation, hold)` reaches the same state with the same stage costs as
 //!   the lexicographically earlier `(hold, rotation)`, and a rotation at the

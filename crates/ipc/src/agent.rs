@@ -266,9 +266,9 @@ impl AgentPorts {
             if remaining.is_zero() {
                 return Ok(None);
             }
-            if self.wait_woken(remaining)? == Wake::TimedOut {
-                return self.try_state().map_err(WaitError::Receive);
-            }
+            // A wait may end early (a wake-up for a plan, or the short poll
+            // after a new subscription): loop until our own deadline.
+            self.wait_woken(remaining)?;
         }
     }
 

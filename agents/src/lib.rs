@@ -31,8 +31,9 @@ use swarm_model::{Mode, State};
 /// advance: two agents close in by at most `2 vbar T` = 2 mm per step at the
 /// paper's parameters, so 0.1 m is 50 steps of warning for a subscription
 /// that takes one. (Every neighbour in the shell costs a plan subscription
-/// and a wake notifier, ~1-2 ms of CPU each; 0.3 m more than doubled the
-/// connections of a packed swarm.)
+/// and a wake notifier, ~0.6 ms together: `swarm-ipc` example
+/// `connect_cost`; 0.3 m more than doubled the connections of a packed
+/// swarm.)
 pub const SUBSCRIBE_MARGIN: f64 = 0.1;
 /// Beyond r_cl + this, a subscription is dropped (hysteresis of 0.3 m).
 pub const UNSUBSCRIBE_MARGIN: f64 = 0.4;

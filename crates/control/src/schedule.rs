@@ -137,6 +137,7 @@ mod tests {
             .collect()
     }
 
+    /// The schedule of a step, already checked against the invariants.
     fn schedule(states: &[State], failed: &[bool], cfg: &Config) -> Schedule {
         let ctl = Controller::new(cfg);
         let ranks = ctl.ranks(states);
@@ -148,7 +149,9 @@ mod tests {
             failed,
             previous: &previous,
         };
-        Schedule::new(&ctl, &view, 2)
+        let s = Schedule::new(&ctl, &view, 2);
+        check(&s, failed);
+        s
     }
 
     fn is_ancestor(s: &Schedule, a: usize, of: usize) -> bool {
@@ -205,7 +208,6 @@ mod tests {
         let states = line(5, 0.4);
         let failed = vec![false; 5];
         let s = schedule(&states, &failed, &cfg);
-        check(&s, &failed);
         assert_eq!(s.levels, 5);
         assert_eq!(s.level, vec![4, 3, 2, 1, 0]);
         assert_eq!(s.wakes[4], vec![3]);
@@ -221,7 +223,6 @@ mod tests {
         let states = line(4, 10.0);
         let failed = vec![false; 4];
         let s = schedule(&states, &failed, &cfg);
-        check(&s, &failed);
         assert_eq!(s.levels, 1);
         assert!(s.wakes.iter().all(Vec::is_empty));
         assert!(s.wakes_coordinator.iter().all(|&w| w));
@@ -235,7 +236,6 @@ mod tests {
         let states = line(5, 0.4);
         let failed = vec![false, false, true, false, false];
         let s = schedule(&states, &failed, &cfg);
-        check(&s, &failed);
         assert!(s.deps.iter().all(|d| !d.contains(&2)));
         assert!(s.wakes_coordinator[2]);
         // Agent 2's own members (3, 4) wake it so it can rejoin quickly.
@@ -252,7 +252,6 @@ mod tests {
         let states = line(5, 0.4);
         let failed = vec![false; 5];
         let s = schedule(&states, &failed, &cfg);
-        check(&s, &failed);
         assert_eq!(s.levels, 1);
         assert_eq!(s.first_level(&failed).len(), 5);
     }
@@ -274,8 +273,7 @@ mod tests {
                 .map(|_| [side * next(), side * next(), side * next(), 0.0, 0.0, 0.0])
                 .collect();
             let failed: Vec<bool> = (0..n).map(|_| next() < 0.1).collect();
-            let s = schedule(&states, &failed, &cfg);
-            check(&s, &failed);
+            schedule(&states, &failed, &cfg);
         }
     }
 }

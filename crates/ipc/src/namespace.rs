@@ -229,6 +229,15 @@ impl RunNamespace {
         })
     }
 
+    /// Turns iceoryx2's dead-node scan on every service open back on (its
+    /// default; off in every run namespace, see [`RunNamespace::with_base`]).
+    /// For measuring what the scan costs (`cargo run --release -p swarm-ipc
+    /// --example connect_cost -- --scan-on-open`).
+    pub fn with_scan_on_open(mut self, on: bool) -> Self {
+        self.config.global.service.cleanup_dead_nodes_on_open = on;
+        self
+    }
+
     /// A namespace unique to this process and call site, for tests and tools:
     /// `<tag>-<pid>-<counter>-<nanos>` (the tag is sanitised and shortened).
     pub fn unique(tag: &str) -> Self {

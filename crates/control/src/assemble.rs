@@ -135,16 +135,15 @@ impl Controller {
         let far = match self.far_field {
             FarField::None => FarFieldSummary::empty(centre),
             FarField::Held => {
-                let mut is_member = vec![false; view.states.len()];
-                for &j in &members {
-                    is_member[j] = true;
-                }
-                is_member[i] = true;
-                let pts: Vec<[f64; 3]> = (0..view.states.len())
-                    .filter(|&j| !is_member[j])
-                    .map(|j| position(&view.states[j]))
-                    .collect();
-                FarFieldSummary::from_points(centre, pts.iter(), self.dbar, self.far_weight)
+                // Everyone but i and the members (ascending), in index order,
+                // without an n-sized buffer per agent and step.
+                let mut next_member = members.iter().copied().peekable();
+                let far = view.states.iter().enumerate().filter_map(|(j, x)| {
+                    while next_member.next_if(|&m| m < j).is_some() {}
+                    let member = next_member.next_if_eq(&j).is_some();
+                    (j != i && !member).then(|| position(x))
+                });
+                FarFieldSummary::from_point_values(centre, far, self.dbar, self.far_weight)
             }
         };
         LocalProblem {

@@ -32,26 +32,53 @@ pub fn barycentre(states: &[State]) -> [f64; 3] {
 /// Rank of every agent: a higher rank solves earlier. Ranks are a
 /// permutation of `0..n`. `Descending` is the paper's order (agent n first).
 pub fn ranks(states: &[State], order: SolveOrder) -> Vec<usize> {
-    let n = states.len();
-    let mut by: Vec<usize> = (0..n).collect();
-    match order {
-        SolveOrder::Descending => {}
-        SolveOrder::Ascending => by.reverse(),
-        SolveOrder::OutsideIn | SolveOrder::InsideOut => {
-            let b = barycentre(states);
-            let d: Vec<f64> = states.iter().map(|s| distance(&position(s), &b)).collect();
-            // `by` lists agents from lowest to highest rank.
-            by.sort_by(|&a, &c| d[a].total_cmp(&d[c]).then(a.cmp(&c)));
-            if order == SolveOrder::InsideOut {
-                by.reverse();
+    let mut r = Ranker::default();
+    r.ranks(states, order);
+    r.rank
+}
+
+/// [`ranks`] with its buffers kept between calls (an agent ranks the whole
+/// swarm every step; three n-sized allocations per step were a visible
+/// share of its time at n = 150).
+#[derive(Clone, Debug, Default)]
+pub struct Ranker {
+    by: Vec<usize>,
+    dist: Vec<f64>,
+    rank: Vec<usize>,
+}
+
+impl Ranker {
+    /// The ranks of `states` under `order` (same values as [`ranks`]).
+    pub fn ranks(&mut self, states: &[State], order: SolveOrder) -> &[usize] {
+        let n = states.len();
+        self.by.clear();
+        self.by.extend(0..n);
+        match order {
+            SolveOrder::Descending => {}
+            SolveOrder::Ascending => self.by.reverse(),
+            SolveOrder::OutsideIn | SolveOrder::InsideOut => {
+                let b = barycentre(states);
+                self.dist.clear();
+                self.dist
+                    .extend(states.iter().map(|s| distance(&position(s), &b)));
+                let d = &self.dist;
+                // `by` lists agents from lowest to highest rank. Ties are
+                // broken by index, so the order is total and an unstable
+                // (allocation-free) sort gives the one possible result.
+                self.by
+                    .sort_unstable_by(|&a, &c| d[a].total_cmp(&d[c]).then(a.cmp(&c)));
+                if order == SolveOrder::InsideOut {
+                    self.by.reverse();
+                }
             }
         }
+        self.rank.clear();
+        self.rank.resize(n, 0);
+        for (r, &a) in self.by.iter().enumerate() {
+            self.rank[a] = r;
+        }
+        &self.rank
     }
-    let mut rank = vec![0; n];
-    for (r, &a) in by.iter().enumerate() {
-        rank[a] = r;
-    }
-    rank
 }
 
 /// Agents in solve order (highest rank first).
@@ -88,6 +115,49 @@ mod tests {
             solve_sequence(&ranks(&s, SolveOrder::Ascending)),
             vec![0, 1, 2, 3]
         );
+    }
+
+    #[test]
+    fn ranker_reuses_buffers_and_matches_a_stable_sort() {
+        // Ties (equal distances from the barycentre) are broken by index.
+        let mut s: Vec<State> = (0..40)
+            .map(|i| {
+                let a = i as f64 * 0.7;
+                [a.cos() * (1 + i % 3) as f64, a.sin(), 0.0, 0.0, 0.0, 0.0]
+            })
+            .collect();
+        s.push(s[3]);
+        s.push(s[3]);
+        let mut r = Ranker::default();
+        for order in [
+            SolveOrder::Descending,
+            SolveOrder::Ascending,
+            SolveOrder::OutsideIn,
+            SolveOrder::InsideOut,
+        ] {
+            // Reference: the stable sort the function used before.
+            let b = barycentre(&s);
+            let d: Vec<f64> = s.iter().map(|x| distance(&position(x), &b)).collect();
+            let mut by: Vec<usize> = (0..s.len()).collect();
+            match order {
+                SolveOrder::Descending => {}
+                SolveOrder::Ascending => by.reverse(),
+                _ => {
+                    by.sort_by(|&a, &c| d[a].total_cmp(&d[c]).then(a.cmp(&c)));
+                    if order == SolveOrder::InsideOut {
+                        by.reverse();
+                    }
+                }
+            }
+            let mut expected = vec![0; s.len()];
+            for (k, &a) in by.iter().enumerate() {
+                expected[a] = k;
+            }
+            assert_eq!(r.ranks(&s, order), expected.as_slice(), "{order:?}");
+            assert_eq!(ranks(&s, order), expected, "{order:?}");
+        }
+        // A smaller swarm after a larger one.
+        assert_eq!(r.ranks(&s[..3], SolveOrder::Descending), &[0, 1, 2]);
     }
 
     #[test]

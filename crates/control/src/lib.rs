@@ -30,6 +30,7 @@ pub mod problem;
 pub mod schedule;
 
 pub use assemble::{model_params, Controller, StepView};
+pub use cluster::Ranker;
 pub use exhaustive::{fallback, solve_exhaustive};
 pub use fast::{solve_fast, solve_fast_with_stats, SearchStats};
 pub use policy::SwitchingPolicy;

@@ -80,6 +80,16 @@ impl FarFieldSummary {
         dbar: f64,
         weight: f64,
     ) -> FarFieldSummary {
+        Self::from_point_values(centre, points.into_iter().copied(), dbar, weight)
+    }
+
+    /// [`Self::from_points`] over positions by value (summed in the same order).
+    pub fn from_point_values(
+        centre: [f64; 3],
+        points: impl IntoIterator<Item = [f64; 3]>,
+        dbar: f64,
+        weight: f64,
+    ) -> FarFieldSummary {
         let mut f = FarFieldSummary::empty(centre);
         f.weight = weight;
         for q in points {

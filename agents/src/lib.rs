@@ -2,13 +2,15 @@
 //!
 //! Lifecycle: **open** the run's services (the coordinator created them) and
 //! say hello; then for every state broadcast of step k: form the cluster
-//! (eq. 12) from the measured state, subscribe ahead to every agent within
-//! `r_cl + SUBSCRIBE_MARGIN` (a subscription costs milliseconds, a member
-//! approaches at most `2 vbar T` per step), **wait** for the plans of the
-//! members that solve earlier, **solve** the local problem of eq. 16 with the
-//! same code as `swarm sim`, **publish** the plan, and wake the members the
+//! (eq. 12) from the measured state, **wait** for the plans of the members
+//! that solve earlier, **solve** the local problem of eq. 16 with the same
+//! code as `swarm sim`, **publish** the plan, and wake the members the
 //! broadcast's schedule names (those due right after it) and, if no one
-//! waits for it, the coordinator; **stop** on the coordinator's stop
+//! waits for it, the coordinator; then, with no one waiting for it, keep
+//! its subscriptions: every agent within `r_cl + SUBSCRIBE_MARGIN` (a
+//! subscription costs a millisecond or more, a member approaches at most
+//! `2 vbar T` per step) is subscribed to ahead of joining the cluster;
+//! **stop** on the coordinator's stop
 //! command, a termination signal, or when the coordinator process is gone.
 //!
 //! Run one agent by hand against a live coordinator:
@@ -20,7 +22,7 @@ use std::path::PathBuf;
 use std::time::{Duration, Instant};
 use swarm_config::Config;
 use swarm_control::{
-    Controller, Plan, PlanRecord, ProblemDump, SolveStatus, StepView, DUMP_FORMAT,
+    Controller, Plan, PlanRecord, ProblemDump, Ranker, SolveStatus, StepView, DUMP_FORMAT,
 };
 use swarm_ipc::{
     AgentPorts, PlanMsg, RunNamespace, SwarmStateMsg, AGENT_FAILED, COMMAND_STOP, MAX_HORIZON,
@@ -108,7 +110,7 @@ pub struct StepTimes {
     pub steps: u64,
     /// Validating and decoding the state broadcast.
     pub decode: Duration,
-    /// Ranks, subscriptions, dependencies (includes `connect`).
+    /// Ranks and dependencies (and subscribing to a dependency not yet subscribed).
     pub prepare: Duration,
     /// Creating plan subscriptions and wake notifiers for new neighbours.
     pub connect: Duration,
@@ -122,6 +124,12 @@ pub struct StepTimes {
     pub solve: Duration,
     /// Encoding, publishing and waking.
     pub publish: Duration,
+    /// Keeping subscriptions after the plan is out (includes most `connect`).
+    pub keep: Duration,
+    /// Looks at a member's plan queue while waiting.
+    pub plan_checks: u64,
+    /// Blocking waits for a member's plan.
+    pub plan_waits: u64,
 }
 
 impl StepTimes {
@@ -137,6 +145,9 @@ impl StepTimes {
             build_us = per(self.build),
             solve_us = per(self.solve),
             publish_us = per(self.publish),
+            keep_us = per(self.keep),
+            plan_checks = self.plan_checks as f64 / self.steps.max(1) as f64,
+            plan_waits = self.plan_waits as f64 / self.steps.max(1) as f64,
             "mean time per step"
         );
     }
@@ -277,6 +288,7 @@ pub fn run(args: &AgentArgs) -> Result<(), AgentError> {
     let mut newer: Option<swarm_ipc::StateSample> = None;
     let mut times = StepTimes::default();
     let mut view = Decoded::default();
+    let mut ranker = Ranker::default();
     loop {
         let next = match newer.take() {
             Some(s) => Ok(Some(s)),
@@ -329,6 +341,7 @@ pub fn run(args: &AgentArgs) -> Result<(), AgentError> {
             &view,
             &coordinator_alive,
             &mut times,
+            &mut ranker,
         )?;
     }
 }
@@ -341,48 +354,26 @@ fn step(
     d: &Decoded,
     coordinator_alive: &dyn Fn() -> bool,
     times: &mut StepTimes,
+    ranker: &mut Ranker,
 ) -> Result<Option<swarm_ipc::StateSample>, AgentError> {
     let me = args.agent;
     let t_prepare = Instant::now();
-    let ranks = ctl.ranks(&d.states);
+    let ranks = ranker.ranks(&d.states, ctl.order);
     let view = StepView {
         step: d.step,
         states: &d.states,
-        ranks: &ranks,
+        ranks,
         failed: &d.failed,
         previous: &d.previous,
     };
-    // Keep subscriptions to everyone near enough to join the cluster soon.
-    let pi = swarm_model::position(&d.states[me]);
-    let mut is_subscribed = vec![false; d.states.len()];
-    for j in ports.subscribed() {
-        if j < is_subscribed.len() {
-            is_subscribed[j] = true;
-        }
-    }
-    for (j, (xj, &subscribed)) in d.states.iter().zip(&is_subscribed).enumerate() {
-        if j == me {
-            continue;
-        }
-        let dj = swarm_model::distance(&pi, &swarm_model::position(xj));
-        // The members j may have to wake are the same neighbours: connect
-        // to their wake services now, off the critical path.
-        if dj <= cfg.r_cl + SUBSCRIBE_MARGIN && !subscribed {
-            let t_connect = Instant::now();
-            ports
-                .subscribe_plans_of(j)
-                .map_err(|e| AgentError::Failed(format!("agent {me}: {e}")))?;
-            ports
-                .connect_wake(j)
-                .map_err(|e| AgentError::Failed(format!("agent {me}: {e}")))?;
-            times.connect += t_connect.elapsed();
-            times.connects += 1;
-        } else if dj > cfg.r_cl + UNSUBSCRIBE_MARGIN && subscribed {
-            ports.unsubscribe(j);
-            ports.disconnect_wake(j);
-        }
-    }
     let deps = ctl.dependencies(&view, me);
+    // The members waited for must be subscribed now (normally they are:
+    // `keep_subscriptions` connected them steps ago, off the critical path).
+    for &j in &deps {
+        if !ports.is_subscribed(j) {
+            connect(ports, me, j, times)?;
+        }
+    }
     times.prepare += t_prepare.elapsed();
     // The members' predicted positions, for the members waited for only.
     let mut plans: Vec<(usize, Vec<[f64; 3]>)> = Vec::with_capacity(deps.len());
@@ -392,6 +383,7 @@ fn step(
     while !missing.is_empty() {
         let mut still = Vec::new();
         for &j in &missing {
+            times.plan_checks += 1;
             match ports.latest_plan(j) {
                 Ok(Some(p)) if p.step == d.step => {
                     match swarm_ipc::validate::check_plan(
@@ -424,6 +416,7 @@ fn step(
             std::hint::spin_loop();
             continue;
         }
+        times.plan_waits += 1;
         match ports.wait_woken(Duration::from_millis(200)) {
             Ok(_) => {}
             Err(e) if e.is_termination() => return Err(AgentError::Terminated),
@@ -510,12 +503,65 @@ fn step(
     }
     times.publish += t_publish.elapsed();
     times.steps += 1;
+    // With the plan out, nobody waits for this agent: now is the time to
+    // connect to newcomers (a subscription costs a millisecond or more).
+    let t_keep = Instant::now();
+    keep_subscriptions(ports, cfg, d, me, times)?;
+    times.keep += t_keep.elapsed();
     tracing::debug!(
         mode = plan.modes[0].index(),
         solve_us = dt * 1e6,
         "published"
     );
     Ok(None)
+}
+
+/// Subscribes to the plans of (and connects a wake notifier to) agent `j`.
+fn connect(
+    ports: &mut AgentPorts,
+    me: usize,
+    j: usize,
+    times: &mut StepTimes,
+) -> Result<(), AgentError> {
+    let t_connect = Instant::now();
+    ports
+        .subscribe_plans_of(j)
+        .map_err(|e| AgentError::Failed(format!("agent {me}: {e}")))?;
+    // The members j may have to wake are the same neighbours: connect to
+    // their wake services now too.
+    ports
+        .connect_wake(j)
+        .map_err(|e| AgentError::Failed(format!("agent {me}: {e}")))?;
+    times.connect += t_connect.elapsed();
+    times.connects += 1;
+    Ok(())
+}
+
+/// Keeps subscriptions to everyone within `r_cl + SUBSCRIBE_MARGIN` (they
+/// may join the cluster soon) and drops those beyond `r_cl +
+/// UNSUBSCRIBE_MARGIN`.
+fn keep_subscriptions(
+    ports: &mut AgentPorts,
+    cfg: &Config,
+    d: &Decoded,
+    me: usize,
+    times: &mut StepTimes,
+) -> Result<(), AgentError> {
+    let pi = swarm_model::position(&d.states[me]);
+    for (j, xj) in d.states.iter().enumerate() {
+        if j == me {
+            continue;
+        }
+        let dj = swarm_model::distance(&pi, &swarm_model::position(xj));
+        let subscribed = ports.is_subscribed(j);
+        if dj <= cfg.r_cl + SUBSCRIBE_MARGIN && !subscribed {
+            connect(ports, me, j, times)?;
+        } else if dj > cfg.r_cl + UNSUBSCRIBE_MARGIN && subscribed {
+            ports.unsubscribe(j);
+            ports.disconnect_wake(j);
+        }
+    }
+    Ok(())
 }
 
 /// Entry point of the `swarm-agent` binary.

@@ -294,8 +294,12 @@ impl AgentPorts {
                 service: name.clone(),
                 cause: cause(e),
             })?;
+        // An agent only ever uses j's newest plan: a queue of one keeps
+        // stale plans (of steps it did not wait for j) from piling up and
+        // being received one by one later.
         let sub = svc
             .subscriber_builder()
+            .buffer_size(1)
             .create()
             .map_err(|e| SubscribeError::Port {
                 service: name.clone(),
@@ -312,6 +316,11 @@ impl AgentPorts {
     /// Drops the subscriber of agent `j`'s plans. Returns whether one existed.
     pub fn unsubscribe(&mut self, j: usize) -> bool {
         self.plans.remove(&j).is_some()
+    }
+
+    /// Whether this agent is subscribed to agent `j`'s plans.
+    pub fn is_subscribed(&self, j: usize) -> bool {
+        self.plans.contains_key(&j)
     }
 
     /// The agents whose plans this agent is subscribed to, ascending.

@@ -336,7 +336,6 @@ pub fn run(args: &AgentArgs) -> Result<(), AgentError> {
         newer = step(
             &mut ports,
             &ctl,
-            &cfg,
             args,
             &view,
             &coordinator_alive,
@@ -349,7 +348,6 @@ pub fn run(args: &AgentArgs) -> Result<(), AgentError> {
 fn step(
     ports: &mut AgentPorts,
     ctl: &Controller,
-    cfg: &Config,
     args: &AgentArgs,
     d: &Decoded,
     coordinator_alive: &dyn Fn() -> bool,
@@ -506,7 +504,7 @@ fn step(
     // With the plan out, nobody waits for this agent: now is the time to
     // connect to newcomers (a subscription costs a millisecond or more).
     let t_keep = Instant::now();
-    keep_subscriptions(ports, cfg, d, me, times)?;
+    keep_subscriptions(ports, ctl.r_cl, d, me, times)?;
     times.keep += t_keep.elapsed();
     tracing::debug!(
         mode = plan.modes[0].index(),
@@ -542,7 +540,7 @@ fn connect(
 /// UNSUBSCRIBE_MARGIN`.
 fn keep_subscriptions(
     ports: &mut AgentPorts,
-    cfg: &Config,
+    r_cl: f64,
     d: &Decoded,
     me: usize,
     times: &mut StepTimes,
@@ -554,9 +552,9 @@ fn keep_subscriptions(
         }
         let dj = swarm_model::distance(&pi, &swarm_model::position(xj));
         let subscribed = ports.is_subscribed(j);
-        if dj <= cfg.r_cl + SUBSCRIBE_MARGIN && !subscribed {
+        if dj <= r_cl + SUBSCRIBE_MARGIN && !subscribed {
             connect(ports, me, j, times)?;
-        } else if dj > cfg.r_cl + UNSUBSCRIBE_MARGIN && subscribed {
+        } else if dj > r_cl + UNSUBSCRIBE_MARGIN && subscribed {
             ports.unsubscribe(j);
             ports.disconnect_wake(j);
         }

@@ -58,7 +58,8 @@ pub struct AgentPorts {
     plan_pub: Pub<PlanMsg>,
     listener: IpcListener,
     coord_notifier: IpcNotifier,
-    plans: BTreeMap<usize, PlanLink>,
+    /// Per agent j: the subscription to j's plans, if any (indexed by j).
+    plans: Vec<Option<PlanLink>>,
     notifiers: BTreeMap<usize, IpcNotifier>,
     resync_until: Option<Instant>,
 }
@@ -73,7 +74,7 @@ impl core::fmt::Debug for AgentPorts {
         f.debug_struct("AgentPorts")
             .field("agent", &self.agent)
             .field("n", &self.n)
-            .field("subscribed", &self.plans.keys().collect::<Vec<_>>())
+            .field("subscribed", &self.subscribed())
             .finish_non_exhaustive()
     }
 }
@@ -182,7 +183,7 @@ impl AgentPorts {
             plan_pub,
             listener,
             coord_notifier,
-            plans: BTreeMap::new(),
+            plans: (0..n).map(|_| None).collect(),
             notifiers: BTreeMap::new(),
             resync_until: None,
         };
@@ -281,7 +282,7 @@ impl AgentPorts {
         if j >= self.n || j == self.agent {
             return Err(SubscribeError::InvalidAgent { agent: j });
         }
-        if self.plans.contains_key(&j) {
+        if self.is_subscribed(j) {
             return Ok(());
         }
         let name = plan_service(j);
@@ -305,7 +306,7 @@ impl AgentPorts {
                 service: name.clone(),
                 cause: cause(e),
             })?;
-        self.plans.insert(j, PlanLink { sub, latest: None });
+        self.plans[j] = Some(PlanLink { sub, latest: None });
         // Ask j to refresh its connections (delivers its history to us); we
         // poll for it for a short while (see `wait_woken`).
         let _ = self.notify_agent(j, RESYNC_EVENT_ID);
@@ -315,26 +316,31 @@ impl AgentPorts {
 
     /// Drops the subscriber of agent `j`'s plans. Returns whether one existed.
     pub fn unsubscribe(&mut self, j: usize) -> bool {
-        self.plans.remove(&j).is_some()
+        self.plans.get_mut(j).and_then(Option::take).is_some()
     }
 
     /// Whether this agent is subscribed to agent `j`'s plans.
     pub fn is_subscribed(&self, j: usize) -> bool {
-        self.plans.contains_key(&j)
+        self.plans.get(j).is_some_and(Option::is_some)
     }
 
     /// The agents whose plans this agent is subscribed to, ascending.
     pub fn subscribed(&self) -> Vec<usize> {
-        self.plans.keys().copied().collect()
+        (0..self.plans.len())
+            .filter(|&j| self.is_subscribed(j))
+            .collect()
     }
 
-    /// Drains agent `j`'s queue and returns the newest plan ever received
-    /// from `j` (a copy; cached across calls, so a plan once seen stays
-    /// visible until a newer one arrives). Hellos are skipped.
+    /// Takes agent `j`'s queued plan, if any, and returns the newest plan
+    /// ever received from `j` (a copy; cached across calls, so a plan once
+    /// seen stays visible until a newer one arrives). Hellos are skipped.
+    /// The queue holds one plan (a newer one replaces it), so one received
+    /// plan is the newest: no second look at the queue.
     pub fn latest_plan(&mut self, j: usize) -> Result<Option<PlanMsg>, ReceiveError> {
         let link = self
             .plans
-            .get_mut(&j)
+            .get_mut(j)
+            .and_then(Option::as_mut)
             .ok_or(ReceiveError::NotSubscribed { agent: j })?;
         loop {
             match link.sub.receive() {
@@ -342,6 +348,7 @@ impl AgentPorts {
                     let p = *s.payload();
                     if !p.is_hello() {
                         link.latest = Some(p);
+                        return Ok(link.latest);
                     }
                 }
                 Ok(None) => return Ok(link.latest),

@@ -18,12 +18,16 @@
 //! `--agent-timeout-s` is declared failed. `realtime`: a step every T of wall
 //! time; a plan not in by the deadline is replaced by the agent's previous
 //! plan's next mode (counted in `deadline_misses`), and `--max-misses`
-//! consecutive misses declare the agent failed. A failed agent holds still
+//! consecutive misses declare the agent failed (whether its process died is
+//! found out beside the clock, see [`death_watch`]). A failed agent holds still
 //! and stays in everyone's clusters as an obstacle; if it delivers a valid
 //! plan for the current step again (it was slow, not dead) it rejoins, and
 //! both events are listed under `faults`.
 
+pub mod death_watch;
+
 use clap::Parser;
+use death_watch::DeathWatch;
 use std::io::Write;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
@@ -158,6 +162,12 @@ pub fn run(args: &CoordinatorArgs) -> Result<Summary, CoordinatorError> {
     let mut is_failed = vec![false; n];
     let mut misses = vec![0u32; n];
     let clock = cfg.clock;
+    // Agents whose death was recorded (until they plan again).
+    let mut reported_dead = vec![false; n];
+    let mut watch = match clock {
+        Clock::Realtime => Some(DeathWatch::start(ns.clone()).map_err(failed)?),
+        Clock::Lockstep => None,
+    };
     let mut rec = Recorder::new(&cfg, clock.as_str(), &states, Some(&args.out)).map_err(failed)?;
     let period = Duration::from_secs_f64(cfg.dt);
     let mut t0 = Instant::now();
@@ -297,6 +307,7 @@ pub fn run(args: &CoordinatorArgs) -> Result<Summary, CoordinatorError> {
                                 if is_failed[i] {
                                     // A slow or restarted agent, not a dead one: it plans again, so it rejoins.
                                     is_failed[i] = false;
+                                    reported_dead[i] = false;
                                     misses[i] = 0;
                                     tracing::warn!(
                                         agent = i,
@@ -369,18 +380,23 @@ pub fn run(args: &CoordinatorArgs) -> Result<Summary, CoordinatorError> {
                     Err(e) => return Err(failed(e)),
                 }
             }
-            // Realtime: a missing plan at the deadline may be a dead process.
-            if clock == Clock::Realtime && pending > 0 {
-                for d in ns.dead_agents() {
-                    if d < n && !is_failed[d] && plans[d].is_none() {
-                        is_failed[d] = true;
-                        tracing::error!(agent = d, step = k, "agent failed: its process died");
-                        rec.add_fault(Fault {
-                            agent: d,
-                            step: k,
-                            cause: "process died".into(),
-                        });
+            // Realtime: an agent failed for missed deadlines may have died;
+            // the node scan that tells runs beside the clock (see
+            // `death_watch`) and its answer is used at the deadline it is
+            // ready by.
+            if let Some(watch) = watch.as_mut() {
+                for d in watch.poll().unwrap_or_default() {
+                    if d >= n || reported_dead[d] || plans[d].is_some() {
+                        continue;
                     }
+                    reported_dead[d] = true;
+                    is_failed[d] = true;
+                    tracing::error!(agent = d, step = k, "agent failed: its process died");
+                    rec.add_fault(Fault {
+                        agent: d,
+                        step: k,
+                        cause: "process died".into(),
+                    });
                 }
             }
             // A new process for an agent (its hello count went up): it was restarted.
@@ -459,6 +475,10 @@ pub fn run(args: &CoordinatorArgs) -> Result<Summary, CoordinatorError> {
                                 step: k,
                                 cause,
                             });
+                            // Was it a death? (Asked beside the clock.)
+                            if let Some(watch) = watch.as_mut() {
+                                watch.request();
+                            }
                         } else if clock == Clock::Lockstep {
                             tracing::warn!(agent = i, step = k, "no plan (blocked on a failed member): previous plan's next mode applied");
                         }

@@ -22,10 +22,18 @@ fn main() {
         t.elapsed() / n as u32
     );
     let t = Instant::now();
-    let mut agents: Vec<_> = (0..n.min(20))
+    let mut agents: Vec<_> = (0..n)
         .map(|i| AgentPorts::open(&ns, i, n).unwrap())
         .collect();
     println!("open agent: {:?}/agent", t.elapsed() / agents.len() as u32);
+    let t = Instant::now();
+    let dead = ns.dead_agents();
+    println!(
+        "dead_agents() with {} live agent nodes: {:?} ({} dead)",
+        agents.len(),
+        t.elapsed(),
+        dead.len()
+    );
     let t = Instant::now();
     let mut k = 0;
     for a in agents.iter_mut().skip(1) {

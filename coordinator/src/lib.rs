@@ -447,6 +447,7 @@ pub fn run(args: &CoordinatorArgs) -> Result<Summary, CoordinatorError> {
                     None => {
                         missed += 1;
                         misses[i] += 1;
+                        tracing::debug!(agent = i, step = k, "no plan by the deadline");
                         applied[i] = previous[i].get(1).copied().unwrap_or(Mode::HOLD);
                         let mut shifted: Vec<Mode> = previous[i].iter().skip(1).copied().collect();
                         if !shifted.is_empty() {

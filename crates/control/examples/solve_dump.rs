@@ -1,6 +1,7 @@
 //! Times the fast and the exhaustive solver on one dumped local problem
 //! (`swarm sim|run --dump-agent I --dump-step K`), measured in one run.
 //! `cargo run --release -p swarm-control --example solve_dump -- FILE [REPEATS]`
+//! (`FAST_ONLY=1` skips the exhaustive solver, e.g. under `perf`).
 use std::time::Instant;
 use swarm_control::{solve_exhaustive, solve_fast_with_stats, ProblemDump};
 
@@ -26,6 +27,10 @@ fn main() {
         std::hint::black_box(solve_fast_with_stats(std::hint::black_box(&pb)));
     }
     let fast = t.elapsed() / repeats;
+    if std::env::var_os("FAST_ONLY").is_some() {
+        println!("fast {fast:?} ({} stage evaluations)", stats.evaluations);
+        return;
+    }
     let t = Instant::now();
     let reps = (repeats / 50).max(1);
     let mut reference = None;

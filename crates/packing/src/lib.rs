@@ -53,7 +53,7 @@
 //! derived from `(seed, n, start)`, so results are deterministic given the
 //! seed and independent of threading.
 //!
-//! # The reference table ([`reference`])
+//! # The reference table ([`reference`](mod@reference))
 //!
 //! Published best-known values are loaded from the shared CSV and take
 //! precedence; every other `n` is computed with [`pack`] and marked

@@ -139,9 +139,24 @@ fn realtime_run_completes_and_reports_deadline_misses() {
 
 #[test]
 fn ctrl_c_stops_every_process_and_a_new_run_works() {
-    let base = scratch("sigint");
+    signal_stops_every_process_and_a_new_run_works(libc::SIGINT, "int");
+}
+
+#[test]
+fn sigterm_stops_every_process_and_a_new_run_works() {
+    // Before the launcher handled SIGTERM it died at once, its processes
+    // went down by their parent-death signal, and the run's iceoryx2
+    // namespace was left behind.
+    signal_stops_every_process_and_a_new_run_works(libc::SIGTERM, "term");
+}
+
+/// `sig` to the launcher mid-run: every process it started is gone within
+/// 2 s, exit status 1 saying why, no partial output, none of the run's
+/// shared memory left, and a new run right after works.
+fn signal_stops_every_process_and_a_new_run_works(sig: libc::c_int, tag: &str) {
+    let base = scratch(&format!("sig{tag}"));
     let out = base.join("long");
-    let id = run_id("int");
+    let id = run_id(tag);
     let mut child = Command::new(swarm_bin())
         .args([
             "run",
@@ -181,8 +196,8 @@ fn ctrl_c_stops_every_process_and_a_new_run_works() {
         "expected a coordinator and 6 agents, saw {kids:?}"
     );
     std::thread::sleep(Duration::from_millis(500));
-    // SAFETY: SIGINT to the launcher this test started.
-    unsafe { libc::kill(launcher as i32, libc::SIGINT) };
+    // SAFETY: a signal to the launcher this test started.
+    unsafe { libc::kill(launcher as i32, sig) };
     let sent = Instant::now();
     let status = child.wait().expect("wait launcher");
     let gone_by = Instant::now();
@@ -191,7 +206,7 @@ fn ctrl_c_stops_every_process_and_a_new_run_works() {
     }
     assert!(
         kids.iter().all(|&k| !alive(k)),
-        "processes survived SIGINT: {:?}",
+        "processes survived signal {sig}: {:?}",
         kids.iter().filter(|&&k| alive(k)).collect::<Vec<_>>()
     );
     assert!(
@@ -202,7 +217,7 @@ fn ctrl_c_stops_every_process_and_a_new_run_works() {
     assert_eq!(
         status.code(),
         Some(1),
-        "exit status after SIGINT: {status:?}"
+        "exit status after signal {sig}: {status:?}"
     );
     let mut err = String::new();
     if let Some(mut e) = child.stderr.take() {
@@ -217,6 +232,23 @@ fn ctrl_c_stops_every_process_and_a_new_run_works() {
         !out.exists() && !out.with_file_name("long.partial").exists(),
         "partial output left behind"
     );
+    let ns = swarm_ipc::RunNamespace::with_base(&id, swarm_ipc::namespace::FAST_ROOT_BASE)
+        .expect("namespace of the run id");
+    assert!(
+        !ns.root_path().exists(),
+        "namespace directory {} left behind",
+        ns.root_path().display()
+    );
+    let prefix = ns.prefix();
+    let left: Vec<String> = std::fs::read_dir("/dev/shm")
+        .map(|d| {
+            d.filter_map(|e| e.ok())
+                .map(|e| e.file_name().to_string_lossy().into_owned())
+                .filter(|f| f.starts_with(&prefix))
+                .collect()
+        })
+        .unwrap_or_default();
+    assert!(left.is_empty(), "shared memory of the run left: {left:?}");
     // A new run right after works.
     let again = base.join("again");
     let a = again.to_string_lossy().into_owned();

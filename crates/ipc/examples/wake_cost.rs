@@ -76,8 +76,15 @@ fn cpu_time() -> Duration {
 fn main() {
     let trips: usize = arg(1).and_then(|s| s.parse().ok()).unwrap_or(20000);
     let role = arg(2).unwrap_or_default();
+    // A namespace of its own (the run id is handed to the echo process), so
+    // nothing is left in iceoryx2's default one.
     let tag = arg(3).unwrap_or_else(|| format!("wake-cost-{}", std::process::id()));
-    let node = NodeBuilder::new().create::<ipc::Service>().unwrap();
+    let ns = swarm_ipc::RunNamespace::with_base(&tag, swarm_ipc::namespace::FAST_ROOT_BASE)
+        .expect("valid run id");
+    let node = NodeBuilder::new()
+        .config(ns.config())
+        .create::<ipc::Service>()
+        .unwrap();
     let (ping, pong) = (format!("{tag}/ping"), format!("{tag}/pong"));
     if role == "echo" {
         let (l, n) = event_pair(&node, &ping, &pong);
@@ -163,4 +170,6 @@ fn main() {
         "CPU time of one side per round trip: timed_wait {:?}, ppoll {:?}",
         cpu[0], cpu[1]
     );
+    drop((l, n, node));
+    let _ = ns.remove_files();
 }

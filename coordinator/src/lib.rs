@@ -104,6 +104,16 @@ const LIVENESS_FIRST: Duration = Duration::from_millis(30);
 /// Liveness checks while a step waits.
 const LIVENESS_PERIOD: Duration = Duration::from_millis(100);
 
+/// Logs and records that agent `d`'s process died at step `k`.
+fn record_death(rec: &mut Recorder, d: usize, k: u64) {
+    tracing::error!(agent = d, step = k, "agent failed: its process died");
+    rec.add_fault(Fault {
+        agent: d,
+        step: k,
+        cause: "process died".into(),
+    });
+}
+
 fn state_msgs(states: &[State], previous: &[Vec<Mode>], failed: &[bool]) -> Vec<AgentStateMsg> {
     states
         .iter()
@@ -357,12 +367,7 @@ pub fn run(args: &CoordinatorArgs) -> Result<Summary, CoordinatorError> {
                             is_failed[d] = true;
                             pending -= 1;
                             death = true;
-                            tracing::error!(agent = d, step = k, "agent failed: its process died");
-                            rec.add_fault(Fault {
-                                agent: d,
-                                step: k,
-                                cause: "process died".into(),
-                            });
+                            record_death(&mut rec, d, k);
                         }
                     }
                     if death {
@@ -391,12 +396,7 @@ pub fn run(args: &CoordinatorArgs) -> Result<Summary, CoordinatorError> {
                     }
                     reported_dead[d] = true;
                     is_failed[d] = true;
-                    tracing::error!(agent = d, step = k, "agent failed: its process died");
-                    rec.add_fault(Fault {
-                        agent: d,
-                        step: k,
-                        cause: "process died".into(),
-                    });
+                    record_death(&mut rec, d, k);
                 }
             }
             // A new process for an agent (its hello count went up): it was restarted.

@@ -457,8 +457,12 @@ impl AgentPorts {
     /// Blocks until this agent is woken (by the coordinator or an agent) or
     /// `timeout` passes. Wake-ups persist until consumed, so "check data,
     /// then wait" loses none; a wake-up may be spurious for the caller's
-    /// purpose, so re-check. SIGINT/SIGTERM end the wait with
-    /// [`WaitError::Interrupt`] / [`WaitError::TerminationRequest`].
+    /// purpose, so re-check. For 50 ms (`RESYNC_WINDOW`) after a
+    /// [`Self::subscribe_plans_of`] the wait is cut to a 1 ms poll (the new
+    /// publisher's history arrives without a wake-up) and may return
+    /// [`Wake::TimedOut`] well before `timeout`: bound a wait for data by
+    /// your own deadline, not by one `TimedOut`. SIGINT/SIGTERM end the wait
+    /// with [`WaitError::Interrupt`] / [`WaitError::TerminationRequest`].
     pub fn wait_woken(&mut self, timeout: Duration) -> Result<Wake, WaitError> {
         let mut timeout = timeout;
         // Right after a new subscription the publisher's history arrives

@@ -40,14 +40,23 @@ fn round_trip_n3_with_cluster_plan() {
                     }
                     assert_eq!(state.n_agents as usize, n);
                     if i == 1 {
-                        // wait for agent 2's plan of this step
+                        // wait for agent 2's plan of this step. Within the
+                        // resync window after a new subscription a wait
+                        // returns `TimedOut` after a 1 ms poll (documented on
+                        // `wait_woken`): only the overall wait is bounded.
+                        let t0 = Instant::now();
                         let p = loop {
                             if let Some(p) = ports.latest_plan(2).unwrap() {
                                 if p.step == state.step {
                                     break p;
                                 }
                             }
-                            assert_eq!(ports.wait_woken(T).unwrap(), Wake::Notified);
+                            assert!(
+                                t0.elapsed() < T,
+                                "no plan of agent 2 at step {}",
+                                state.step
+                            );
+                            ports.wait_woken(T).unwrap();
                         };
                         seen.push(p);
                     }

@@ -522,7 +522,7 @@ pub fn run(args: &CoordinatorArgs) -> Result<Summary, CoordinatorError> {
         rec.abandon();
         return Err(e);
     }
-    let (summary, _) = rec
+    let summary = rec
         .finish(started.elapsed().as_secs_f64(), &states)
         .map_err(failed)?;
     Ok(summary)

@@ -84,7 +84,7 @@ pub fn run(args: &SimArgs) -> Result<(), CliError> {
     };
     let result = swarm_sim::run(&cfg, &opts);
     bar.finish_and_clear();
-    let (summary, _) = result.map_err(|e| match e {
+    let summary = result.map_err(|e| match e {
         SimError::Interrupted { .. } => CliError::Failed(e.to_string()),
         other => CliError::Failed(other.to_string()),
     })?;

@@ -326,7 +326,7 @@ pub fn execute(
                     let result = if p.job.processes {
                         run_in_processes(&p.job.cfg, &p.dir).map_err(RunFailure::Other)
                     } else {
-                        swarm_sim::run(&p.job.cfg, &opts).map(|(s, _)| s).map_err(|e| match e {
+                        swarm_sim::run(&p.job.cfg, &opts).map_err(|e| match e {
                             SimError::Interrupted { .. } => RunFailure::Interrupted,
                             other => RunFailure::Other(other.to_string()),
                         })

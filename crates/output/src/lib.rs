@@ -10,7 +10,10 @@
 //!
 //! A run writes into `DIR.partial` and renames it to `DIR` only when it has
 //! completed ([`RunDir::finish`]), so an interrupted or failed run never
-//! leaves a directory that looks finished. An existing `DIR` is replaced
+//! leaves a directory that looks finished. The trajectory is streamed to
+//! disk as the run goes ([`RunDir::trajectory_states`],
+//! [`RunDir::trajectory_step`]), not held in memory: a recorder's memory no
+//! longer grows with the length of the run. An existing `DIR` is replaced
 //! only if it is itself a run directory (it holds `summary.json`).
 
 use serde::{Deserialize, Serialize};
@@ -187,7 +190,9 @@ impl Trajectory {
         })
     }
 
-    fn write(&self, path: &Path) -> io::Result<()> {
+    /// Write it as `trajectory.bin` (a run streams its trajectory instead:
+    /// [`RunDir::trajectory_states`]).
+    pub fn write(&self, path: &Path) -> io::Result<()> {
         let mut f = BufWriter::new(fs::File::create(path)?);
         bincode::serde::encode_into_std_write(self, &mut f, bincode::config::standard())
             .map_err(|e| io::Error::other(e.to_string()))?;
@@ -206,11 +211,92 @@ pub fn read_summary(path: &Path) -> io::Result<Summary> {
     })
 }
 
+/// One field of `trajectory.bin` being streamed to a part file.
+struct TrajectoryPart {
+    path: PathBuf,
+    out: BufWriter<fs::File>,
+    len: u64,
+}
+
+/// Buffer of each trajectory part file: a few steps of a large swarm per
+/// write, so that recording costs about one `write` per step.
+const PART_BUFFER: usize = 1 << 20;
+
+impl TrajectoryPart {
+    fn create(path: PathBuf) -> io::Result<TrajectoryPart> {
+        let out = BufWriter::with_capacity(PART_BUFFER, fs::File::create(&path)?);
+        Ok(TrajectoryPart { path, out, len: 0 })
+    }
+
+    /// Appends elements, each encoded exactly as bincode encodes it inside a
+    /// `Vec` (no per-element framing), so the part is the `Vec`'s body.
+    fn extend<T: Serialize>(&mut self, items: impl IntoIterator<Item = T>) -> io::Result<()> {
+        for x in items {
+            bincode::serde::encode_into_std_write(&x, &mut self.out, bincode::config::standard())
+                .map_err(|e| io::Error::other(e.to_string()))?;
+            self.len += 1;
+        }
+        Ok(())
+    }
+
+    /// Writes the `Vec`'s length and then its body into `to`, and removes
+    /// the part file.
+    fn append_to(mut self, to: &mut impl Write) -> io::Result<()> {
+        self.out.flush()?;
+        encode_into(&self.len, to)?;
+        io::copy(&mut io::BufReader::new(fs::File::open(&self.path)?), to)?;
+        drop(self.out);
+        fs::remove_file(&self.path)
+    }
+}
+
+fn encode_into<T: Serialize>(x: &T, to: &mut impl Write) -> io::Result<()> {
+    bincode::serde::encode_into_std_write(x, to, bincode::config::standard())
+        .map(|_| ())
+        .map_err(|e| io::Error::other(e.to_string()))
+}
+
+/// `trajectory.bin` written while the run goes: each of the [`Trajectory`]'s
+/// vectors streams into its own part file in the partial directory, and
+/// [`RunDir::finish`] joins them into exactly the bytes bincode gives the
+/// whole struct (fields in order; a `Vec` is its length, then its
+/// elements), so [`Trajectory::read`] reads it unchanged.
+struct TrajectoryWriter {
+    n_agents: usize,
+    dt: f64,
+    states: TrajectoryPart,
+    modes: TrajectoryPart,
+    solve_times: TrajectoryPart,
+}
+
+impl TrajectoryWriter {
+    fn create(dir: &Path, n_agents: usize, dt: f64) -> io::Result<TrajectoryWriter> {
+        Ok(TrajectoryWriter {
+            n_agents,
+            dt,
+            states: TrajectoryPart::create(dir.join("trajectory.states.part"))?,
+            modes: TrajectoryPart::create(dir.join("trajectory.modes.part"))?,
+            solve_times: TrajectoryPart::create(dir.join("trajectory.solve_times.part"))?,
+        })
+    }
+
+    fn finish(self, path: &Path) -> io::Result<()> {
+        let mut f = BufWriter::new(fs::File::create(path)?);
+        encode_into(&self.n_agents, &mut f)?;
+        encode_into(&self.dt, &mut f)?;
+        self.states.append_to(&mut f)?;
+        self.modes.append_to(&mut f)?;
+        self.solve_times.append_to(&mut f)?;
+        f.flush()
+    }
+}
+
 /// A run directory being written.
 pub struct RunDir {
     target: PathBuf,
     partial: PathBuf,
     metrics: BufWriter<fs::File>,
+    trajectory: Option<TrajectoryWriter>,
 }
 
 /// Why a run directory cannot be used.
@@ -276,7 +362,36 @@ impl RunDir {
             target: dir.to_path_buf(),
             partial,
             metrics,
+            trajectory: None,
         })
+    }
+
+    /// Start streaming `trajectory.bin` for `n_agents` agents sampled every
+    /// `dt` seconds (replaces a trajectory started before). Without it the
+    /// finished directory has no `trajectory.bin`.
+    pub fn start_trajectory(&mut self, n_agents: usize, dt: f64) -> io::Result<()> {
+        self.trajectory = Some(TrajectoryWriter::create(&self.partial, n_agents, dt)?);
+        Ok(())
+    }
+
+    /// Append the states of one recorded step (`x_k`, every agent in order).
+    pub fn trajectory_states(&mut self, states: &[[f64; 6]]) -> io::Result<()> {
+        match &mut self.trajectory {
+            Some(t) => t.states.extend(states),
+            None => Ok(()),
+        }
+    }
+
+    /// Append one step's applied mode indices and solve times (every agent in
+    /// order; NaN where none).
+    pub fn trajectory_step(&mut self, modes: &[u8], solve_times: &[f32]) -> io::Result<()> {
+        match &mut self.trajectory {
+            Some(t) => {
+                t.modes.extend(modes)?;
+                t.solve_times.extend(solve_times)
+            }
+            None => Ok(()),
+        }
     }
 
     /// Where files are being written now.
@@ -294,7 +409,6 @@ impl RunDir {
         mut self,
         summary: &Summary,
         final_states: &[[f64; 6]],
-        trajectory: &Trajectory,
         config_toml: &str,
     ) -> Result<PathBuf, RunDirError> {
         let p = self.partial.clone();
@@ -311,7 +425,9 @@ impl RunDir {
             ));
         }
         fs::write(p.join("final_state.csv"), fs_csv).map_err(io)?;
-        trajectory.write(&p.join("trajectory.bin")).map_err(io)?;
+        if let Some(t) = self.trajectory.take() {
+            t.finish(&p.join("trajectory.bin")).map_err(io)?;
+        }
         fs::write(p.join("config.toml"), config_toml).map_err(io)?;
         if self.target.exists() {
             fs::remove_dir_all(&self.target)
@@ -345,6 +461,73 @@ mod tests {
         };
         assert_eq!(MetricsRow::parse(&r.csv()).unwrap(), r);
         assert!(MetricsRow::parse("1,2,3").is_err());
+    }
+
+    /// A trajectory with `n` agents and `steps` steps; every value distinct,
+    /// some solve times NaN.
+    fn sample_trajectory(n: usize, steps: usize) -> Trajectory {
+        let states = (0..(steps + 1) * n)
+            .map(|k| std::array::from_fn(|c| k as f64 * 0.25 - c as f64 / 3.0))
+            .collect();
+        let modes = (0..steps * n).map(|k| (k % 13) as u8 + 1).collect();
+        let solve_times = (0..steps * n)
+            .map(|k| {
+                if k % 7 == 0 {
+                    f32::NAN
+                } else {
+                    k as f32 * 1e-6
+                }
+            })
+            .collect();
+        Trajectory {
+            n_agents: n,
+            dt: 0.01,
+            states,
+            modes,
+            solve_times,
+        }
+    }
+
+    #[test]
+    fn streamed_trajectory_is_byte_identical_to_the_whole_struct() {
+        let d = std::env::temp_dir().join(format!("swarm-output-traj-{}", std::process::id()));
+        fs::create_dir_all(&d).unwrap();
+        // Lengths on both sides of bincode's varint thresholds (251, 2^16).
+        for (n, steps) in [(1, 0), (2, 3), (7, 40), (300, 250)] {
+            let t = sample_trajectory(n, steps);
+            let whole = d.join("whole.bin");
+            t.write(&whole).unwrap();
+            let mut w = TrajectoryWriter::create(&d, n, t.dt).unwrap();
+            for k in 0..=steps {
+                w.states.extend(&t.states[k * n..(k + 1) * n]).unwrap();
+                if k < steps {
+                    w.modes.extend(&t.modes[k * n..(k + 1) * n]).unwrap();
+                    w.solve_times
+                        .extend(&t.solve_times[k * n..(k + 1) * n])
+                        .unwrap();
+                }
+            }
+            let streamed = d.join("trajectory.bin");
+            w.finish(&streamed).unwrap();
+            assert_eq!(
+                fs::read(&whole).unwrap(),
+                fs::read(&streamed).unwrap(),
+                "n = {n}, steps = {steps}"
+            );
+            let back = Trajectory::read(&streamed).unwrap();
+            assert_eq!((back.n_agents, back.dt), (n, t.dt));
+            assert_eq!(back.states, t.states);
+            assert_eq!(back.modes, t.modes);
+            let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&back.solve_times), bits(&t.solve_times));
+            let mut left: Vec<_> = fs::read_dir(&d)
+                .unwrap()
+                .map(|e| e.unwrap().file_name().into_string().unwrap())
+                .collect();
+            left.sort();
+            assert_eq!(left, ["trajectory.bin", "whole.bin"], "part files removed");
+        }
+        fs::remove_dir_all(&d).unwrap();
     }
 
     #[test]

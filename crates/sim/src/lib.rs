@@ -20,7 +20,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 use swarm_config::Config;
 use swarm_control::{PlanRecord, ProblemDump, DUMP_FORMAT};
-use swarm_output::{RunDirError, Summary, Trajectory};
+use swarm_output::{RunDirError, Summary};
 
 /// Which local problem to dump during a run.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -34,7 +34,8 @@ pub struct DumpRequest {
 /// Options of [`run`].
 #[derive(Default)]
 pub struct SimOptions<'a> {
-    /// Run directory to write (None: in memory only).
+    /// Run directory to write (None: keep only the summary; the trajectory
+    /// is streamed to the run directory, never held in memory).
     pub out: Option<PathBuf>,
     /// Dump one local problem into the run directory.
     pub dump: Option<DumpRequest>,
@@ -74,8 +75,10 @@ pub fn dump_file_name(agent: usize, step: u64) -> String {
     format!("problem-agent{agent}-step{step}.json")
 }
 
-/// Run a validated configuration to the end.
-pub fn run(cfg: &Config, opts: &SimOptions) -> Result<(Summary, Trajectory), SimError> {
+/// Run a validated configuration to the end. The trajectory goes to the
+/// run directory (`opts.out`) as the run goes; without one only the summary
+/// is kept.
+pub fn run(cfg: &Config, opts: &SimOptions) -> Result<Summary, SimError> {
     let started = Instant::now();
     let mut sim = Simulation::new(cfg);
     let mut rec = Recorder::new(cfg, "single-process", sim.states(), opts.out.as_deref())

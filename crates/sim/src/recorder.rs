@@ -7,7 +7,7 @@ use swarm_clf::PairCost;
 use swarm_config::Config;
 use swarm_metrics::{mu_delta, packing_reference, PackingReference, TimeStats};
 use swarm_model::{Mode, State};
-use swarm_output::{Fault, MetricsRow, RunDir, RunDirError, Summary, Trajectory};
+use swarm_output::{Fault, MetricsRow, RunDir, RunDirError, Summary};
 
 /// Per-state figures computed in one pass over the pairs.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -50,8 +50,11 @@ pub struct Recorder {
     cost: PairCost,
     reference: Option<PackingReference>,
     dir: Option<RunDir>,
-    trajectory: Trajectory,
     solve_samples: Vec<f64>,
+    /// Reused per step: the applied modes and solve times on their way to
+    /// the trajectory file.
+    step_modes: Vec<u8>,
+    step_times: Vec<f32>,
     last_v: VecDeque<f64>,
     mu_p_sum: f64,
     mu_delta_sum: f64,
@@ -68,7 +71,8 @@ pub struct Recorder {
 }
 
 impl Recorder {
-    /// Start recording at `x_0`; `out` is the run directory (None: keep in memory only).
+    /// Start recording at `x_0`; `out` is the run directory, into which the
+    /// trajectory streams step by step (None: metrics and summary only).
     pub fn new(
         cfg: &Config,
         clock: &str,
@@ -76,7 +80,12 @@ impl Recorder {
         out: Option<&Path>,
     ) -> Result<Recorder, RunDirError> {
         let dir = match out {
-            Some(p) => Some(RunDir::create(p)?),
+            Some(p) => {
+                let mut d = RunDir::create(p)?;
+                d.start_trajectory(initial.len(), cfg.dt)
+                    .map_err(|e| RunDirError::Io(d.partial_dir().to_path_buf(), e))?;
+                Some(d)
+            }
             None => None,
         };
         let mut r = Recorder {
@@ -86,12 +95,9 @@ impl Recorder {
             cost: PairCost::new(cfg.dbar, cfg.dlow),
             reference: packing_reference(initial.len()),
             dir,
-            trajectory: Trajectory {
-                n_agents: initial.len(),
-                dt: cfg.dt,
-                ..Default::default()
-            },
             solve_samples: Vec::new(),
+            step_modes: Vec::new(),
+            step_times: Vec::new(),
             last_v: VecDeque::new(),
             mu_p_sum: 0.0,
             mu_delta_sum: 0.0,
@@ -106,13 +112,11 @@ impl Recorder {
             last: None,
             steps: 0,
         };
-        // Reserve the whole run up front: growing these by doubling copies tens
+        // Reserve the whole run up front: growing this by doubling copies tens
         // of megabytes mid-run (at n = 150), a hiccup a realtime clock feels.
+        // (The trajectory itself streams to the run directory.)
         let steps = cfg.steps() as usize;
         let n = initial.len();
-        r.trajectory.states.reserve_exact((steps + 1) * n);
-        r.trajectory.modes.reserve_exact(steps * n);
-        r.trajectory.solve_times.reserve_exact(steps * n);
         r.solve_samples.reserve_exact(steps * n);
         r.observe(0, initial, None)
             .map_err(|e| RunDirError::Io(out.unwrap_or(Path::new(".")).to_path_buf(), e))?;
@@ -131,7 +135,9 @@ impl Recorder {
         solve_times: Option<&[f64]>,
     ) -> std::io::Result<()> {
         let m = state_metrics(states, &self.cost);
-        self.trajectory.states.extend_from_slice(states);
+        if let Some(dir) = &mut self.dir {
+            dir.trajectory_states(states)?;
+        }
         self.min_distance = self.min_distance.min(m.min_distance);
         if m.min_distance <= self.cfg.dlow {
             self.collisions += 1;
@@ -189,23 +195,24 @@ impl Recorder {
         central_time: Option<f64>,
         next: &[State],
     ) -> std::io::Result<()> {
-        self.trajectory
-            .modes
-            .extend(applied.iter().map(|m| m.index()));
+        self.step_modes.clear();
+        self.step_modes.extend(applied.iter().map(|m| m.index()));
+        self.step_times.clear();
         match central_time {
             Some(t) => {
                 self.solve_samples.push(t);
-                self.trajectory
-                    .solve_times
+                self.step_times
                     .extend(std::iter::repeat_n(t as f32, self.n));
             }
             None => {
                 self.solve_samples
                     .extend(solve_times.iter().copied().filter(|t| t.is_finite()));
-                self.trajectory
-                    .solve_times
+                self.step_times
                     .extend(solve_times.iter().map(|&t| t as f32));
             }
+        }
+        if let Some(dir) = &mut self.dir {
+            dir.trajectory_step(&self.step_modes, &self.step_times)?;
         }
         self.steps = k + 1;
         let times: Vec<f64> = match central_time {
@@ -286,27 +293,13 @@ impl Recorder {
         }
     }
 
-    /// The trajectory so far.
-    pub fn trajectory(&self) -> &Trajectory {
-        &self.trajectory
-    }
-
     /// Write the run directory (if any) and return the summary.
-    pub fn finish(
-        self,
-        wall_time_s: f64,
-        final_states: &[State],
-    ) -> Result<(Summary, Trajectory), RunDirError> {
+    pub fn finish(self, wall_time_s: f64, final_states: &[State]) -> Result<Summary, RunDirError> {
         let summary = self.summary(wall_time_s);
         if let Some(dir) = self.dir {
-            dir.finish(
-                &summary,
-                final_states,
-                &self.trajectory,
-                &self.cfg.to_toml_string(),
-            )?;
+            dir.finish(&summary, final_states, &self.cfg.to_toml_string())?;
         }
-        Ok((summary, self.trajectory))
+        Ok(summary)
     }
 
     /// Abandon the run directory (failure or interruption).

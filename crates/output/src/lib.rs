@@ -384,7 +384,11 @@ impl RunDir {
 
     /// Append one step's applied mode indices and solve times (every agent in
     /// order; NaN where none).
-    pub fn trajectory_step(&mut self, modes: &[u8], solve_times: &[f32]) -> io::Result<()> {
+    pub fn trajectory_step(
+        &mut self,
+        modes: impl IntoIterator<Item = u8>,
+        solve_times: impl IntoIterator<Item = f32>,
+    ) -> io::Result<()> {
         match &mut self.trajectory {
             Some(t) => {
                 t.modes.extend(modes)?;

@@ -51,10 +51,6 @@ pub struct Recorder {
     reference: Option<PackingReference>,
     dir: Option<RunDir>,
     solve_samples: Vec<f64>,
-    /// Reused per step: the applied modes and solve times on their way to
-    /// the trajectory file.
-    step_modes: Vec<u8>,
-    step_times: Vec<f32>,
     last_v: VecDeque<f64>,
     mu_p_sum: f64,
     mu_delta_sum: f64,
@@ -96,8 +92,6 @@ impl Recorder {
             reference: packing_reference(initial.len()),
             dir,
             solve_samples: Vec::new(),
-            step_modes: Vec::new(),
-            step_times: Vec::new(),
             last_v: VecDeque::new(),
             mu_p_sum: 0.0,
             mu_delta_sum: 0.0,
@@ -195,24 +189,21 @@ impl Recorder {
         central_time: Option<f64>,
         next: &[State],
     ) -> std::io::Result<()> {
-        self.step_modes.clear();
-        self.step_modes.extend(applied.iter().map(|m| m.index()));
-        self.step_times.clear();
+        let modes = applied.iter().map(|m| m.index());
         match central_time {
             Some(t) => {
                 self.solve_samples.push(t);
-                self.step_times
-                    .extend(std::iter::repeat_n(t as f32, self.n));
+                if let Some(dir) = &mut self.dir {
+                    dir.trajectory_step(modes, std::iter::repeat_n(t as f32, self.n))?;
+                }
             }
             None => {
                 self.solve_samples
                     .extend(solve_times.iter().copied().filter(|t| t.is_finite()));
-                self.step_times
-                    .extend(solve_times.iter().map(|&t| t as f32));
+                if let Some(dir) = &mut self.dir {
+                    dir.trajectory_step(modes, solve_times.iter().map(|&t| t as f32))?;
+                }
             }
-        }
-        if let Some(dir) = &mut self.dir {
-            dir.trajectory_step(&self.step_modes, &self.step_times)?;
         }
         self.steps = k + 1;
         let times: Vec<f64> = match central_time {

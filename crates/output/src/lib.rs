@@ -194,8 +194,7 @@ impl Trajectory {
     /// [`RunDir::trajectory_states`]).
     pub fn write(&self, path: &Path) -> io::Result<()> {
         let mut f = BufWriter::new(fs::File::create(path)?);
-        bincode::serde::encode_into_std_write(self, &mut f, bincode::config::standard())
-            .map_err(|e| io::Error::other(e.to_string()))?;
+        encode_into(self, &mut f)?;
         f.flush()
     }
 }
@@ -218,8 +217,8 @@ struct TrajectoryPart {
     len: u64,
 }
 
-/// Buffer of each trajectory part file: a few steps of a large swarm per
-/// write, so that recording costs about one `write` per step.
+/// Buffer of each trajectory part file: one `write` per ~100 steps of a
+/// 150-agent swarm (the states take ~7 KiB per step).
 const PART_BUFFER: usize = 1 << 20;
 
 impl TrajectoryPart {
@@ -232,8 +231,7 @@ impl TrajectoryPart {
     /// `Vec` (no per-element framing), so the part is the `Vec`'s body.
     fn extend<T: Serialize>(&mut self, items: impl IntoIterator<Item = T>) -> io::Result<()> {
         for x in items {
-            bincode::serde::encode_into_std_write(&x, &mut self.out, bincode::config::standard())
-                .map_err(|e| io::Error::other(e.to_string()))?;
+            encode_into(&x, &mut self.out)?;
             self.len += 1;
         }
         Ok(())
@@ -250,7 +248,9 @@ impl TrajectoryPart {
     }
 }
 
-fn encode_into<T: Serialize>(x: &T, to: &mut impl Write) -> io::Result<()> {
+/// Encodes `x` with the configuration of `trajectory.bin` (bincode 2,
+/// standard, serde).
+fn encode_into<T: Serialize + ?Sized>(x: &T, to: &mut impl Write) -> io::Result<()> {
     bincode::serde::encode_into_std_write(x, to, bincode::config::standard())
         .map(|_| ())
         .map_err(|e| io::Error::other(e.to_string()))

@@ -6,11 +6,14 @@
 //! spurious and out-of-range wake-ups (which must change nothing). It prints
 //! one JSON line: what was refused and what was accepted.
 //!
+//! It uses the run's own iceoryx2 service variant ([`swarm_ipc::SwarmService`],
+//! the futex wake-up), as a misbehaving swarm process would.
+//!
 //! `swarm-rogue --run-id ID --agents N [--ipc-base DIR] [--seconds S]`
 
 use iceoryx2::prelude::*;
 use std::time::{Duration, Instant};
-use swarm_ipc::{PlanMsg, RunNamespace, SwarmStateMsg};
+use swarm_ipc::{PlanMsg, RunNamespace, SwarmService, SwarmStateMsg};
 
 fn arg(name: &str) -> Option<String> {
     let a: Vec<String> = std::env::args().collect();
@@ -37,7 +40,7 @@ fn main() -> std::process::ExitCode {
     };
     let node = match NodeBuilder::new()
         .config(ns.config())
-        .create::<ipc::Service>()
+        .create::<SwarmService>()
     {
         Ok(n) => n,
         Err(e) => {

@@ -37,13 +37,13 @@ fn arg(i: usize) -> Option<String> {
     std::env::args().nth(i)
 }
 
-fn event_pair(
-    node: &Node<ipc::Service>,
+fn event_pair<S: iceoryx2::service::Service>(
+    node: &Node<S>,
     me: &str,
     other: &str,
 ) -> (
-    iceoryx2::port::listener::Listener<ipc::Service>,
-    iceoryx2::port::notifier::Notifier<ipc::Service>,
+    iceoryx2::port::listener::Listener<S>,
+    iceoryx2::port::notifier::Notifier<S>,
 ) {
     let l = node
         .service_builder(&ServiceName::new(me).unwrap())
@@ -86,6 +86,23 @@ fn main() {
         .create::<ipc::Service>()
         .unwrap();
     let (ping, pong) = (format!("{tag}/ping"), format!("{tag}/pong"));
+    if role == "echo" && arg(4).as_deref() == Some("futex") {
+        let node = NodeBuilder::new()
+            .config(ns.config())
+            .create::<swarm_ipc::futex_event::Service>()
+            .unwrap();
+        let (fping, fpong) = (format!("{tag}/futex-ping"), format!("{tag}/futex-pong"));
+        let (l, n) = event_pair(&node, &fping, &fpong);
+        loop {
+            let mut got = 0;
+            l.timed_wait(|_| got += 1, Duration::from_secs(2)).unwrap();
+            if got == 0 {
+                break;
+            }
+            n.notify().unwrap();
+        }
+        return;
+    }
     if role == "echo" {
         let (l, n) = event_pair(&node, &ping, &pong);
         // Event round trips: answer every wake-up until a long silence.
@@ -159,6 +176,44 @@ fn main() {
         cpu.push((cpu_time() - c0) / trips as u32);
         child.wait().unwrap();
     }
+    // The same round trip on `swarm_ipc::futex_event::Service` (iceoryx2's
+    // event machinery, futex wake-up), its own service names.
+    let fnode = NodeBuilder::new()
+        .config(ns.config())
+        .create::<swarm_ipc::futex_event::Service>()
+        .unwrap();
+    let (fping, fpong) = (format!("{tag}/futex-ping"), format!("{tag}/futex-pong"));
+    let (fl, fnotifier) = event_pair(&fnode, &fpong, &fping);
+    {
+        let mut child = Command::new(&exe)
+            .args([&trips.to_string(), "echo", &tag, "futex"])
+            .spawn()
+            .unwrap();
+        std::thread::sleep(Duration::from_millis(300));
+        let t = Instant::now();
+        let c0 = cpu_time();
+        for _ in 0..trips {
+            fnotifier.notify().unwrap();
+            let mut got = 0;
+            while got == 0 {
+                fl.timed_wait(|_| got += 1, Duration::from_secs(1)).unwrap();
+            }
+        }
+        result.push(t.elapsed() / trips as u32);
+        cpu.push((cpu_time() - c0) / trips as u32);
+        child.wait().unwrap();
+    }
+    println!(
+        "round trip: futex event (swarm_ipc::futex_event::Service) {:?} ({:.2}x pipe, {:.2}x the iceoryx2 event)",
+        result[2],
+        result[2].as_secs_f64() / pipe.as_secs_f64(),
+        result[2].as_secs_f64() / result[0].as_secs_f64()
+    );
+    println!(
+        "CPU time of one side per round trip: futex event {:?}",
+        cpu[2]
+    );
+    drop((fl, fnotifier, fnode));
     println!(
         "round trip: pipe {pipe:?}, iceoryx2 event with timed_wait {:?} ({:.2}x pipe), with ppoll {:?} ({:.2}x pipe)",
         result[0],

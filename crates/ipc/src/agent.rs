@@ -5,7 +5,7 @@ use std::collections::BTreeMap;
 use std::time::Instant;
 
 use iceoryx2::port::update_connections::UpdateConnections;
-use iceoryx2::prelude::{ipc, EventId, NodeBuilder};
+use iceoryx2::prelude::{EventId, NodeBuilder};
 use iceoryx2::sample::Sample;
 
 use crate::common::*;
@@ -18,7 +18,7 @@ use crate::signal;
 /// A received state broadcast, read in place from shared memory (zero copy;
 /// derefs to [`SwarmStateMsg`]). Release it before holding more than two:
 /// the service lends each agent at most four samples at a time.
-pub struct StateSample(Sample<ipc::Service, SwarmStateMsg, ()>);
+pub struct StateSample(Sample<crate::common::Svc, SwarmStateMsg, ()>);
 
 impl core::ops::Deref for StateSample {
     type Target = SwarmStateMsg;
@@ -104,7 +104,7 @@ impl AgentPorts {
         let node = NodeBuilder::new()
             .name(&node_name(&format!("swarm-agent-{agent}")))
             .config(ns.config())
-            .create::<ipc::Service>()
+            .create::<crate::common::Svc>()
             .map_err(|e| OpenError::Node { cause: cause(e) })?;
 
         let state_service = node

@@ -3,19 +3,22 @@
 use core::time::Duration;
 
 use iceoryx2::port::listener::{Listener, ListenerWaitError};
-use iceoryx2::prelude::{ipc, NodeName, ServiceName};
+use iceoryx2::prelude::{NodeName, ServiceName};
 
 use crate::error::WaitError;
 use crate::signal;
 
-pub(crate) type IpcNode = iceoryx2::node::Node<ipc::Service>;
-pub(crate) type Pub<T> = iceoryx2::port::publisher::Publisher<ipc::Service, T, ()>;
-pub(crate) type Sub<T> = iceoryx2::port::subscriber::Subscriber<ipc::Service, T, ()>;
+/// The iceoryx2 service variant every port of the run uses: `Svc`
+/// with the futex wake-up ([`crate::futex_event`]).
+pub(crate) type Svc = crate::futex_event::Service;
+pub(crate) type IpcNode = iceoryx2::node::Node<Svc>;
+pub(crate) type Pub<T> = iceoryx2::port::publisher::Publisher<Svc, T, ()>;
+pub(crate) type Sub<T> = iceoryx2::port::subscriber::Subscriber<Svc, T, ()>;
 pub(crate) type PubSubFactory<T> =
-    iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>;
-pub(crate) type EventFactory = iceoryx2::service::port_factory::event::PortFactory<ipc::Service>;
-pub(crate) type IpcListener = Listener<ipc::Service>;
-pub(crate) type IpcNotifier = iceoryx2::port::notifier::Notifier<ipc::Service>;
+    iceoryx2::service::port_factory::publish_subscribe::PortFactory<Svc, T, ()>;
+pub(crate) type EventFactory = iceoryx2::service::port_factory::event::PortFactory<Svc>;
+pub(crate) type IpcListener = Listener<Svc>;
+pub(crate) type IpcNotifier = iceoryx2::port::notifier::Notifier<Svc>;
 
 /// Longest single blocking slice: a signal that lands between our check and
 /// the blocking syscall (so it does not interrupt it) delays the exit by at

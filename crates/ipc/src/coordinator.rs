@@ -4,7 +4,7 @@ use core::time::Duration;
 use std::time::Instant;
 
 use iceoryx2::port::update_connections::UpdateConnections;
-use iceoryx2::prelude::{ipc, EventId, NodeBuilder, PortFactory};
+use iceoryx2::prelude::{EventId, NodeBuilder, PortFactory};
 
 use crate::common::*;
 use crate::error::*;
@@ -129,7 +129,7 @@ impl CoordinatorPorts {
         let node = NodeBuilder::new()
             .name(&node_name("swarm-coordinator"))
             .config(ns.config())
-            .create::<ipc::Service>()
+            .create::<crate::common::Svc>()
             .map_err(|e| CreateError::Node { cause: cause(e) })?;
 
         let state_service = create_pubsub::<SwarmStateMsg>(

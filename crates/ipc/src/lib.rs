@@ -98,8 +98,17 @@
 //!   refreshes when [`AgentPorts::subscribe_plans_of`] asks it to (event
 //!   `2`; the subscriber polls for 50 ms meanwhile), the coordinator at most
 //!   every 5 ms while it waits.
-//! * Waits block on the listener's socket (epoll underneath), in slices of at
-//!   most 100 ms; no busy polling.
+//! * Every port uses [`SwarmService`]: iceoryx2's `ipc::Service` with the
+//!   event wake-up done by a futex in the event's shared memory instead of a
+//!   unix datagram socket ([`futex_event`]; an event round trip between two
+//!   processes 22-23 us instead of 31-33 us, CPU per side 10-12 us instead
+//!   of 15-20 us: `cargo run --release -p swarm-ipc --example wake_cost`).
+//!   Publish-subscribe services are unchanged, so the iceoryx2 CLI and
+//!   Python bindings (`ipc::Service`) still read `swarm/state` and list
+//!   every service; an `ipc::Service` notifier on a `swarm/wake/*`
+//!   service reaches no one (it cannot connect; tested).
+//! * Waits block in the futex, in slices of at most 100 ms; no busy polling
+//!   (except the agents' bounded spin on serial stretches).
 //! * Signals: see [`signal`]. After the ports exist, SIGINT/SIGTERM no
 //!   longer kill the process; every wait returns [`WaitError::Interrupt`] /
 //!   [`WaitError::TerminationRequest`] instead (sticky), so loops exit and
@@ -128,6 +137,8 @@ mod common;
 mod coordinator;
 pub mod error;
 mod fd;
+pub mod futex_event;
+pub use futex_event::Service as SwarmService;
 pub mod msg;
 pub mod namespace;
 pub mod services;

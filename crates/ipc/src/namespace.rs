@@ -6,7 +6,7 @@ use std::path::PathBuf;
 
 use iceoryx2::config::Config;
 use iceoryx2::node::{NodeState, NodeView};
-use iceoryx2::prelude::{ipc, CallbackProgression, FileName, Node, SemanticString};
+use iceoryx2::prelude::{CallbackProgression, FileName, Node, SemanticString};
 use iceoryx2_bb_posix::process::ProcessId;
 
 /// Longest accepted run id.
@@ -305,7 +305,7 @@ impl RunNamespace {
     pub fn cleanup(&self) -> CleanupReport {
         let mut report = CleanupReport::default();
         let mut dead = Vec::new();
-        let listed = Node::<ipc::Service>::list(&self.config, |state| {
+        let listed = Node::<crate::common::Svc>::list(&self.config, |state| {
             match state {
                 NodeState::Alive(_) => report.alive += 1,
                 NodeState::Dead(view) => dead.push(view),
@@ -333,7 +333,7 @@ impl RunNamespace {
     /// way for a supervisor to find stragglers of a run).
     pub fn alive_node_pids(&self) -> Vec<u32> {
         let mut pids = Vec::new();
-        let _ = Node::<ipc::Service>::list(&self.config, |state| {
+        let _ = Node::<crate::common::Svc>::list(&self.config, |state| {
             if let NodeState::Alive(view) = state {
                 if let Some(d) = view.details() {
                     let pid: ProcessId = d.process_id();
@@ -350,7 +350,7 @@ impl RunNamespace {
     /// notices a dead agent at once instead of waiting for a timeout.
     pub fn dead_agents(&self) -> Vec<usize> {
         let mut out = Vec::new();
-        let _ = Node::<ipc::Service>::list(&self.config, |state| {
+        let _ = Node::<crate::common::Svc>::list(&self.config, |state| {
             if let NodeState::Dead(view) = state {
                 if let Some(d) = view.details() {
                     if let Some(i) = d

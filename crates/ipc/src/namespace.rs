@@ -4,6 +4,10 @@
 use core::fmt;
 use std::path::PathBuf;
 
+/// Expired publisher connections a subscriber keeps (see [`RunNamespace`]'s
+/// config; iceoryx2 0.10's default is 128).
+pub const EXPIRED_CONNECTION_BUFFER: usize = 4;
+
 use iceoryx2::config::Config;
 use iceoryx2::node::{NodeState, NodeView};
 use iceoryx2::prelude::{CallbackProgression, FileName, Node, SemanticString};
@@ -221,6 +225,16 @@ impl RunNamespace {
         // and TOML parses) on each open, which made one new plan subscription
         // cost ~2 ms at n = 30 and grow with n.
         config.global.service.cleanup_dead_nodes_on_open = false;
+        // A subscriber sizes its slot map of connections for one publisher
+        // plus this many expired ones (a publisher gone with samples still
+        // unread), 128 by default: building those slots was ~3% of the
+        // machine in a packed n = 150 swarm (`perf`, agents re-subscribing).
+        // Our services have one publisher each; iceoryx2 keeps at least the
+        // subscriber's max borrowed samples (2 or 4 here) anyway.
+        config
+            .defaults
+            .publish_subscribe
+            .subscriber_expired_connection_buffer = EXPIRED_CONNECTION_BUFFER;
         Ok(RunNamespace {
             run_id: run_id.to_string(),
             base: base.to_string(),

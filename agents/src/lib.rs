@@ -379,8 +379,12 @@ fn step(
     let started = Instant::now();
     let spin = d.spins.get(me).copied().unwrap_or(false);
     while !missing.is_empty() {
-        let mut still = Vec::new();
-        for &j in &missing {
+        // In place: a spinning agent runs this loop many times per step.
+        let mut failure = None;
+        missing.retain(|&j| {
+            if failure.is_some() {
+                return true;
+            }
             times.plan_checks += 1;
             match ports.latest_plan(j) {
                 Ok(Some(p)) if p.step == d.step => {
@@ -392,18 +396,26 @@ fn step(
                         &d.states[j],
                         &ctl.model,
                     ) {
-                        Ok(_) => plans.push((j, plan_positions(&p))),
+                        Ok(_) => {
+                            plans.push((j, plan_positions(&p)));
+                            false
+                        }
                         Err(why) => {
                             tracing::warn!(from = j, step = d.step, "plan rejected: {why}");
-                            still.push(j);
+                            true
                         }
                     }
                 }
-                Ok(_) => still.push(j),
-                Err(e) => return Err(AgentError::Failed(format!("agent {me}: {e}"))),
+                Ok(_) => true,
+                Err(e) => {
+                    failure = Some(e);
+                    true
+                }
             }
+        });
+        if let Some(e) = failure {
+            return Err(AgentError::Failed(format!("agent {me}: {e}")));
         }
-        missing = still;
         if missing.is_empty() {
             break;
         }

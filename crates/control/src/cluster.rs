@@ -12,9 +12,14 @@ use swarm_model::{distance, position, State};
 /// Members of agent `i`'s cluster (eq. 12), ascending.
 pub fn cluster(states: &[State], i: usize, r_cl: f64) -> Vec<usize> {
     let pi = position(&states[i]);
-    (0..states.len())
-        .filter(|&j| j != i && distance(&pi, &position(&states[j])) <= r_cl)
-        .collect()
+    // One allocation of the largest possible size: collecting from a filter
+    // grew the vector 4 -> 8 -> 16 -> 32 (three reallocations for a packed
+    // agent's ~30 members, called twice per agent-step).
+    let mut members = Vec::with_capacity(states.len());
+    members.extend(
+        (0..states.len()).filter(|&j| j != i && distance(&pi, &position(&states[j])) <= r_cl),
+    );
+    members
 }
 
 /// Barycentre of the positions (summed in index order).

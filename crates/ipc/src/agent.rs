@@ -59,7 +59,10 @@ pub struct AgentPorts {
     listener: IpcListener,
     coord_notifier: IpcNotifier,
     /// Per agent j: the subscription to j's plans, if any (indexed by j).
-    plans: Vec<Option<PlanLink>>,
+    /// Boxed: the agent scans this vector every step, and an unboxed link
+    /// (subscriber plus a cached 480-byte plan) made that scan touch a cache
+    /// line or more per agent of the swarm.
+    plans: Vec<Option<Box<PlanLink>>>,
     notifiers: BTreeMap<usize, IpcNotifier>,
     resync_until: Option<Instant>,
 }
@@ -306,7 +309,7 @@ impl AgentPorts {
                 service: name.clone(),
                 cause: cause(e),
             })?;
-        self.plans[j] = Some(PlanLink { sub, latest: None });
+        self.plans[j] = Some(Box::new(PlanLink { sub, latest: None }));
         // Ask j to refresh its connections (delivers its history to us); we
         // poll for it for a short while (see `wait_woken`).
         let _ = self.notify_agent(j, RESYNC_EVENT_ID);

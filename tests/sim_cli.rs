@@ -251,3 +251,28 @@ fn invalid_configurations_exit_2_name_the_value_and_write_nothing() {
     }
     let _ = std::fs::remove_dir_all(&base);
 }
+
+#[test]
+fn invalid_bench_flags_exit_2_naming_the_value_and_run_nothing() {
+    let base = scratch("bench-bad");
+    let out = base.join("bench");
+    let outs = out.to_string_lossy().into_owned();
+    let cases: [(&[&str], &str); 3] = [
+        (&["bench", "lockstep", "--repeats", "0"], "--repeats 0"),
+        (&["bench", "lockstep", "--sizes", "10,x"], "\"x\""),
+        (&["bench", "realtime", "--sizes", "ten"], "\"ten\""),
+    ];
+    for (argv, needle) in cases {
+        let mut args = argv.to_vec();
+        args.extend(["--out", &outs]);
+        let o = swarm(&args);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{argv:?}: stderr {err}");
+        assert!(
+            err.contains(needle),
+            "{argv:?}: does not name {needle}: {err}"
+        );
+        assert!(!out.exists(), "{argv:?}: a run was started");
+    }
+    let _ = std::fs::remove_dir_all(&base);
+}

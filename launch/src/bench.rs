@@ -2,9 +2,13 @@
 //! single-process simulator measured in the same invocation (SPEC: speed is
 //! reported, never asserted).
 //!
-//! * `swarm bench lockstep --sizes 10,20,50,150 --duration S`: wall time per
-//!   step of `swarm run` (lockstep) and of `swarm sim`, same configuration;
-//!   prints a Markdown table with the ratio.
+//! * `swarm bench lockstep --sizes 10,20,50,150 --duration S [--repeats K]`:
+//!   wall time and CPU time (every process, user + system) per step of
+//!   `swarm run` (lockstep) and of `swarm sim`, same configuration; prints a
+//!   Markdown table with the ratios. With K > 1 it alternates K sim/run
+//!   pairs per size and reports the median pair (by wall ratio) and the
+//!   range of the wall ratio: the shared machine's speed drifts within
+//!   seconds, and a pair run back to back is the fairest comparison.
 //! * `swarm bench realtime --sizes 50,100,150 --duration 60`: realtime runs;
 //!   prints deadline misses and faults per n (the capacity is the largest n
 //!   with zero misses).
@@ -175,6 +179,32 @@ pub struct BenchFlags {
     /// Scratch directory for the runs (removed afterwards).
     #[arg(long, default_value = "runs/bench")]
     pub out: PathBuf,
+    /// Lockstep: alternating sim/run pairs per size (the table shows the median pair).
+    #[arg(long, default_value_t = 1)]
+    pub repeats: usize,
+}
+
+/// CPU time (user + system) of every waited-for descendant so far.
+fn children_cpu_s() -> f64 {
+    // SAFETY: getrusage fills the struct we pass.
+    let mut u: libc::rusage = unsafe { std::mem::zeroed() };
+    unsafe { libc::getrusage(libc::RUSAGE_CHILDREN, &mut u) };
+    let tv = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
+    tv(u.ru_utime) + tv(u.ru_stime)
+}
+
+/// One sim/run pair of the lockstep bench.
+struct Pair {
+    sim: swarm_output::Summary,
+    run: swarm_output::Summary,
+    sim_cpu_s: f64,
+    run_cpu_s: f64,
+}
+
+impl Pair {
+    fn wall_ratio(&self) -> f64 {
+        self.run.wall_time_per_step_s / self.sim.wall_time_per_step_s
+    }
 }
 
 fn sizes(s: &str) -> Result<Vec<usize>, CliError> {
@@ -228,6 +258,8 @@ fn one(
         cmd.arg("--set").arg(s);
     }
     cmd.args(extra);
+    // The run's processes are the launcher's children: their CPU time
+    // reaches us when the launcher has waited for them and we for it.
     let st = cmd
         .status()
         .map_err(|e| CliError::Failed(format!("cannot run swarm {kind}: {e}")))?;
@@ -262,22 +294,45 @@ pub fn run(args: &BenchArgs) -> Result<(), CliError> {
         }
         BenchKind::Lockstep(f) => {
             let ns = sizes(&f.sizes)?;
+            if f.repeats == 0 {
+                return Err(CliError::Invalid(
+                    "invalid --repeats 0: need at least one sim/run pair".into(),
+                ));
+            }
             println!(
-                "machine: {cpu}, {cores} cores; command: swarm bench lockstep --sizes {}",
-                f.sizes
+                "machine: {cpu}, {cores} cores; command: swarm bench lockstep --sizes {} --repeats {}",
+                f.sizes, f.repeats
             );
-            println!("| n | steps | swarm sim us/step | swarm run us/step | ratio run/sim | mean solve us (run) |");
-            println!("|---|---|---|---|---|---|");
+            println!("| n | steps | swarm sim us/step | swarm run us/step | ratio run/sim (range) | CPU us/step sim / run | CPU ratio | mean solve us (run) |");
+            println!("|---|---|---|---|---|---|---|---|");
             for n in ns {
-                let s = one("sim", n, f, &[])?;
-                let r = one("run", n, f, &["--clock", "lockstep"])?;
+                let mut pairs = Vec::with_capacity(f.repeats);
+                for _ in 0..f.repeats {
+                    let c0 = children_cpu_s();
+                    let sim = one("sim", n, f, &[])?;
+                    let c1 = children_cpu_s();
+                    let run = one("run", n, f, &["--clock", "lockstep"])?;
+                    let c2 = children_cpu_s();
+                    pairs.push(Pair {
+                        sim,
+                        run,
+                        sim_cpu_s: c1 - c0,
+                        run_cpu_s: c2 - c1,
+                    });
+                }
+                pairs.sort_by(|a, b| a.wall_ratio().total_cmp(&b.wall_ratio()));
+                let (lo, hi) = (pairs[0].wall_ratio(), pairs[pairs.len() - 1].wall_ratio());
+                let p = &pairs[pairs.len() / 2];
+                let steps = p.sim.steps.max(1) as f64;
+                let (sim_cpu, run_cpu) = (p.sim_cpu_s / steps * 1e6, p.run_cpu_s / steps * 1e6);
                 println!(
-                    "| {n} | {} | {:.1} | {:.1} | {:.2} | {:.2} |",
-                    s.steps,
-                    s.wall_time_per_step_s * 1e6,
-                    r.wall_time_per_step_s * 1e6,
-                    r.wall_time_per_step_s / s.wall_time_per_step_s,
-                    r.solve_time_mean_s * 1e6
+                    "| {n} | {} | {:.1} | {:.1} | {:.2} ({lo:.2}-{hi:.2}) | {sim_cpu:.1} / {run_cpu:.1} | {:.2} | {:.2} |",
+                    p.sim.steps,
+                    p.sim.wall_time_per_step_s * 1e6,
+                    p.run.wall_time_per_step_s * 1e6,
+                    p.wall_ratio(),
+                    run_cpu / sim_cpu.max(1e-9),
+                    p.run.solve_time_mean_s * 1e6
                 );
             }
         }

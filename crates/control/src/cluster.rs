@@ -12,10 +12,12 @@ use swarm_model::{distance, position, State};
 /// Members of agent `i`'s cluster (eq. 12), ascending.
 pub fn cluster(states: &[State], i: usize, r_cl: f64) -> Vec<usize> {
     let pi = position(&states[i]);
-    // One allocation of the largest possible size: collecting from a filter
-    // grew the vector 4 -> 8 -> 16 -> 32 (three reallocations for a packed
-    // agent's ~30 members, called twice per agent-step).
-    let mut members = Vec::with_capacity(states.len());
+    // One allocation: collecting from a filter grew the vector 4 -> 8 -> 16
+    // -> 32 (three reallocations for a packed agent's ~30 members, called
+    // twice per agent-step). Capped at 64 entries (512 bytes), which keeps
+    // it in glibc's per-thread cache (<= 1032 bytes); `states.len()` at
+    // n = 150 did not, and cost more than the reallocations (perf).
+    let mut members = Vec::with_capacity(states.len().min(64));
     members.extend(
         (0..states.len()).filter(|&j| j != i && distance(&pi, &position(&states[j])) <= r_cl),
     );

@@ -64,6 +64,40 @@ fn event_pair<S: iceoryx2::service::Service>(
     (l, n)
 }
 
+/// The echo side: answers every wake-up until a wait comes back empty.
+fn echo(mut wait: impl FnMut() -> u64, mut answer: impl FnMut()) {
+    while wait() > 0 {
+        answer();
+    }
+}
+
+/// `trips` round trips against an echo child started in `mode`: wake it
+/// with `ping`, wait for its answer with `wait`. Returns the mean round
+/// trip and this side's mean CPU time per round trip.
+fn round_trips(
+    trips: usize,
+    tag: &str,
+    mode: &str,
+    mut ping: impl FnMut(),
+    mut wait: impl FnMut() -> u64,
+) -> (Duration, Duration) {
+    let exe = std::env::current_exe().unwrap();
+    let mut child = Command::new(&exe)
+        .args([&trips.to_string(), "echo", tag, mode])
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(300));
+    let t = Instant::now();
+    let c0 = cpu_time();
+    for _ in 0..trips {
+        ping();
+        while wait() == 0 {}
+    }
+    let r = (t.elapsed() / trips as u32, (cpu_time() - c0) / trips as u32);
+    child.wait().unwrap();
+    r
+}
+
 /// CPU time (user + system) of this process so far.
 fn cpu_time() -> Duration {
     // SAFETY: getrusage fills the struct we pass.
@@ -93,32 +127,30 @@ fn main() {
             .unwrap();
         let (fping, fpong) = (format!("{tag}/futex-ping"), format!("{tag}/futex-pong"));
         let (l, n) = event_pair(&node, &fping, &fpong);
-        loop {
-            let mut got = 0;
-            l.timed_wait(|_| got += 1, Duration::from_secs(2)).unwrap();
-            if got == 0 {
-                break;
-            }
-            n.notify().unwrap();
-        }
+        echo(
+            || l.timed_wait(|_| (), Duration::from_secs(2)).unwrap(),
+            || {
+                n.notify().unwrap();
+            },
+        );
         return;
     }
     if role == "echo" {
         let (l, n) = event_pair(&node, &ping, &pong);
         // Event round trips: answer every wake-up until a long silence.
         let poll = arg(4).as_deref() == Some("poll");
-        loop {
-            let mut got = 0;
-            if poll {
-                got = poll_wait(&l, Duration::from_secs(2));
-            } else {
-                l.timed_wait(|_| got += 1, Duration::from_secs(2)).unwrap();
-            }
-            if got == 0 {
-                break;
-            }
-            n.notify().unwrap();
-        }
+        echo(
+            || {
+                if poll {
+                    poll_wait(&l, Duration::from_secs(2))
+                } else {
+                    l.timed_wait(|_| (), Duration::from_secs(2)).unwrap()
+                }
+            },
+            || {
+                n.notify().unwrap();
+            },
+        );
         return;
     }
     if role == "pipe-echo" {
@@ -154,27 +186,23 @@ fn main() {
     let mut result = Vec::new();
     let mut cpu = Vec::new();
     for mode in ["timed_wait", "poll"] {
-        let mut child = Command::new(&exe)
-            .args([&trips.to_string(), "echo", &tag, mode])
-            .spawn()
-            .unwrap();
-        std::thread::sleep(Duration::from_millis(300));
-        let t = Instant::now();
-        let c0 = cpu_time();
-        for _ in 0..trips {
-            n.notify().unwrap();
-            let mut got = 0;
-            while got == 0 {
+        let (rt, c) = round_trips(
+            trips,
+            &tag,
+            mode,
+            || {
+                n.notify().unwrap();
+            },
+            || {
                 if mode == "poll" {
-                    got = poll_wait(&l, Duration::from_secs(1));
+                    poll_wait(&l, Duration::from_secs(1))
                 } else {
-                    l.timed_wait(|_| got += 1, Duration::from_secs(1)).unwrap();
+                    l.timed_wait(|_| (), Duration::from_secs(1)).unwrap()
                 }
-            }
-        }
-        result.push(t.elapsed() / trips as u32);
-        cpu.push((cpu_time() - c0) / trips as u32);
-        child.wait().unwrap();
+            },
+        );
+        result.push(rt);
+        cpu.push(c);
     }
     // The same round trip on `swarm_ipc::futex_event::Service` (iceoryx2's
     // event machinery, futex wake-up), its own service names.
@@ -184,25 +212,17 @@ fn main() {
         .unwrap();
     let (fping, fpong) = (format!("{tag}/futex-ping"), format!("{tag}/futex-pong"));
     let (fl, fnotifier) = event_pair(&fnode, &fpong, &fping);
-    {
-        let mut child = Command::new(&exe)
-            .args([&trips.to_string(), "echo", &tag, "futex"])
-            .spawn()
-            .unwrap();
-        std::thread::sleep(Duration::from_millis(300));
-        let t = Instant::now();
-        let c0 = cpu_time();
-        for _ in 0..trips {
+    let (rt, c) = round_trips(
+        trips,
+        &tag,
+        "futex",
+        || {
             fnotifier.notify().unwrap();
-            let mut got = 0;
-            while got == 0 {
-                fl.timed_wait(|_| got += 1, Duration::from_secs(1)).unwrap();
-            }
-        }
-        result.push(t.elapsed() / trips as u32);
-        cpu.push((cpu_time() - c0) / trips as u32);
-        child.wait().unwrap();
-    }
+        },
+        || fl.timed_wait(|_| (), Duration::from_secs(1)).unwrap(),
+    );
+    result.push(rt);
+    cpu.push(c);
     println!(
         "round trip: futex event (swarm_ipc::futex_event::Service) {:?} ({:.2}x pipe, {:.2}x the iceoryx2 event)",
         result[2],

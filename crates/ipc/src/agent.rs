@@ -18,7 +18,7 @@ use crate::signal;
 /// A received state broadcast, read in place from shared memory (zero copy;
 /// derefs to [`SwarmStateMsg`]). Release it before holding more than two:
 /// the service lends each agent at most four samples at a time.
-pub struct StateSample(Sample<crate::common::Svc, SwarmStateMsg, ()>);
+pub struct StateSample(Sample<Svc, SwarmStateMsg, ()>);
 
 impl core::ops::Deref for StateSample {
     type Target = SwarmStateMsg;
@@ -107,7 +107,7 @@ impl AgentPorts {
         let node = NodeBuilder::new()
             .name(&node_name(&format!("swarm-agent-{agent}")))
             .config(ns.config())
-            .create::<crate::common::Svc>()
+            .create::<Svc>()
             .map_err(|e| OpenError::Node { cause: cause(e) })?;
 
         let state_service = node

@@ -8,7 +8,7 @@ use iceoryx2::prelude::{NodeName, ServiceName};
 use crate::error::WaitError;
 use crate::signal;
 
-/// The iceoryx2 service variant every port of the run uses: `Svc`
+/// The iceoryx2 service variant every port of the run uses: `ipc::Service`
 /// with the futex wake-up ([`crate::futex_event`]).
 pub(crate) type Svc = crate::futex_event::Service;
 pub(crate) type IpcNode = iceoryx2::node::Node<Svc>;

@@ -120,12 +120,12 @@ fn main() {
         .create::<ipc::Service>()
         .unwrap();
     let (ping, pong) = (format!("{tag}/ping"), format!("{tag}/pong"));
+    let (fping, fpong) = (format!("{tag}/futex-ping"), format!("{tag}/futex-pong"));
     if role == "echo" && arg(4).as_deref() == Some("futex") {
         let node = NodeBuilder::new()
             .config(ns.config())
             .create::<swarm_ipc::futex_event::Service>()
             .unwrap();
-        let (fping, fpong) = (format!("{tag}/futex-ping"), format!("{tag}/futex-pong"));
         let (l, n) = event_pair(&node, &fping, &fpong);
         echo(
             || l.timed_wait(|_| (), Duration::from_secs(2)).unwrap(),
@@ -210,7 +210,6 @@ fn main() {
         .config(ns.config())
         .create::<swarm_ipc::futex_event::Service>()
         .unwrap();
-    let (fping, fpong) = (format!("{tag}/futex-ping"), format!("{tag}/futex-pong"));
     let (fl, fnotifier) = event_pair(&fnode, &fpong, &fping);
     let (rt, c) = round_trips(
         trips,

@@ -128,27 +128,33 @@ fn futex_wake(word: &AtomicU32) -> Result<(), i32> {
     }
 }
 
+/// A pointer to an event's [`FutexMgmt`] in shared memory, held by the
+/// handle and the waiter.
+#[derive(Debug)]
+struct MgmtRef(NonNull<FutexMgmt>);
+
+// SAFETY: the block is only accessed through atomics; the mapping it lives
+// in is owned by the iceoryx2 listener/notifier that owns the holder of this
+// pointer and outlives every use of it.
+unsafe impl Send for MgmtRef {}
+// SAFETY: as above.
+unsafe impl Sync for MgmtRef {}
+
+impl MgmtRef {
+    fn get(&self) -> &FutexMgmt {
+        // SAFETY: see the `Send` impl.
+        unsafe { self.0.as_ref() }
+    }
+}
+
 /// The notifier side: wakes the listener of one event service.
 #[derive(Debug)]
 pub struct FutexHandle {
-    mgmt: NonNull<FutexMgmt>,
+    mgmt: MgmtRef,
 }
-
-// SAFETY: the block is only accessed through atomics; the mapping it lives
-// in is owned by the iceoryx2 handle that owns this one and outlives it.
-unsafe impl Send for FutexHandle {}
-// SAFETY: as above.
-unsafe impl Sync for FutexHandle {}
 
 impl Abandonable for FutexHandle {
     unsafe fn abandon_in_place(_this: NonNull<Self>) {}
-}
-
-impl FutexHandle {
-    fn mgmt(&self) -> &FutexMgmt {
-        // SAFETY: see the `Send` impl.
-        unsafe { self.mgmt.as_ref() }
-    }
 }
 
 impl<E: EventState, Storage: DynamicStorage<State<E, FutexMgmt>>>
@@ -163,12 +169,12 @@ impl<E: EventState, Storage: DynamicStorage<State<E, FutexMgmt>>>
             return Err(NotifierOpenError::InitializationNotYetFinalized);
         }
         Ok(Self {
-            mgmt: NonNull::from(mgmt),
+            mgmt: MgmtRef(NonNull::from(mgmt)),
         })
     }
 
     fn notify(&self) -> Result<(), NotifierNotifyError> {
-        let m = self.mgmt();
+        let m = self.mgmt.get();
         m.seq.fetch_add(1, Ordering::SeqCst);
         if m.sleepers.load(Ordering::SeqCst) > 0 {
             futex_wake(&m.seq).map_err(|_| NotifierNotifyError::InternalFailure)?;
@@ -180,35 +186,25 @@ impl<E: EventState, Storage: DynamicStorage<State<E, FutexMgmt>>>
 /// The listener side: sleeps until a notifier bumps the sequence word.
 #[derive(Debug)]
 pub struct FutexWaiter {
-    mgmt: NonNull<FutexMgmt>,
+    mgmt: MgmtRef,
     /// The value of `seq` when this listener last consumed wake-ups.
     seen: AtomicU32,
 }
-
-// SAFETY: as for `FutexHandle`.
-unsafe impl Send for FutexWaiter {}
-// SAFETY: as for `FutexHandle`.
-unsafe impl Sync for FutexWaiter {}
 
 impl Abandonable for FutexWaiter {
     unsafe fn abandon_in_place(_this: NonNull<Self>) {}
 }
 
 impl FutexWaiter {
-    fn mgmt(&self) -> &FutexMgmt {
-        // SAFETY: see the `Send` impl of `FutexHandle`.
-        unsafe { self.mgmt.as_ref() }
-    }
-
-    /// Consumes pending wake-ups; returns whether there were any.
-    fn consume(&self) -> bool {
-        let now = self.mgmt().seq.load(Ordering::SeqCst);
-        self.seen.swap(now, Ordering::Relaxed) != now
+    /// Consumes pending wake-ups.
+    fn consume(&self) {
+        let now = self.mgmt.get().seq.load(Ordering::SeqCst);
+        self.seen.store(now, Ordering::Relaxed);
     }
 
     /// Sleeps until a wake-up or `deadline` (`None`: no deadline).
     fn wait_until(&self, deadline: Option<Instant>) -> Result<(), ListenerWaitError> {
-        let m = self.mgmt();
+        let m = self.mgmt.get();
         loop {
             let seen = self.seen.load(Ordering::Relaxed);
             let now = m.seq.load(Ordering::SeqCst);
@@ -273,7 +269,7 @@ impl<E: EventState, Storage: DynamicStorage<State<E, FutexMgmt>>>
         });
         m.ready.store(READY, Ordering::Release);
         Ok(Self {
-            mgmt: NonNull::from(&*m),
+            mgmt: MgmtRef(NonNull::from(&*m)),
             seen: AtomicU32::new(0),
         })
     }

@@ -39,6 +39,14 @@ use swarm_model::{Mode, State};
 pub const SUBSCRIBE_MARGIN: f64 = 0.1;
 /// Beyond r_cl + this, a subscription is dropped (hysteresis of 0.3 m).
 pub const UNSUBSCRIBE_MARGIN: f64 = 0.4;
+/// An agent reviews its subscriptions every this many steps (agent i at
+/// the steps k with k = i mod this, so the swarm's reviews are spread out):
+/// the review is a distance to every agent of the swarm, n per agent-step,
+/// and the margin leaves ~50 steps of warning, so a review every 8 steps
+/// still subscribes ~40 steps ahead. After its first step an agent reviews
+/// at once (the start of a realtime run has no time to spare). A member that joins the cluster
+/// unsubscribed anyway is subscribed to on the spot (correct, only slower).
+pub const KEEP_PERIOD: u64 = 8;
 
 /// Command line of `swarm-agent`.
 #[derive(Parser, Debug, Clone)]
@@ -184,7 +192,18 @@ pub struct Decoded {
 /// step made the allocator a sizeable share of an agent's time). Unknown
 /// mode indices become "no previous plan"; `me`'s wake set and flags are
 /// taken from its entry.
-pub fn decode_state_into(msg: &SwarmStateMsg, horizon: usize, me: usize, d: &mut Decoded) {
+///
+/// Previous plans are decoded for `me`'s cluster only (the agents within
+/// `r_cl`, eq. 12: the only ones whose previous plan the local problem can
+/// use); everyone else's is left empty. At n = 150 decoding all of them was
+/// ~4% of the machine.
+pub fn decode_state_into(
+    msg: &SwarmStateMsg,
+    horizon: usize,
+    me: usize,
+    r_cl: f64,
+    d: &mut Decoded,
+) {
     let n = (msg.n_agents as usize).min(msg.agents.len());
     d.step = msg.step;
     d.states.clear();
@@ -192,11 +211,24 @@ pub fn decode_state_into(msg: &SwarmStateMsg, horizon: usize, me: usize, d: &mut
     d.spins.clear();
     d.previous.resize_with(n, Vec::new);
     d.previous.truncate(n);
-    for (a, prev) in msg.agents[..n].iter().zip(d.previous.iter_mut()) {
+    for a in &msg.agents[..n] {
         d.states.push(a.state);
         d.failed.push(a.status == AGENT_FAILED);
         d.spins.push(a.spins());
+    }
+    let centre = d.states.get(me).map(swarm_model::position);
+    for (j, (a, prev)) in msg.agents[..n]
+        .iter()
+        .zip(d.previous.iter_mut())
+        .enumerate()
+    {
         prev.clear();
+        let member = centre.is_some_and(|c| {
+            j != me && swarm_model::distance(&c, &swarm_model::position(&d.states[j])) <= r_cl
+        });
+        if !member {
+            continue;
+        }
         for &m in &a.last_modes[..horizon.min(MAX_HORIZON)] {
             match Mode::new(m) {
                 Some(mode) => prev.push(mode),
@@ -320,7 +352,7 @@ pub fn run(args: &AgentArgs) -> Result<(), AgentError> {
             tracing::warn!(step = sample.step, "state broadcast rejected: {why}");
             continue;
         }
-        decode_state_into(&sample, ctl.horizon, me, &mut view);
+        decode_state_into(&sample, ctl.horizon, me, ctl.r_cl, &mut view);
         drop(sample);
         if view.states.len() != n {
             tracing::warn!(
@@ -515,9 +547,12 @@ fn step(
     times.steps += 1;
     // With the plan out, nobody waits for this agent: now is the time to
     // connect to newcomers (a subscription costs a millisecond or more).
-    let t_keep = Instant::now();
-    keep_subscriptions(ports, ctl.r_cl, d, me, times)?;
-    times.keep += t_keep.elapsed();
+    // (And after the first step planned: everyone within reach at once.)
+    if times.steps == 1 || d.step % KEEP_PERIOD == me as u64 % KEEP_PERIOD {
+        let t_keep = Instant::now();
+        keep_subscriptions(ports, ctl.r_cl, d, me, times)?;
+        times.keep += t_keep.elapsed();
+    }
     tracing::debug!(
         mode = plan.modes[0].index(),
         solve_us = dt * 1e6,
@@ -598,5 +633,46 @@ pub fn main_entry() -> std::process::ExitCode {
                 _ => 1,
             })
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A broadcast of agents on the x axis at `xs`, each with the previous
+    /// plan `1, 2, 3, ...` of `horizon` modes.
+    fn broadcast(xs: &[f64], horizon: usize) -> Box<SwarmStateMsg> {
+        let mut msg = Box::new(SwarmStateMsg::ZERO);
+        msg.n_agents = xs.len() as u32;
+        msg.horizon = horizon as u32;
+        for (a, &x) in msg.agents.iter_mut().zip(xs) {
+            a.state = [x, 0.0, 0.0, 0.0, 0.0, 0.0];
+            for t in 0..horizon {
+                a.last_modes[t] = t as u8 + 1;
+            }
+        }
+        msg
+    }
+
+    #[test]
+    fn previous_plans_are_decoded_for_the_cluster_only() {
+        let msg = broadcast(&[0.0, 0.5, 1.0, 5.0], 3);
+        let mut d = Decoded::default();
+        decode_state_into(&msg, 3, 0, 1.0, &mut d);
+        assert_eq!(d.states.len(), 4);
+        assert_eq!(d.states[3][0], 5.0);
+        let plan: Vec<Mode> = (1..=3).filter_map(Mode::new).collect();
+        assert_eq!(plan.len(), 3);
+        // Members (within r_cl, boundary included) keep theirs; the agent
+        // itself and the far one get none.
+        assert_eq!(d.previous[1], plan);
+        assert_eq!(d.previous[2], plan);
+        assert!(d.previous[0].is_empty());
+        assert!(d.previous[3].is_empty());
+        // Reused buffers: a later broadcast from agent 3's side clears what
+        // is no longer a member's.
+        decode_state_into(&msg, 3, 3, 1.0, &mut d);
+        assert!(d.previous[1].is_empty() && d.previous[2].is_empty());
     }
 }

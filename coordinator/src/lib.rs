@@ -134,6 +134,52 @@ fn state_msgs(states: &[State], previous: &[Vec<Mode>], failed: &[bool]) -> Vec<
         .collect()
 }
 
+/// Where the coordinator's wall time goes, summed over its steps (logged at
+/// `info` when the run ends; `swarm run --process-log-level info` shows it).
+#[derive(Debug, Default, Clone, Copy)]
+pub struct ClockTimes {
+    /// Steps run.
+    pub steps: u64,
+    /// From the last plan of a step to the next step's first wake-up: the
+    /// coordinator's serial part (applying modes, the schedule, the
+    /// broadcast), when no agent has anything to do. Realtime: includes
+    /// the sleep until the next period.
+    pub serial: Duration,
+    /// From the first wake-up of a step to its last plan.
+    pub collect: Duration,
+    /// Times the coordinator blocked while collecting.
+    pub waits: u64,
+    /// Of `serial`: the rest of the collect loop and applying the modes (eq. 8).
+    pub apply: Duration,
+    /// Of `serial`: ranks and the wake schedule.
+    pub schedule: Duration,
+    /// Of `serial`: encoding and publishing the broadcast.
+    pub broadcast: Duration,
+    /// Of `serial`: waking the agents that wait for no one (a woken agent may
+    /// preempt the coordinator here, so this includes agents' work).
+    pub wake: Duration,
+    /// Agents woken by the coordinator (those that wait for no one).
+    pub first_wakes: u64,
+}
+
+impl ClockTimes {
+    fn log(&self) {
+        let per = |d: Duration| d.as_secs_f64() * 1e6 / self.steps.max(1) as f64;
+        tracing::info!(
+            steps = self.steps,
+            serial_us = per(self.serial),
+            collect_us = per(self.collect),
+            waits = self.waits as f64 / self.steps.max(1) as f64,
+            apply_us = per(self.apply),
+            schedule_us = per(self.schedule),
+            broadcast_us = per(self.broadcast),
+            wake_us = per(self.wake),
+            first_wakes = self.first_wakes as f64 / self.steps.max(1) as f64,
+            "mean time per step"
+        );
+    }
+}
+
 /// Run the coordinator to the end of the run.
 pub fn run(args: &CoordinatorArgs) -> Result<Summary, CoordinatorError> {
     let started = Instant::now();
@@ -187,10 +233,13 @@ pub fn run(args: &CoordinatorArgs) -> Result<Summary, CoordinatorError> {
     let model = swarm_control_model(&cfg);
     // The agents run on this machine (iceoryx2 is shared memory).
     let cores = std::thread::available_parallelism().map_or(1, |c| c.get());
+    let mut clock_times = ClockTimes::default();
     let result = (|| -> Result<(), CoordinatorError> {
         // A finished step's record (metrics, trajectory), written while the
         // agents plan the next one instead of on the critical path.
         let mut unrecorded: Option<(u64, Vec<Mode>, Vec<f64>)> = None;
+        // When the previous step's last plan was in (see `ClockTimes`).
+        let mut collected: Option<Instant> = None;
         for k in 0..cfg.steps() {
             // A termination request must end the run even when no wait is
             // pending (e.g. every agent failed and the clock only sleeps).
@@ -218,6 +267,7 @@ pub fn run(args: &CoordinatorArgs) -> Result<Summary, CoordinatorError> {
             // The step's wake schedule (see `swarm_control::schedule`): the
             // agents wake each other along the dependency graph and only the
             // sinks wake the coordinator, so the coordinator is off the chain.
+            let t_sched = Instant::now();
             let ranks_k = ctl.ranks(&states);
             let schedule = Schedule::new(
                 &ctl,
@@ -247,16 +297,27 @@ pub fn run(args: &CoordinatorArgs) -> Result<Summary, CoordinatorError> {
                     m.flags |= FLAG_SPIN;
                 }
             }
+            let t_pub = Instant::now();
             ports
                 .publish_state(k, horizon as u32, Command::Plan, &msgs)
                 .map_err(failed)?;
+            let t_wake = Instant::now();
             for i in schedule.first_level(&is_failed) {
+                clock_times.first_wakes += 1;
                 ports.wake_agent(i).map_err(failed)?;
             }
             // Failed agents may be alive (slow, or restarted): wake them too, so
             // they can plan this step and rejoin.
             for i in (0..n).filter(|&i| is_failed[i]) {
                 ports.wake_agent(i).map_err(failed)?;
+            }
+            let woken = Instant::now();
+            if let Some(t) = collected.take() {
+                clock_times.serial += woken - t;
+                clock_times.apply += t_sched - t;
+                clock_times.schedule += t_pub - t_sched;
+                clock_times.broadcast += t_wake - t_pub;
+                clock_times.wake += woken - t_wake;
             }
             // `states` still holds the previous step's result here.
             if let Some((kp, applied_p, times_p)) = unrecorded.take() {
@@ -378,6 +439,7 @@ pub fn run(args: &CoordinatorArgs) -> Result<Summary, CoordinatorError> {
                     continue;
                 }
                 let until = deadline.min(next_liveness);
+                clock_times.waits += 1;
                 match ports.wait_woken(until.saturating_duration_since(Instant::now())) {
                     Ok(swarm_ipc::Wake::TimedOut) => full_drain = true,
                     Ok(_) => {}
@@ -385,6 +447,10 @@ pub fn run(args: &CoordinatorArgs) -> Result<Summary, CoordinatorError> {
                     Err(e) => return Err(failed(e)),
                 }
             }
+            let now = Instant::now();
+            clock_times.collect += now - woken;
+            clock_times.steps += 1;
+            collected = Some(now);
             // Realtime: an agent failed for missed deadlines may have died;
             // the node scan that tells runs beside the clock (see
             // `death_watch`) and its answer is used at the deadline it is
@@ -518,6 +584,7 @@ pub fn run(args: &CoordinatorArgs) -> Result<Summary, CoordinatorError> {
         &state_msgs(&states, &previous, &is_failed),
     );
     let _ = ports.wake_all();
+    clock_times.log();
     if let Err(e) = result {
         rec.abandon();
         return Err(e);

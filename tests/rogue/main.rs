@@ -13,7 +13,7 @@
 
 use iceoryx2::prelude::*;
 use std::time::{Duration, Instant};
-use swarm_ipc::{PlanMsg, RunNamespace, SwarmService, SwarmStateMsg};
+use swarm_ipc::{PlanMsg, RunNamespace, SwarmService, SwarmStateMsg, PLAN_SLOTS};
 
 fn arg(name: &str) -> Option<String> {
     let a: Vec<String> = std::env::args().collect();
@@ -70,26 +70,28 @@ fn main() -> std::process::ExitCode {
         Some(Err(e)) => refused.push(format!("open swarm/state: {e:?}")),
         None => {}
     }
-    // Second publishers on every plan service.
+    // Second writers on every plan blackboard, each trying every slot.
     for i in 0..n {
         let name = format!("swarm/plan/{i}");
-        match ServiceName::new(&name).ok().map(|s| {
-            node.service_builder(&s)
-                .publish_subscribe::<PlanMsg>()
-                .open()
-        }) {
-            Some(Ok(svc)) => match svc.publisher_builder().create() {
-                Ok(p) => {
+        match ServiceName::new(&name)
+            .ok()
+            .map(|s| node.service_builder(&s).blackboard_opener::<u64>().open())
+        {
+            Some(Ok(svc)) => match svc.writer_builder().create() {
+                Ok(w) => {
                     let mut bogus = PlanMsg::hello(i as u32);
                     bogus.step = 1;
                     bogus.modes = [99; 8];
-                    if let Ok(sample) = p.loan_uninit() {
-                        let _ = sample.write_payload(bogus).send();
-                        sent += 1;
+                    bogus.pid = std::process::id();
+                    for k in 0..PLAN_SLOTS {
+                        if let Ok(entry) = w.entry::<PlanMsg>(&k) {
+                            entry.update_with_copy(bogus);
+                            sent += 1;
+                        }
                     }
-                    accepted.push(format!("publisher {name}"));
+                    accepted.push(format!("writer {name}"));
                 }
-                Err(e) => refused.push(format!("publisher {name}: {e:?}")),
+                Err(e) => refused.push(format!("writer {name}: {e:?}")),
             },
             Some(Err(e)) => refused.push(format!("open {name}: {e:?}")),
             None => {}

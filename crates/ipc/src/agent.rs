@@ -4,7 +4,7 @@ use core::time::Duration;
 use std::collections::BTreeMap;
 use std::time::Instant;
 
-use iceoryx2::port::update_connections::UpdateConnections;
+use iceoryx2::port::writer::EntryHandleMutError;
 use iceoryx2::prelude::{EventId, NodeBuilder};
 use iceoryx2::sample::Sample;
 
@@ -37,17 +37,12 @@ impl core::fmt::Debug for StateSample {
     }
 }
 
-struct PlanLink {
-    sub: Sub<PlanMsg>,
-    latest: Option<PlanMsg>,
-}
-
 /// Everything one agent talks through. Opens (never creates) the services
 /// of a run the coordinator created.
 ///
-/// Ports: a `swarm/state` subscriber, the `swarm/plan/{agent}` publisher,
-/// the `swarm/wake/{agent}` listener, a `swarm/wake/coordinator` notifier,
-/// plus lazily created and cached subscribers of `swarm/plan/{j}` and
+/// Ports: a `swarm/state` subscriber, the `swarm/plan/{agent}` blackboard
+/// writer, the `swarm/wake/{agent}` listener, a `swarm/wake/coordinator`
+/// notifier, plus lazily created and cached readers of `swarm/plan/{j}` and
 /// notifiers of `swarm/wake/{j}` for the neighbours it chooses. Not `Send`:
 /// open and use it on one thread.
 pub struct AgentPorts {
@@ -55,22 +50,18 @@ pub struct AgentPorts {
     n: usize,
     node: IpcNode,
     state_sub: Sub<SwarmStateMsg>,
-    plan_pub: Pub<PlanMsg>,
+    // Declared before the writer it writes through (fields drop in order).
+    plan_entry: PlanEntryMut,
+    _plan_writer: BoardWriter,
+    /// This process's id, stamped into every plan ([`PlanMsg::pid`]).
+    pid: u32,
     listener: IpcListener,
     coord_notifier: IpcNotifier,
-    /// Per agent j: the subscription to j's plans, if any (indexed by j).
-    /// Boxed: the agent scans this vector every step, and an unboxed link
-    /// (subscriber plus a cached 480-byte plan) made that scan touch a cache
-    /// line or more per agent of the swarm.
-    plans: Vec<Option<Box<PlanLink>>>,
+    /// Per agent j: the reader of j's plan blackboard, if any (indexed by
+    /// j). Boxed: the agent scans this vector every step.
+    plans: Vec<Option<Box<PlanSlots>>>,
     notifiers: BTreeMap<usize, IpcNotifier>,
-    resync_until: Option<Instant>,
 }
-
-/// How long after a new subscription [`AgentPorts::wait_woken`] polls.
-const RESYNC_WINDOW: Duration = Duration::from_millis(50);
-/// The poll period meanwhile.
-const RESYNC_POLL: Duration = Duration::from_millis(1);
 
 impl core::fmt::Debug for AgentPorts {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
@@ -160,22 +151,37 @@ impl AgentPorts {
         let plan_name = plan_service(agent);
         let plan = node
             .service_builder(&service_name(&plan_name))
-            .publish_subscribe::<PlanMsg>()
+            .blackboard_opener::<u64>()
             .open()
             .map_err(|e| open_error(&plan_name, e))?;
-        let plan_pub = plan
-            .publisher_builder()
-            .max_loaned_samples(1)
-            .create()
-            .map_err(|e| match cause(e) {
-                c if c == "ExceedsMaxSupportedPublishers" => {
-                    OpenError::AgentAlreadyAttached { agent }
+        let plan_writer = plan.writer_builder().create().map_err(|e| match cause(e) {
+            c if c == "ExceedsMaxSupportedWriters" => OpenError::AgentAlreadyAttached { agent },
+            c => OpenError::Port {
+                service: plan_name.clone(),
+                cause: c,
+            },
+        })?;
+        // The first slot no (killed) predecessor holds: see `PLAN_SLOTS`.
+        let mut plan_entry = None;
+        for k in 0..PLAN_SLOTS {
+            match plan_writer.entry::<PlanMsg>(&k) {
+                Ok(e) => {
+                    plan_entry = Some(e);
+                    break;
                 }
-                c => OpenError::Port {
-                    service: plan_name.clone(),
-                    cause: c,
-                },
-            })?;
+                Err(EntryHandleMutError::HandleAlreadyExists) => {}
+                Err(e) => {
+                    return Err(OpenError::Port {
+                        service: plan_name.clone(),
+                        cause: cause(e),
+                    })
+                }
+            }
+        }
+        let plan_entry = plan_entry.ok_or(OpenError::NoPlanSlot {
+            agent,
+            slots: PLAN_SLOTS as usize,
+        })?;
 
         signal::install_handler();
         let mut ports = AgentPorts {
@@ -183,12 +189,13 @@ impl AgentPorts {
             n,
             node,
             state_sub,
-            plan_pub,
+            plan_entry,
+            _plan_writer: plan_writer,
+            pid: std::process::id(),
             listener,
             coord_notifier,
             plans: (0..n).map(|_| None).collect(),
             notifiers: BTreeMap::new(),
-            resync_until: None,
         };
         ports
             .publish_plan(&PlanMsg::hello(agent as u32))
@@ -276,11 +283,10 @@ impl AgentPorts {
         }
     }
 
-    /// Subscribes to agent `j`'s plans (idempotent; the port is cached until
-    /// [`Self::unsubscribe`]). Subscribe **before** `j`'s plan is needed:
-    /// a new subscriber receives every plan `j` publishes after this call;
-    /// `j`'s latest earlier plan (history) is handed over as soon as `j`
-    /// publishes or waits again — this call asks `j` to do so at once.
+    /// Subscribes to agent `j`'s plans: opens a reader of its blackboard
+    /// (idempotent; the port is cached until [`Self::unsubscribe`]). The
+    /// reader sees `j`'s current plan at once, and every later one; only
+    /// the newest is kept, which is all an agent uses.
     pub fn subscribe_plans_of(&mut self, j: usize) -> Result<(), SubscribeError> {
         if j >= self.n || j == self.agent {
             return Err(SubscribeError::InvalidAgent { agent: j });
@@ -289,31 +295,20 @@ impl AgentPorts {
             return Ok(());
         }
         let name = plan_service(j);
+        let port = |e: String| SubscribeError::Port {
+            service: name.clone(),
+            cause: e,
+        };
         let svc = self
             .node
             .service_builder(&service_name(&name))
-            .publish_subscribe::<PlanMsg>()
+            .blackboard_opener::<u64>()
             .open()
             .map_err(|e| SubscribeError::Service {
                 service: name.clone(),
                 cause: cause(e),
             })?;
-        // An agent only ever uses j's newest plan: a queue of one keeps
-        // stale plans (of steps it did not wait for j) from piling up and
-        // being received one by one later.
-        let sub = svc
-            .subscriber_builder()
-            .buffer_size(1)
-            .create()
-            .map_err(|e| SubscribeError::Port {
-                service: name.clone(),
-                cause: cause(e),
-            })?;
-        self.plans[j] = Some(Box::new(PlanLink { sub, latest: None }));
-        // Ask j to refresh its connections (delivers its history to us); we
-        // poll for it for a short while (see `wait_woken`).
-        let _ = self.notify_agent(j, RESYNC_EVENT_ID);
-        self.resync_until = Some(Instant::now() + RESYNC_WINDOW);
+        self.plans[j] = Some(Box::new(PlanSlots::open(&svc).map_err(port)?));
         Ok(())
     }
 
@@ -334,56 +329,28 @@ impl AgentPorts {
             .collect()
     }
 
-    /// Takes agent `j`'s queued plan, if any, and returns the newest plan
-    /// ever received from `j` (a copy; cached across calls, so a plan once
-    /// seen stays visible until a newer one arrives). Hellos are skipped.
-    /// The queue holds one plan (a newer one replaces it), so one received
-    /// plan is the newest: no second look at the queue.
+    /// Agent `j`'s current plan (a copy of its blackboard entry), or `None`
+    /// when `j` has not planned since its process started (nothing written,
+    /// or only its hello). Fails only when not subscribed to `j`.
     pub fn latest_plan(&mut self, j: usize) -> Result<Option<PlanMsg>, ReceiveError> {
         let link = self
             .plans
             .get_mut(j)
             .and_then(Option::as_mut)
             .ok_or(ReceiveError::NotSubscribed { agent: j })?;
-        loop {
-            match link.sub.receive() {
-                Ok(Some(s)) => {
-                    let p = *s.payload();
-                    if !p.is_hello() {
-                        link.latest = Some(p);
-                        return Ok(link.latest);
-                    }
-                }
-                Ok(None) => return Ok(link.latest),
-                Err(e) => {
-                    return Err(ReceiveError::Receive {
-                        service: plan_service(j),
-                        cause: cause(e),
-                    })
-                }
-            }
-        }
+        let p = link.current();
+        Ok((p.pid != 0 && !p.is_hello()).then_some(p))
     }
 
-    /// Publishes this agent's plan on `swarm/plan/{agent}` (one copy into the
-    /// loaned shared-memory sample, no serialisation). Wakes no one: call
-    /// [`Self::wake_agents`] / [`Self::wake_coordinator`] next.
+    /// Writes this agent's plan into its `swarm/plan/{agent}` blackboard
+    /// entry (one copy into shared memory, no serialisation, the same cost
+    /// however many read it), stamped with this process's pid. Wakes no
+    /// one: call [`Self::wake_agents`] / [`Self::wake_coordinator`] next.
+    /// Cannot fail (the `Result` is the transport contract's).
     pub fn publish_plan(&mut self, plan: &PlanMsg) -> Result<(), PublishError> {
-        let name = || plan_service(self.agent);
-        let sample = self
-            .plan_pub
-            .loan_uninit()
-            .map_err(|e| PublishError::Loan {
-                service: name(),
-                cause: cause(e),
-            })?;
-        sample
-            .write_payload(*plan)
-            .send()
-            .map_err(|e| PublishError::Send {
-                service: name(),
-                cause: cause(e),
-            })?;
+        let mut p = *plan;
+        p.pid = self.pid;
+        self.plan_entry.update_with_copy(p);
         Ok(())
     }
 
@@ -460,23 +427,9 @@ impl AgentPorts {
     /// Blocks until this agent is woken (by the coordinator or an agent) or
     /// `timeout` passes. Wake-ups persist until consumed, so "check data,
     /// then wait" loses none; a wake-up may be spurious for the caller's
-    /// purpose, so re-check. For 50 ms (`RESYNC_WINDOW`) after a
-    /// [`Self::subscribe_plans_of`] the wait is cut to a 1 ms poll (the new
-    /// publisher's history arrives without a wake-up) and may return
-    /// [`Wake::TimedOut`] well before `timeout`: bound a wait for data by
-    /// your own deadline, not by one `TimedOut`. SIGINT/SIGTERM end the wait
-    /// with [`WaitError::Interrupt`] / [`WaitError::TerminationRequest`].
+    /// purpose, so re-check. SIGINT/SIGTERM end the wait with
+    /// [`WaitError::Interrupt`] / [`WaitError::TerminationRequest`].
     pub fn wait_woken(&mut self, timeout: Duration) -> Result<Wake, WaitError> {
-        let mut timeout = timeout;
-        // Right after a new subscription the publisher's history arrives
-        // without a wake-up to us: poll for it in short slices.
-        if let Some(until) = self.resync_until {
-            if Instant::now() < until {
-                timeout = timeout.min(RESYNC_POLL);
-            } else {
-                self.resync_until = None;
-            }
-        }
         let deadline = Instant::now().checked_add(timeout);
         loop {
             check_signal()?;
@@ -484,28 +437,15 @@ impl AgentPorts {
                 Some(d) => d.saturating_duration_since(Instant::now()),
                 None => Duration::MAX,
             };
-            let mut relevant = false;
-            let mut resync = false;
+            let mut woken = false;
             wait_slice(
                 &self.listener,
                 "swarm/wake/{agent}",
                 remaining.min(WAIT_SLICE),
-                |id| {
-                    if id == RESYNC_EVENT_ID {
-                        resync = true;
-                    } else {
-                        relevant = true;
-                    }
-                },
+                |_| woken = true,
             )?;
-            if resync {
-                // Hands our latest plan (history) to the new subscriber. (Not
-                // done on every wait: it walks all of the publisher's
-                // subscribers, and sending a plan refreshes them anyway.)
-                let _ = self.plan_pub.update_connections();
-            }
             check_signal()?;
-            if relevant {
+            if woken {
                 return Ok(Wake::Notified);
             }
             if remaining <= WAIT_SLICE {

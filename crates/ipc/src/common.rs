@@ -17,6 +17,13 @@ pub(crate) type Sub<T> = iceoryx2::port::subscriber::Subscriber<Svc, T, ()>;
 pub(crate) type PubSubFactory<T> =
     iceoryx2::service::port_factory::publish_subscribe::PortFactory<Svc, T, ()>;
 pub(crate) type EventFactory = iceoryx2::service::port_factory::event::PortFactory<Svc>;
+/// A plan blackboard (`swarm/plan/{i}`, key type `u64`).
+pub(crate) type BoardFactory = iceoryx2::service::port_factory::blackboard::PortFactory<Svc, u64>;
+pub(crate) type BoardReader = iceoryx2::port::reader::Reader<Svc, u64>;
+pub(crate) type BoardWriter = iceoryx2::port::writer::Writer<Svc, u64>;
+type PlanEntry = iceoryx2::port::reader::EntryHandle<Svc, u64, crate::msg::PlanMsg>;
+pub(crate) type PlanEntryMut =
+    iceoryx2::port::writer::EntryHandleMut<Svc, u64, crate::msg::PlanMsg>;
 pub(crate) type IpcListener = Listener<Svc>;
 pub(crate) type IpcNotifier = iceoryx2::port::notifier::Notifier<Svc>;
 
@@ -93,5 +100,58 @@ pub(crate) fn open_error(service: &str, e: impl core::fmt::Debug) -> crate::Open
             service: service.to_string(),
             cause: c,
         }
+    }
+}
+
+/// A reader's view of one agent's plan blackboard: an entry handle per
+/// slot, the slot in use, and the generation of the slot above it, which
+/// changes when a restarted writer moves up (see [`crate::PLAN_SLOTS`]).
+pub(crate) struct PlanSlots {
+    // Declared before the reader they read through (fields drop in order).
+    entries: Vec<PlanEntry>,
+    above: Option<iceoryx2::port::reader::BlackboardValue<crate::msg::PlanMsg>>,
+    slot: usize,
+    _reader: BoardReader,
+}
+
+impl PlanSlots {
+    /// A new reader of `board`, at the highest slot ever written (the
+    /// current writer's). Fails with iceoryx2's reason.
+    pub(crate) fn open(board: &BoardFactory) -> Result<Self, String> {
+        let reader = board.reader_builder().create().map_err(cause)?;
+        let entries = (0..crate::PLAN_SLOTS)
+            .map(|k| reader.entry::<crate::msg::PlanMsg>(&k))
+            .collect::<Result<Vec<_>, _>>()
+            .map_err(cause)?;
+        let slot = (0..entries.len())
+            .rev()
+            .find(|&k| entries[k].get().pid != 0)
+            .unwrap_or(0);
+        let mut slots = PlanSlots {
+            entries,
+            above: None,
+            slot,
+            _reader: reader,
+        };
+        slots.watch_above();
+        Ok(slots)
+    }
+
+    fn watch_above(&mut self) {
+        self.above = self.entries.get(self.slot + 1).map(|e| e.get());
+    }
+
+    /// The writer's current plan (a copy; `pid` 0: nothing written yet).
+    /// One atomic load more than a plain read while no restart happens.
+    pub(crate) fn current(&mut self) -> crate::msg::PlanMsg {
+        while let Some(seen) = &self.above {
+            if self.entries[self.slot + 1].is_up_to_date(seen) {
+                break;
+            }
+            // Written since we looked: a restarted writer moved up.
+            self.slot += 1;
+            self.watch_above();
+        }
+        *self.entries[self.slot].get()
     }
 }

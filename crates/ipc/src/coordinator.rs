@@ -18,14 +18,14 @@ use crate::signal;
 /// exist before any agent starts; dropping it ends the run's services once
 /// the agents have let go too.
 ///
-/// Ports: the `swarm/state` publisher, one subscriber per `swarm/plan/{i}`,
+/// Ports: the `swarm/state` publisher, one reader per `swarm/plan/{i}`,
 /// one notifier per `swarm/wake/{i}` and the `swarm/wake/coordinator`
 /// listener. Not `Send`: create and use it on one thread.
 pub struct CoordinatorPorts {
     n: usize,
     sizing: Sizing,
     state_pub: Pub<SwarmStateMsg>,
-    plan_subs: Vec<Sub<PlanMsg>>,
+    plan_boards: Vec<PlanBoard>,
     wake_notifiers: Vec<IpcNotifier>,
     listener: IpcListener,
     hellos: Vec<u32>,
@@ -35,7 +35,7 @@ pub struct CoordinatorPorts {
     last_refresh: Instant,
     // Keep the services themselves alive for the whole run.
     _state_service: PubSubFactory<SwarmStateMsg>,
-    _plan_services: Vec<PubSubFactory<PlanMsg>>,
+    _plan_services: Vec<BoardFactory>,
     _wake_services: Vec<EventFactory>,
     _coord_wake_service: EventFactory,
     _node: IpcNode,
@@ -48,6 +48,55 @@ impl core::fmt::Debug for CoordinatorPorts {
             .field("attached", &self.attached_agents())
             .finish_non_exhaustive()
     }
+}
+
+/// The coordinator's view of one agent's plan blackboard.
+struct PlanBoard {
+    slots: PlanSlots,
+    /// The pid of the last writer seen (0: none yet).
+    pid: u32,
+    /// The step of the last plan handed out (each plan is handed out once).
+    taken: Option<u64>,
+}
+
+/// Creates agent `i`'s plan blackboard ([`PLAN_SLOTS`] entries, each
+/// initially [`PlanMsg::ZERO`]: `pid` 0, nothing written) and the
+/// coordinator's reader.
+fn create_board(
+    node: &IpcNode,
+    i: usize,
+    s: &Sizing,
+) -> Result<(BoardFactory, PlanBoard), CreateError> {
+    let name = plan_service(i);
+    let mut builder = node
+        .service_builder(&service_name(&name))
+        .blackboard_creator::<u64>()
+        .max_readers(s.plan_max_readers)
+        .max_nodes(s.max_nodes);
+    for k in 0..PLAN_SLOTS {
+        builder = builder.add::<PlanMsg>(k, PlanMsg::ZERO);
+    }
+    let svc = builder.create().map_err(|e| match cause(e) {
+        c if c == "AlreadyExists" => CreateError::AlreadyExists {
+            service: name.clone(),
+        },
+        c => CreateError::Service {
+            service: name.clone(),
+            cause: c,
+        },
+    })?;
+    let slots = PlanSlots::open(&svc).map_err(|cause| CreateError::Port {
+        service: name.clone(),
+        cause,
+    })?;
+    Ok((
+        svc,
+        PlanBoard {
+            slots,
+            pid: 0,
+            taken: None,
+        },
+    ))
 }
 
 /// How often [`CoordinatorPorts::wait_woken`] refreshes the state
@@ -167,30 +216,14 @@ impl CoordinatorPorts {
                 cause: cause(e),
             })?;
 
-        let plan_limits = PubSubLimits {
-            publishers: s.plan_max_publishers,
-            subscribers: s.plan_max_subscribers,
-            buffer: s.plan_buffer,
-            history: s.plan_history,
-            borrowed: s.plan_max_borrowed,
-            nodes: s.max_nodes,
-        };
         let mut plan_services = Vec::with_capacity(n);
-        let mut plan_subs = Vec::with_capacity(n);
+        let mut plan_boards = Vec::with_capacity(n);
         let mut wake_services = Vec::with_capacity(n);
         let mut wake_notifiers = Vec::with_capacity(n);
         for i in 0..n {
-            let name = plan_service(i);
-            let svc = create_pubsub::<PlanMsg>(&node, &name, &plan_limits)?;
-            let sub = svc
-                .subscriber_builder()
-                .create()
-                .map_err(|e| CreateError::Port {
-                    service: name.clone(),
-                    cause: cause(e),
-                })?;
+            let (svc, board) = create_board(&node, i, &s)?;
             plan_services.push(svc);
-            plan_subs.push(sub);
+            plan_boards.push(board);
 
             let name = wake_service(i);
             let svc = create_event(&node, &name, &s, s.agent_event_id_max)?;
@@ -210,7 +243,7 @@ impl CoordinatorPorts {
             n,
             sizing: s,
             state_pub,
-            plan_subs,
+            plan_boards,
             wake_notifiers,
             listener,
             hellos: vec![0; n],
@@ -351,15 +384,18 @@ impl CoordinatorPorts {
         }
     }
 
-    /// Moves every plan received since the last call into `out` (appended,
-    /// copies, in agent order, oldest first per agent; at most the buffer of
-    /// 4 per agent is kept, older ones are dropped by iceoryx2). Hellos are
-    /// consumed here (they mark the agent attached) and never appear in
-    /// `out`. Returns how many plans were appended.
+    /// Appends to `out` every agent's current plan that was not handed out
+    /// before (copies, in agent order). A blackboard holds only the newest
+    /// plan: one an agent overwrote before this call is never seen (only
+    /// late plans of past steps can be, which the clock discards anyway).
+    /// A hello, or a new writer pid, marks the agent attached (and counts
+    /// in [`Self::hello_count`]); hellos never appear in `out`. Returns how
+    /// many plans were appended; reading a blackboard cannot fail, the
+    /// `Result` is the transport contract's.
     pub fn drain_plans(&mut self, out: &mut Vec<PlanMsg>) -> Result<usize, ReceiveError> {
         self.woken_list.clear();
         self.woken_flags.iter_mut().for_each(|f| *f = false);
-        let all: Vec<usize> = (0..self.plan_subs.len()).collect();
+        let all: Vec<usize> = (0..self.plan_boards.len()).collect();
         self.drain_from(&all, out)
     }
 
@@ -391,28 +427,25 @@ impl CoordinatorPorts {
         let before = out.len();
         out.append(&mut self.pending);
         for &i in agents {
-            let Some(sub) = self.plan_subs.get(i) else {
+            let Some(board) = self.plan_boards.get_mut(i) else {
                 continue;
             };
-            loop {
-                match sub.receive() {
-                    Ok(Some(sample)) => {
-                        let plan = *sample.payload();
-                        if plan.is_hello() {
-                            self.hellos[i] = self.hellos[i].saturating_add(1);
-                        } else {
-                            out.push(plan);
-                        }
-                    }
-                    Ok(None) => break,
-                    Err(e) => {
-                        return Err(ReceiveError::Receive {
-                            service: plan_service(i),
-                            cause: cause(e),
-                        })
-                    }
-                }
+            let plan = board.slots.current();
+            if plan.pid == 0 {
+                continue; // nothing written yet
             }
+            if plan.pid != board.pid {
+                // A new agent process: its hello (or, if it has planned
+                // already, its first plan) counts as one.
+                board.pid = plan.pid;
+                board.taken = None;
+                self.hellos[i] = self.hellos[i].saturating_add(1);
+            }
+            if plan.is_hello() || board.taken == Some(plan.step) {
+                continue;
+            }
+            board.taken = Some(plan.step);
+            out.push(plan);
         }
         Ok(out.len() - before)
     }
@@ -433,12 +466,12 @@ impl CoordinatorPorts {
         self.hellos.get(agent).copied().unwrap_or(0)
     }
 
-    /// Number of agent processes that currently have a plan publisher
+    /// Number of agent processes that currently hold their plan writer
     /// (alive or dead-but-not-cleaned-up), read from the services.
     pub fn connected_publishers(&self) -> usize {
         self._plan_services
             .iter()
-            .map(|s| s.dynamic_config().number_of_publishers())
+            .map(|s| s.dynamic_config().number_of_writers())
             .sum()
     }
 

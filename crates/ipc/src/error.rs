@@ -107,6 +107,16 @@ pub enum OpenError {
         /// The agent index.
         agent: usize,
     },
+    /// Every plan slot of this agent's blackboard is held by a SIGKILLed
+    /// predecessor (iceoryx2 0.10 never gives a dead writer's entry back,
+    /// so each restart after a SIGKILL takes the next of
+    /// [`crate::PLAN_SLOTS`] slots): the agent cannot rejoin this run.
+    NoPlanSlot {
+        /// The agent index.
+        agent: usize,
+        /// Number of slots, all held.
+        slots: usize,
+    },
     /// Any other failure to open a service.
     Service {
         /// Service name.
@@ -142,6 +152,10 @@ impl fmt::Display for OpenError {
             OpenError::AgentAlreadyAttached { agent } => write!(
                 f,
                 "agent {agent} is already attached by another process (or a dead one not yet cleaned up)"
+            ),
+            OpenError::NoPlanSlot { agent, slots } => write!(
+                f,
+                "agent {agent}: all {slots} plan slots are held by killed predecessors; it cannot rejoin this run"
             ),
             OpenError::Service { service, cause } => {
                 write!(f, "cannot open service \"{service}\": {cause}")

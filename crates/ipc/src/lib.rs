@@ -16,37 +16,42 @@
 //! `flags` say so (no member waits for it). The coordinator drains the plans
 //! of the agents that woke it and of everyone they waited for. One wake-up
 //! per dependency level, agent to agent: the coordinator is off the chain.
-//! Plans travel on the cluster graph only (an agent subscribes to the
+//! Plans travel on the cluster graph only (an agent reads the plans of the
 //! neighbours it chooses), never all-to-all.
 //!
 //! ## Services
 //!
-//! | service | pattern | payload type name | publisher / listener | subscribers / notifiers |
+//! | service | pattern | payload type name | publisher / writer / listener | subscribers / readers / notifiers |
 //! |---|---|---|---|---|
 //! | `swarm/state` | publish-subscribe | `swarm::SwarmStateMsg` | coordinator (max 1) | every agent (max n + 2) |
-//! | `swarm/plan/{i}` | publish-subscribe | `swarm::PlanMsg` | agent `i` (max 1) | coordinator + neighbours of `i` (max n + 2) |
+//! | `swarm/plan/{i}` | blackboard, keys `0u64..8` (slots) | `swarm::PlanMsg` | agent `i` (one writer) | coordinator + neighbours of `i` (max n + 2) |
 //! | `swarm/wake/{i}` | event | — | agent `i` (max 1 listener) | coordinator + neighbours (max n + 2 notifiers) |
 //! | `swarm/wake/coordinator` | event | — | coordinator (max 1 listener) | every agent (max n + 2 notifiers) |
 //!
 //! Every service admits `n + 3` nodes (all processes of the run plus two
 //! observers such as `iox2 service subscribe` or a Python reader; the `+ 2`
-//! everywhere is that observer slack). Publish-subscribe: safe overflow on
-//! (a slow reader loses its oldest samples); `swarm/state` subscriber buffer
-//! 2, history 1; `swarm/plan/{i}` subscriber buffer 4, history 1.
-//! See [`Sizing`].
+//! everywhere is that observer slack). `swarm/state`: safe overflow on (a
+//! slow reader loses its oldest samples), subscriber buffer 2, history 1.
+//! `swarm/plan/{i}`: a blackboard holds agent `i`'s newest plan only, in
+//! the highest slot (key) ever written ([`PLAN_SLOTS`]: a process restarted
+//! after a SIGKILL writes the next slot); every slot starts as
+//! [`PlanMsg::ZERO`] (`pid` 0: not written yet). A plan is
+//! written once however many read it (a publisher delivers to every
+//! subscriber's queue: ~13x the cost at 30 readers, `cargo run --release -p
+//! swarm-ipc --example plan_board_cost`). See [`Sizing`].
 //!
 //! **Event ids.** On `swarm/wake/coordinator`: `j` = agent `j` woke you (it
 //! published a plan; ids `0..n`). On `swarm/wake/{i}`: `0` a member you may
 //! wait for published its plan, `1` the coordinator woke you (new broadcast,
-//! stop, liveness nudge), `2` internal "someone subscribed to your plans,
-//! refresh your connections" (handled inside [`AgentPorts::wait_woken`],
-//! never surfaced). The id ranges are kept this small because iceoryx2 0.10
-//! swaps one atomic counter per possible id on every wait.
+//! stop, liveness nudge). The id ranges are kept this small because
+//! iceoryx2 0.10 swaps one atomic counter per possible id on every wait.
 //!
-//! **Hello.** No separate service: once its ports exist an agent publishes
-//! a [`PlanMsg`] with `step = u64::MAX` ([`HELLO_STEP`]), all other fields
-//! zero except `agent`, on its own `swarm/plan/{i}`, and wakes the
-//! coordinator. [`CoordinatorPorts::wait_for_agents`] waits for all `n`.
+//! **Hello.** No separate service: once its ports exist an agent writes a
+//! [`PlanMsg`] with `step = u64::MAX` ([`HELLO_STEP`]), all other fields
+//! zero except `agent` and `pid`, into its own `swarm/plan/{i}`, and wakes
+//! the coordinator. [`CoordinatorPorts::wait_for_agents`] waits for all `n`.
+//! Every plan carries its writer's `pid`: a new pid (hello or plan) is a
+//! restarted agent process ([`CoordinatorPorts::hello_count`]).
 //!
 //! ## Payload types
 //!
@@ -79,7 +84,8 @@
 //! | `PlanMsg` | `horizon` | `u32` | 12 | 4 | meaningful entries of `modes` / `predicted` |
 //! | `PlanMsg` | `status` | `u8` | 16 | 1 | 0 solved, 1 infeasible fallback |
 //! | `PlanMsg` | `modes` | `[u8; 8]` | 17 | 8 | planned mode sequence, 0 = none |
-//! | `PlanMsg` | `_pad` | `[u8; 7]` | 25 | 7 | zero |
+//! | `PlanMsg` | `_pad` | `[u8; 3]` | 25 | 3 | zero |
+//! | `PlanMsg` | `pid` | `u32` | 28 | 4 | process id of the writer; 0 = not written yet |
 //! | `PlanMsg` | `solve_time_s` | `f64` | 32 | 8 | wall time of the local solve, s |
 //! | `PlanMsg` | `cost` | `f64` | 40 | 8 | optimal local cost |
 //! | `PlanMsg` | `state` | `[f64; 6]` | 48 | 48 | measured state the plan starts from |
@@ -90,22 +96,19 @@
 //!
 //! ## Behaviour worth knowing
 //!
-//! * A subscriber receives every sample its publisher sends after the
-//!   subscriber was created — no call on the publisher side is needed, the
-//!   publisher picks new subscribers up on its next send. History (the
-//!   latest sample sent before the subscriber existed) is handed over only
-//!   when the publisher next sends or refreshes its connections: an agent
-//!   refreshes when [`AgentPorts::subscribe_plans_of`] asks it to (event
-//!   `2`; the subscriber polls for 50 ms meanwhile), the coordinator at most
-//!   every 5 ms while it waits.
+//! * A new reader of a plan blackboard sees the current plan at once. A
+//!   new subscriber of `swarm/state` receives every broadcast sent after it
+//!   was created; the history (the broadcast sent before) is handed over
+//!   only when the publisher next sends or refreshes its connections, which
+//!   the coordinator does at most every 5 ms while it waits.
 //! * Every port uses [`SwarmService`]: iceoryx2's `ipc::Service` with the
 //!   event wake-up done by a futex in the event's shared memory instead of a
 //!   unix datagram socket ([`futex_event`]; an event round trip between two
 //!   processes 22-23 us instead of 31-33 us, CPU per side 10-12 us instead
 //!   of 15-20 us: `cargo run --release -p swarm-ipc --example wake_cost`).
-//!   Publish-subscribe services are unchanged, so the iceoryx2 CLI and
-//!   Python bindings (`ipc::Service`) still read `swarm/state` and list
-//!   every service; an `ipc::Service` notifier on a `swarm/wake/*`
+//!   Publish-subscribe and blackboard services are unchanged, so the
+//!   iceoryx2 CLI and Python bindings (`ipc::Service`) still read
+//!   `swarm/state` and list every service; an `ipc::Service` notifier on a `swarm/wake/*`
 //!   service reaches no one (it cannot connect; tested).
 //! * Waits block in the futex, in slices of at most 100 ms; no busy polling
 //!   (except the agents' bounded spin on serial stretches).
@@ -113,8 +116,8 @@
 //!   longer kill the process; every wait returns [`WaitError::Interrupt`] /
 //!   [`WaitError::TerminationRequest`] instead (sticky), so loops exit and
 //!   `Drop` cleans up.
-//! * A SIGKILLed process leaves its files; its publisher still counts against
-//!   the limit of 1 until cleaned up: [`RunNamespace::cleanup`] (any process
+//! * A SIGKILLed process leaves its files; its plan writer still counts
+//!   against the limit of 1 until cleaned up: [`RunNamespace::cleanup`] (any process
 //!   of the namespace). The namespace's `Config` turns iceoryx2's automatic
 //!   cleanup on every node creation/destruction off (O(n²) at start-up, and
 //!   racy while many nodes are being created); instead
@@ -157,7 +160,9 @@ pub use error::{
 pub use fd::{fd_limit, raise_fd_limit};
 pub use msg::*;
 pub use namespace::{CleanupReport, NamespaceError, RemoveError, RunNamespace};
-pub use services::{plan_service, wake_service, Sizing, STATE_SERVICE, WAKE_COORDINATOR_SERVICE};
+pub use services::{
+    plan_service, wake_service, Sizing, PLAN_SLOTS, STATE_SERVICE, WAKE_COORDINATOR_SERVICE,
+};
 pub use transport::{AgentTransport, CoordinatorTransport};
 
 #[cfg(test)]
@@ -212,6 +217,7 @@ mod layout_tests {
         field!(PlanMsg, status);
         field!(PlanMsg, modes);
         field!(PlanMsg, _pad);
+        field!(PlanMsg, pid);
         field!(PlanMsg, solve_time_s);
         field!(PlanMsg, cost);
         field!(PlanMsg, state);
@@ -316,9 +322,10 @@ mod layout_tests {
         }
         assert_eq!(services::PLAN_EVENT_ID, 0);
         assert_eq!(services::COORDINATOR_EVENT_ID, 1);
-        assert_eq!(services::RESYNC_EVENT_ID, 2);
+        assert_eq!(services::AGENT_EVENT_ID_MAX, 1);
+        assert_eq!(services::PLAN_SLOTS, 8);
         assert_eq!(Sizing::for_agents(10).coordinator_event_id_max, 9);
         assert_eq!(Sizing::for_agents(10).max_nodes, 13);
-        assert_eq!(Sizing::for_agents(10).plan_max_subscribers, 12);
+        assert_eq!(Sizing::for_agents(10).plan_max_readers, 12);
     }
 }

@@ -116,7 +116,8 @@ pub struct SwarmStateMsg {
     pub agents: [AgentStateMsg; MAX_AGENTS],
 }
 
-/// One agent's plan for one step (service `swarm/plan/{i}`).
+/// One agent's plan for one step: the value under key [`crate::PLAN_KEY`]
+/// of the blackboard service `swarm/plan/{i}`.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
 #[type_name("swarm::PlanMsg")]
 #[repr(C)]
@@ -132,7 +133,12 @@ pub struct PlanMsg {
     /// Planned mode sequence (mode indices, `0` = none).
     pub modes: [u8; MAX_HORIZON],
     /// Explicit padding, always zero.
-    pub _pad: [u8; 7],
+    pub _pad: [u8; 3],
+    /// Process id of the agent process that wrote the plan (stamped by
+    /// [`crate::AgentPorts::publish_plan`]); `0` in the blackboard's initial
+    /// value: no agent process has written yet. A new pid for the same
+    /// agent is a restarted process.
+    pub pid: u32,
     /// Wall time of the local solve in seconds.
     pub solve_time_s: f64,
     /// Optimal local cost.
@@ -262,15 +268,17 @@ impl PlanMsg {
         horizon: 0,
         status: PLAN_SOLVED,
         modes: [0; MAX_HORIZON],
-        _pad: [0; 7],
+        _pad: [0; 3],
+        pid: 0,
         solve_time_s: 0.0,
         cost: 0.0,
         state: [0.0; 6],
         predicted: [[0.0; 6]; MAX_HORIZON],
     };
 
-    /// The hello an agent publishes on `swarm/plan/{agent}` once its ports
-    /// exist: all zero except `step = HELLO_STEP` and `agent`.
+    /// The hello an agent writes on `swarm/plan/{agent}` once its ports
+    /// exist: all zero except `step = HELLO_STEP`, `agent` (and `pid`, which
+    /// the ports stamp).
     pub const fn hello(agent: u32) -> PlanMsg {
         let mut p = PlanMsg::ZERO;
         p.step = HELLO_STEP;

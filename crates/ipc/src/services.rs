@@ -5,10 +5,22 @@ pub const STATE_SERVICE: &str = "swarm/state";
 /// The coordinator's wake-up event service (listener: the coordinator).
 pub const WAKE_COORDINATOR_SERVICE: &str = "swarm/wake/coordinator";
 
-/// Agent `i`'s plan service (publish-subscribe, [`crate::PlanMsg`], one publisher: agent `i`).
+/// Agent `i`'s plan service: a blackboard with [`PLAN_SLOTS`] entries,
+/// keys `0..PLAN_SLOTS` (`u64`), values [`crate::PlanMsg`]; one writer:
+/// agent `i`, which writes one slot (see [`PLAN_SLOTS`]).
 pub fn plan_service(i: usize) -> String {
     format!("swarm/plan/{i}")
 }
+
+/// Entries ("slots") of every `swarm/plan/{i}` blackboard. An agent
+/// process writes the first slot it can acquire; iceoryx2 0.10 never gives
+/// a SIGKILLed writer's entry back (dead-node cleanup frees the writer
+/// port, not the entry), so a restarted agent takes the next one. The
+/// current plan is in the highest slot ever written: a slot is only
+/// acquired when every lower one is held, and only one writer exists at a
+/// time. Seven restarts after a SIGKILL per agent and run; the eighth
+/// fails with [`crate::OpenError::NoPlanSlot`].
+pub const PLAN_SLOTS: u64 = 8;
 
 /// Agent `i`'s wake-up event service (listener: agent `i`).
 pub fn wake_service(i: usize) -> String {
@@ -25,17 +37,12 @@ pub const PLAN_EVENT_ID: usize = 0;
 /// On `swarm/wake/{i}`: "the coordinator woke you" (a new state broadcast,
 /// the stop command, or a liveness nudge).
 pub const COORDINATOR_EVENT_ID: usize = 1;
-/// On `swarm/wake/{i}`: "someone has just subscribed to your plans".
-/// Internal to the ports: the woken agent refreshes its publisher's
-/// connections, which delivers its latest plan (the history) to the new
-/// subscriber; never surfaces to callers.
-pub const RESYNC_EVENT_ID: usize = 2;
 /// Largest event id of the agents' `swarm/wake/{i}` services.
 ///
 /// Kept small on purpose: iceoryx2 0.10 keeps one atomic counter per event
 /// id and swaps every one of them on each wait, so the id range is a
 /// per-wake-up cost (514 ids cost ~5 us per wait here).
-pub const AGENT_EVENT_ID_MAX: usize = RESYNC_EVENT_ID;
+pub const AGENT_EVENT_ID_MAX: usize = COORDINATOR_EVENT_ID;
 
 /// Extra ports/nodes every service admits beyond the swarm's own, for
 /// observers such as `iox2 service subscribe` or a Python reader.
@@ -60,16 +67,10 @@ pub struct Sizing {
     pub state_history: usize,
     /// `swarm/state`: 4 borrowed samples (a caller may hold 2 while draining).
     pub state_max_borrowed: usize,
-    /// `swarm/plan/{i}`: 1 publisher (agent `i`; a second one is refused).
-    pub plan_max_publishers: usize,
-    /// `swarm/plan/{i}`: `n + SPARE` subscribers (coordinator + up to `n - 1` agents + observers).
-    pub plan_max_subscribers: usize,
-    /// `swarm/plan/{i}`: subscriber buffer 4 (a realtime coordinator may lag a few steps).
-    pub plan_buffer: usize,
-    /// `swarm/plan/{i}`: history 1 (a new subscriber gets the latest plan).
-    pub plan_history: usize,
-    /// `swarm/plan/{i}`: 2 borrowed samples (drain keeps one while taking the next).
-    pub plan_max_borrowed: usize,
+    /// `swarm/plan/{i}`: `n + SPARE` readers (coordinator + up to `n - 1`
+    /// agents + observers). A blackboard has one writer (agent `i`; a
+    /// second one is refused).
+    pub plan_max_readers: usize,
     /// `swarm/wake/*`: 1 listener (its owner).
     pub wake_max_listeners: usize,
     /// `swarm/wake/*`: `n + SPARE` notifiers (coordinator / agents + spare).
@@ -92,11 +93,7 @@ impl Sizing {
             state_buffer: 2,
             state_history: 1,
             state_max_borrowed: 4,
-            plan_max_publishers: 1,
-            plan_max_subscribers: n + SPARE,
-            plan_buffer: 4,
-            plan_history: 1,
-            plan_max_borrowed: 2,
+            plan_max_readers: n + SPARE,
             wake_max_listeners: 1,
             wake_max_notifiers: n + SPARE,
             max_nodes: n + 1 + SPARE,

@@ -41,3 +41,9 @@ pub fn test_agents(step: u64, n: usize) -> Vec<AgentStateMsg> {
         })
         .collect()
 }
+
+/// `plan` as a reader sees it once the process with id `pid` wrote it
+/// (the ports stamp [`PlanMsg::pid`]).
+pub fn stamped(plan: PlanMsg, pid: u32) -> PlanMsg {
+    PlanMsg { pid, ..plan }
+}

@@ -5,7 +5,12 @@ use std::sync::{Arc, Barrier};
 use std::thread;
 use std::time::{Duration, Instant};
 
-use swarm_ipc::testing::{echo_plan, test_agents};
+use swarm_ipc::testing::{echo_plan, stamped, test_agents};
+
+/// What readers see of a plan this (test) process wrote.
+fn ours(plan: PlanMsg) -> PlanMsg {
+    stamped(plan, std::process::id())
+}
 use swarm_ipc::*;
 
 const T: Duration = Duration::from_secs(10);
@@ -99,7 +104,7 @@ fn round_trip_n3_with_cluster_plan() {
         sent.horizon = 4;
         sent.agents[..n].copy_from_slice(&agents);
         for p in &plans {
-            assert_eq!(*p, echo_plan(&sent, p.agent as usize));
+            assert_eq!(*p, ours(echo_plan(&sent, p.agent as usize)));
         }
     }
     coord
@@ -116,7 +121,7 @@ fn round_trip_n3_with_cluster_plan() {
         sent.agents[..n].copy_from_slice(&test_agents(k as u64, n));
         assert_eq!(
             *p,
-            echo_plan(&sent, 2),
+            ours(echo_plan(&sent, 2)),
             "agent 1 got exactly agent 2's plan"
         );
     }
@@ -158,11 +163,12 @@ fn state_wait_skips_to_newest() {
 }
 
 #[test]
-fn late_subscriber_gets_latest_plan_via_resync() {
-    // Agent 1 subscribes to agent 2 only *after* 2 published its plan: the
-    // plain iceoryx2 history would reach it only at 2's next send; the ports
-    // ask 2 to hand it over at once.
-    let ns = RunNamespace::unique("resync");
+fn late_reader_sees_the_current_plan_at_once() {
+    // Agent 1 subscribes to agent 2 only *after* 2 wrote its plan, while 2
+    // blocks: the blackboard hands the current plan to the new reader with
+    // no action of the writer (a publish-subscribe history would reach it
+    // only at 2's next send).
+    let ns = RunNamespace::unique("late-reader");
     let n = 3;
     let mut coord = CoordinatorPorts::create(&ns, n).unwrap();
     let published = Arc::new(Barrier::new(2));
@@ -187,22 +193,17 @@ fn late_subscriber_gets_latest_plan_via_resync() {
     coord.wake_all().unwrap();
     let s = a1.wait_state(T).unwrap().unwrap();
     published.wait();
+    assert_eq!(
+        a1.latest_plan(2),
+        Err(ReceiveError::NotSubscribed { agent: 2 })
+    );
     let t_sub = Instant::now();
     a1.subscribe_plans_of(2).unwrap();
-    let sub_cost = t_sub.elapsed();
-    let t0 = Instant::now();
-    let plan = loop {
-        if let Some(p) = a1.latest_plan(2).unwrap() {
-            break p;
-        }
-        assert!(t0.elapsed() < T);
-        a1.wait_woken(T).unwrap();
-    };
-    let dt = t0.elapsed();
-    assert_eq!(plan, echo_plan(&s, 2));
-    eprintln!("subscribe_plans_of took {sub_cost:?}; the latest plan arrived {dt:?} later");
-    // Without the resync it would wait for agent 2's next 100 ms wait slice.
-    assert!(dt < Duration::from_millis(60), "resync took {dt:?}");
+    eprintln!("subscribe_plans_of took {:?}", t_sub.elapsed());
+    assert_eq!(a1.latest_plan(2).unwrap(), Some(ours(echo_plan(&s, 2))));
+    // Agent 0 never planned: its board holds only its hello.
+    a1.subscribe_plans_of(0).unwrap();
+    assert_eq!(a1.latest_plan(0).unwrap(), None);
     drop(s);
     coord
         .publish_state(1, 2, Command::Stop, &test_agents(1, n))
@@ -252,7 +253,10 @@ fn n150_sizing_one_full_step_and_wide_fan_in() {
     }
     assert_eq!(plans.len(), n);
     for p in &plans {
-        assert_eq!(*p, echo_plan(&states[p.agent as usize], p.agent as usize));
+        assert_eq!(
+            *p,
+            ours(echo_plan(&states[p.agent as usize], p.agent as usize))
+        );
     }
     for a in agents.iter_mut().skip(1) {
         assert_eq!(a.latest_plan(0).unwrap().unwrap(), plans[0]);
@@ -299,7 +303,7 @@ fn n2_minimal_run() {
                 }
             }
         };
-        assert_eq!(p1, echo_plan(&s1, 1));
+        assert_eq!(p1, ours(echo_plan(&s1, 1)));
         a0.publish_plan(&echo_plan(&s0, 0)).unwrap();
         a0.wake_coordinator().unwrap();
         let mut plans = Vec::new();
@@ -379,7 +383,7 @@ fn namespaces_side_by_side_do_not_meet() {
 
 #[test]
 fn raw_iceoryx2_history_needs_publisher_activity() {
-    // Characterises iceoryx2 0.10 (the reason for the resync event): a
+    // Characterises iceoryx2 0.10 (why the coordinator refreshes its state publisher while it waits): a
     // subscriber created after a send receives the history sample only once
     // the publisher sends again or refreshes its connections; samples sent
     // after the subscriber exists need no extra call.
@@ -446,7 +450,7 @@ fn tmpfs_base_round_trip() {
     coord.wait_woken(T).unwrap();
     let mut plans = Vec::new();
     coord.drain_plans(&mut plans).unwrap();
-    assert_eq!(plans, vec![echo_plan(&s, 1)]);
+    assert_eq!(plans, vec![ours(echo_plan(&s, 1))]);
     assert!(ns.root_path().exists());
     // the same run id under the default base is a different namespace
     assert!(matches!(

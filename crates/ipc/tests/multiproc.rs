@@ -3,7 +3,7 @@
 use std::process::{Child, Command as Proc, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
 
-use swarm_ipc::testing::{echo_plan, test_agents};
+use swarm_ipc::testing::{echo_plan, stamped, test_agents};
 use swarm_ipc::*;
 
 const T: Duration = Duration::from_secs(10);
@@ -93,9 +93,11 @@ fn step(coord: &mut CoordinatorPorts, k: u64, n: usize, expect: &[usize]) -> Vec
     got.sort();
     assert_eq!(got, expect, "step {k}: one reply per agent");
     for p in &plans {
+        assert_ne!(p.pid, 0, "step {k}: a plan carries its writer's pid");
+        assert_ne!(p.pid, std::process::id(), "step {k}: written by the agent");
         assert_eq!(
             *p,
-            echo_plan(&want, p.agent as usize),
+            stamped(echo_plan(&want, p.agent as usize), p.pid),
             "step {k}: reply of {}",
             p.agent
         );
@@ -174,7 +176,7 @@ fn sigkilled_agent_is_cleaned_up_and_restarted() {
         "a plan sent before the SIGKILL is still received"
     );
 
-    // The dead publisher still occupies the single publisher slot.
+    // The dead writer still occupies the single writer slot.
     assert_eq!(coord.connected_publishers(), 2);
     // Waking a dead agent does not fail the others.
     coord
@@ -263,4 +265,43 @@ fn sigterm_and_sigint_end_waits_cleanly() {
     assert_eq!(report.dead, 0, "Drop ran in the children: {report:?}");
     drop(coord);
     ns.remove_files().unwrap();
+}
+
+#[test]
+fn an_agent_killed_more_often_than_it_has_plan_slots_cannot_rejoin() {
+    // iceoryx2 0.10 never gives a SIGKILLed writer's blackboard entry back:
+    // each restart writes the next plan slot, and the coordinator follows
+    // it up (a new pid each time). With every slot held the next process
+    // is refused with an error that says why.
+    let ns = RunNamespace::unique("mp-slots");
+    let n = 1;
+    let mut coord = CoordinatorPorts::create(&ns, n).unwrap();
+    let mut kids = Children(Vec::new());
+    for life in 0..PLAN_SLOTS as usize {
+        kids.add(&ns, n, 0);
+        let t0 = Instant::now();
+        while coord.hello_count(0) < life as u32 + 1 {
+            assert!(t0.elapsed() < T, "life {life}: no hello");
+            coord.wait_woken(Duration::from_millis(50)).unwrap();
+            coord.drain_plans(&mut Vec::new()).unwrap();
+        }
+        unsafe { libc::kill(kids.pid(life), libc::SIGKILL) };
+        assert!(!kids.wait(life, T).success());
+    }
+    assert_eq!(coord.hello_count(0) as u64, PLAN_SLOTS);
+    let out = Proc::new(env!("CARGO_BIN_EXE_ipc-echo"))
+        .args(["--run-id", ns.run_id(), "--agent", "0", "--agents", "1"])
+        .stdin(Stdio::null())
+        .output()
+        .expect("run ipc-echo");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "a ninth life was accepted: {err}");
+    assert!(
+        err.contains("all 8 plan slots are held by killed predecessors"),
+        "{err}"
+    );
+    drop(coord);
+    ns.cleanup();
+    ns.remove_files().unwrap();
+    assert!(ns.leftover_files().is_empty(), "{:?}", ns.leftover_files());
 }

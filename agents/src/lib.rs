@@ -405,8 +405,9 @@ fn step(
         }
     }
     times.prepare += t_prepare.elapsed();
-    // The members' predicted positions, for the members waited for only.
-    let mut plans: Vec<(usize, Vec<[f64; 3]>)> = Vec::with_capacity(deps.len());
+    // The plans of the members waited for (copies of the messages: their
+    // predicted positions are extracted once, when the problem is built).
+    let mut plans: Vec<PlanMsg> = Vec::with_capacity(deps.len());
     let mut missing: Vec<usize> = deps.clone();
     let started = Instant::now();
     let spin = d.spins.get(me).copied().unwrap_or(false);
@@ -429,7 +430,7 @@ fn step(
                         &ctl.model,
                     ) {
                         Ok(_) => {
-                            plans.push((j, plan_positions(&p)));
+                            plans.push(p);
                             false
                         }
                         Err(why) => {
@@ -496,7 +497,10 @@ fn step(
     }
     let t_build = Instant::now();
     let pb = ctl.build_problem(&view, me, &|j| {
-        plans.iter().find(|(m, _)| *m == j).map(|(_, p)| p.clone())
+        plans
+            .iter()
+            .find(|p| p.agent as usize == j)
+            .map(plan_positions)
     });
     let t0 = Instant::now();
     times.build += t0 - t_build;

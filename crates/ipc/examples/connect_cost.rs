@@ -1,5 +1,5 @@
-//! What one new neighbour connection costs an agent: a plan subscription
-//! (`AgentPorts::subscribe_plans_of`, which also creates the wake notifier)
+//! What one new neighbour connection costs an agent: a plan reader
+//! (`AgentPorts::subscribe_plans_of`) and a wake notifier (`connect_wake`)
 //! in a run of `n` agents whose ports all exist, on the tmpfs base every
 //! `swarm run` uses. A measurement, not a test:
 //!
@@ -35,21 +35,26 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             .map(|i| AgentPorts::open(&ns, i, n))
             .collect::<Result<_, _>>()?;
         let t = Instant::now();
+        // What an agent does for a new neighbour: a reader of its plans
+        // and a notifier of its wake service.
         for j in 1..n {
             me.subscribe_plans_of(j)?;
+            me.connect_wake(j)?;
         }
         let first = t.elapsed() / (n as u32 - 1);
         for j in 1..n {
             me.unsubscribe(j);
+            me.disconnect_wake(j);
         }
         let t = Instant::now();
         for j in 1..n {
             me.subscribe_plans_of(j)?;
+            me.connect_wake(j)?;
         }
         let again = t.elapsed() / (n as u32 - 1);
         println!(
             "n = {n}, dead-node scan on open: {}: first connection {first:?} \
-             (plan subscription + wake notifier), re-subscription {again:?}",
+             (plan reader + wake notifier), re-connection {again:?}",
             if scan { "on" } else { "off" }
         );
         Ok(())

@@ -277,8 +277,8 @@ impl AgentPorts {
             if remaining.is_zero() {
                 return Ok(None);
             }
-            // A wait may end early (a wake-up for a plan, or the short poll
-            // after a new subscription): loop until our own deadline.
+            // A wait may end early (a wake-up for a plan): loop until our
+            // own deadline.
             self.wait_woken(remaining)?;
         }
     }

@@ -37,8 +37,8 @@
 //! after a SIGKILL writes the next slot); every slot starts as
 //! [`PlanMsg::ZERO`] (`pid` 0: not written yet). A plan is
 //! written once however many read it (a publisher delivers to every
-//! subscriber's queue: ~13x the cost at 30 readers, `cargo run --release -p
-//! swarm-ipc --example plan_board_cost`). See [`Sizing`].
+//! subscriber's queue: 9-13x the cost at 30 readers, `cargo run --release
+//! -p swarm-ipc --example plan_board_cost`). See [`Sizing`].
 //!
 //! **Event ids.** On `swarm/wake/coordinator`: `j` = agent `j` woke you (it
 //! published a plan; ids `0..n`). On `swarm/wake/{i}`: `0` a member you may

@@ -273,7 +273,20 @@ mod tests {
                 .map(|_| [side * next(), side * next(), side * next(), 0.0, 0.0, 0.0])
                 .collect();
             let failed: Vec<bool> = (0..n).map(|_| next() < 0.1).collect();
-            schedule(&states, &failed, &cfg);
+            let s = schedule(&states, &failed, &cfg);
+            // The wake sets are exactly the transitive reduction, by brute
+            // force: i is woken by j when j is a member it waits for that no
+            // other such member descends from (or i has failed).
+            for j in 0..n {
+                let want: Vec<usize> = (0..n)
+                    .filter(|&i| {
+                        s.deps[i].contains(&j)
+                            && (failed[i]
+                                || !s.deps[i].iter().any(|&m| m != j && is_ancestor(&s, j, m)))
+                    })
+                    .collect();
+                assert_eq!(s.wakes[j], want, "trial {trial}, wakes of {j}");
+            }
         }
     }
 }

@@ -20,7 +20,7 @@
 use clap::Parser;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
-use swarm_config::Config;
+use swarm_config::{Config, LowerIndex};
 use swarm_control::{
     Controller, Plan, PlanRecord, ProblemDump, Ranker, SolveStatus, StepView, DUMP_FORMAT,
 };
@@ -193,15 +193,16 @@ pub struct Decoded {
 /// mode indices become "no previous plan"; `me`'s wake set and flags are
 /// taken from its entry.
 ///
-/// Previous plans are decoded for `me`'s cluster only (the agents within
-/// `r_cl`, eq. 12: the only ones whose previous plan the local problem can
-/// use); everyone else's is left empty. At n = 150 decoding all of them was
-/// ~4% of the machine.
+/// Previous plans are decoded only with `previous_within = Some(r_cl)`, and
+/// then for `me`'s cluster only (the agents within `r_cl`, eq. 12); every
+/// other entry is left empty. The local problem uses a previous plan only
+/// under `lower_index = shifted-plan`, and only a member's (at n = 150
+/// decoding all of them was ~4% of the machine).
 pub fn decode_state_into(
     msg: &SwarmStateMsg,
     horizon: usize,
     me: usize,
-    r_cl: f64,
+    previous_within: Option<f64>,
     d: &mut Decoded,
 ) {
     let n = (msg.n_agents as usize).min(msg.agents.len());
@@ -223,9 +224,12 @@ pub fn decode_state_into(
         .enumerate()
     {
         prev.clear();
-        let member = centre.is_some_and(|c| {
-            j != me && swarm_model::distance(&c, &swarm_model::position(&d.states[j])) <= r_cl
-        });
+        let member = match (centre, previous_within) {
+            (Some(c), Some(r_cl)) => {
+                j != me && swarm_model::distance(&c, &swarm_model::position(&d.states[j])) <= r_cl
+            }
+            _ => false,
+        };
         if !member {
             continue;
         }
@@ -321,6 +325,7 @@ pub fn run(args: &AgentArgs) -> Result<(), AgentError> {
     let mut times = StepTimes::default();
     let mut view = Decoded::default();
     let mut ranker = Ranker::default();
+    let previous_within = (ctl.lower_index == LowerIndex::ShiftedPlan).then_some(ctl.r_cl);
     loop {
         let next = match newer.take() {
             Some(s) => Ok(Some(s)),
@@ -352,7 +357,7 @@ pub fn run(args: &AgentArgs) -> Result<(), AgentError> {
             tracing::warn!(step = sample.step, "state broadcast rejected: {why}");
             continue;
         }
-        decode_state_into(&sample, ctl.horizon, me, ctl.r_cl, &mut view);
+        decode_state_into(&sample, ctl.horizon, me, previous_within, &mut view);
         drop(sample);
         if view.states.len() != n {
             tracing::warn!(
@@ -660,10 +665,10 @@ mod tests {
     }
 
     #[test]
-    fn previous_plans_are_decoded_for_the_cluster_only() {
+    fn previous_plans_are_decoded_for_the_cluster_only_and_only_when_used() {
         let msg = broadcast(&[0.0, 0.5, 1.0, 5.0], 3);
         let mut d = Decoded::default();
-        decode_state_into(&msg, 3, 0, 1.0, &mut d);
+        decode_state_into(&msg, 3, 0, Some(1.0), &mut d);
         assert_eq!(d.states.len(), 4);
         assert_eq!(d.states[3][0], 5.0);
         let plan: Vec<Mode> = (1..=3).filter_map(Mode::new).collect();
@@ -676,7 +681,11 @@ mod tests {
         assert!(d.previous[3].is_empty());
         // Reused buffers: a later broadcast from agent 3's side clears what
         // is no longer a member's.
-        decode_state_into(&msg, 3, 3, 1.0, &mut d);
+        decode_state_into(&msg, 3, 3, Some(1.0), &mut d);
         assert!(d.previous[1].is_empty() && d.previous[2].is_empty());
+        // Without a radius (lower_index = hold) none is decoded.
+        decode_state_into(&msg, 3, 0, None, &mut d);
+        assert!(d.previous.iter().all(Vec::is_empty));
+        assert_eq!(d.states.len(), 4);
     }
 }

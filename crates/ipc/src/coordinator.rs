@@ -28,7 +28,6 @@ pub struct CoordinatorPorts {
     plan_boards: Vec<PlanBoard>,
     wake_notifiers: Vec<IpcNotifier>,
     listener: IpcListener,
-    hellos: Vec<u32>,
     pending: Vec<PlanMsg>,
     woken_flags: Vec<bool>,
     woken_list: Vec<usize>,
@@ -55,6 +54,8 @@ struct PlanBoard {
     slots: PlanSlots,
     /// The pid of the last writer seen (0: none yet).
     pid: u32,
+    /// Writer processes seen so far (hellos: a restart adds one).
+    hellos: u32,
     /// The step of the last plan handed out (each plan is handed out once).
     taken: Option<u64>,
 }
@@ -94,6 +95,7 @@ fn create_board(
         PlanBoard {
             slots,
             pid: 0,
+            hellos: 0,
             taken: None,
         },
     ))
@@ -246,7 +248,6 @@ impl CoordinatorPorts {
             plan_boards,
             wake_notifiers,
             listener,
-            hellos: vec![0; n],
             pending: Vec::new(),
             woken_flags: vec![false; n],
             woken_list: Vec::new(),
@@ -439,7 +440,7 @@ impl CoordinatorPorts {
                 // already, its first plan) counts as one.
                 board.pid = plan.pid;
                 board.taken = None;
-                self.hellos[i] = self.hellos[i].saturating_add(1);
+                board.hellos = board.hellos.saturating_add(1);
             }
             if plan.is_hello() || board.taken == Some(plan.step) {
                 continue;
@@ -453,7 +454,7 @@ impl CoordinatorPorts {
     /// Number of agents whose hello has been seen (by [`Self::drain_plans`]
     /// or [`Self::wait_for_agents`]).
     pub fn attached_agents(&self) -> usize {
-        self.hellos.iter().filter(|h| **h > 0).count()
+        self.plan_boards.iter().filter(|b| b.hellos > 0).count()
     }
 
     /// Whether agent `i`'s hello has been seen.
@@ -463,7 +464,7 @@ impl CoordinatorPorts {
 
     /// How many hellos agent `i` sent (a restarted agent says hello again).
     pub fn hello_count(&self, agent: usize) -> u32 {
-        self.hellos.get(agent).copied().unwrap_or(0)
+        self.plan_boards.get(agent).map_or(0, |b| b.hellos)
     }
 
     /// Number of agent processes that currently hold their plan writer
@@ -490,7 +491,7 @@ impl CoordinatorPorts {
             let now = Instant::now();
             if now >= deadline {
                 let missing = (0..self.n)
-                    .filter(|i| self.hellos[*i] == 0)
+                    .filter(|&i| self.hello_count(i) == 0)
                     .take(8)
                     .collect();
                 return Err(HelloError::Timeout {

@@ -252,6 +252,25 @@ pub fn decode_state_into(
     d.wake_coordinator = own.is_none_or(|a| a.wakes_coordinator());
 }
 
+/// An agent's per-step buffers, kept between steps (at n = 150 an agent-step
+/// allocated ~70 blocks, among them a 7 KB vector of plan copies that sent
+/// glibc into `malloc_consolidate` every step: ~9% of the agents' time).
+#[derive(Debug, Default)]
+pub struct Scratch {
+    /// The members waited for.
+    deps: Vec<usize>,
+    /// Of `deps`, those whose plan has not arrived.
+    missing: Vec<usize>,
+    /// Copies of the arrived plans.
+    plans: Vec<PlanMsg>,
+    /// Members woken before the solve.
+    early: Vec<usize>,
+    /// The local problem, rebuilt in place.
+    problem: Option<swarm_control::LocalProblem>,
+    /// The solve-order ranks of the swarm.
+    ranker: Ranker,
+}
+
 /// Encode a plan for the wire.
 pub fn encode_plan(
     step: u64,
@@ -278,11 +297,15 @@ pub fn encode_plan(
 
 /// Predicted positions of a received plan.
 pub fn plan_positions(m: &PlanMsg) -> Vec<[f64; 3]> {
+    let mut out = Vec::new();
+    plan_positions_into(m, &mut out);
+    out
+}
+
+/// [`plan_positions`] appended to `out`.
+pub fn plan_positions_into(m: &PlanMsg, out: &mut Vec<[f64; 3]>) {
     let h = (m.horizon as usize).min(MAX_HORIZON);
-    m.predicted[..h]
-        .iter()
-        .map(|x| [x[0], x[1], x[2]])
-        .collect()
+    out.extend(m.predicted[..h].iter().map(|x| [x[0], x[1], x[2]]));
 }
 
 /// How long an agent on a serial stretch of the dependency graph busy-polls
@@ -324,7 +347,7 @@ pub fn run(args: &AgentArgs) -> Result<(), AgentError> {
     let mut newer: Option<swarm_ipc::StateSample> = None;
     let mut times = StepTimes::default();
     let mut view = Decoded::default();
-    let mut ranker = Ranker::default();
+    let mut scratch = Scratch::default();
     let previous_within = (ctl.lower_index == LowerIndex::ShiftedPlan).then_some(ctl.r_cl);
     loop {
         let next = match newer.take() {
@@ -377,7 +400,7 @@ pub fn run(args: &AgentArgs) -> Result<(), AgentError> {
             &view,
             &coordinator_alive,
             &mut times,
-            &mut ranker,
+            &mut scratch,
         )?;
     }
 }
@@ -389,8 +412,16 @@ fn step(
     d: &Decoded,
     coordinator_alive: &dyn Fn() -> bool,
     times: &mut StepTimes,
-    ranker: &mut Ranker,
+    scratch: &mut Scratch,
 ) -> Result<Option<swarm_ipc::StateSample>, AgentError> {
+    let Scratch {
+        deps,
+        missing,
+        plans,
+        early,
+        problem,
+        ranker,
+    } = scratch;
     let me = args.agent;
     let t_prepare = Instant::now();
     let ranks = ranker.ranks(&d.states, ctl.order);
@@ -401,10 +432,10 @@ fn step(
         failed: &d.failed,
         previous: &d.previous,
     };
-    let deps = ctl.dependencies(&view, me);
+    ctl.dependencies_into(&view, me, deps);
     // The members waited for must be subscribed now (normally they are:
     // `keep_subscriptions` connected them steps ago, off the critical path).
-    for &j in &deps {
+    for &j in deps.iter() {
         if !ports.is_subscribed(j) {
             connect(ports, me, j, times)?;
         }
@@ -412,8 +443,9 @@ fn step(
     times.prepare += t_prepare.elapsed();
     // The plans of the members waited for (copies of the messages: their
     // predicted positions are extracted once, when the problem is built).
-    let mut plans: Vec<PlanMsg> = Vec::with_capacity(deps.len());
-    let mut missing: Vec<usize> = deps.clone();
+    plans.clear();
+    missing.clear();
+    missing.extend_from_slice(deps);
     let started = Instant::now();
     let spin = d.spins.get(me).copied().unwrap_or(false);
     while !missing.is_empty() {
@@ -489,27 +521,41 @@ fn step(
     times.wait += started.elapsed();
     // Members on a serial stretch are woken now, before the solve, so they
     // are up and polling when the plan lands (they are woken again after it).
-    let early: Vec<usize> = d
-        .wake
-        .iter()
-        .copied()
-        .filter(|&j| d.spins.get(j).copied().unwrap_or(false))
-        .collect();
+    early.clear();
+    early.extend(
+        d.wake
+            .iter()
+            .copied()
+            .filter(|&j| d.spins.get(j).copied().unwrap_or(false)),
+    );
     if !early.is_empty() {
         ports
-            .wake_agents(&early)
+            .wake_agents(early)
             .map_err(|e| AgentError::Failed(format!("agent {me}: {e}")))?;
     }
     let t_build = Instant::now();
-    let pb = ctl.build_problem(&view, me, &|j| {
-        plans
-            .iter()
-            .find(|p| p.agent as usize == j)
-            .map(plan_positions)
-    });
+    let plans: &[PlanMsg] = plans;
+    let plan_of =
+        |j: usize, out: &mut Vec<[f64; 3]>| match plans.iter().find(|p| p.agent as usize == j) {
+            Some(p) => {
+                plan_positions_into(p, out);
+                true
+            }
+            None => false,
+        };
+    let pb = match problem {
+        Some(pb) => {
+            ctl.build_problem_into(&view, me, &plan_of, pb);
+            pb
+        }
+        None => problem.insert(ctl.build_problem(&view, me, &|j| {
+            let mut out = Vec::new();
+            plan_of(j, &mut out).then_some(out)
+        })),
+    };
     let t0 = Instant::now();
     times.build += t0 - t_build;
-    let plan = ctl.solve(&pb);
+    let plan = ctl.solve(pb);
     let solve_time = t0.elapsed();
     times.solve += solve_time;
     let dt = solve_time.as_secs_f64();

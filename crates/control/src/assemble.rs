@@ -92,13 +92,25 @@ impl Controller {
     /// The members of `C_i` whose plan for this step agent i must wait for:
     /// those that solve earlier and have not failed. dCLF exchanges no plans.
     pub fn dependencies(&self, view: &StepView, i: usize) -> Vec<usize> {
+        let mut out = Vec::new();
+        self.dependencies_into(view, i, &mut out);
+        out
+    }
+
+    /// [`Self::dependencies`] into `out` (cleared first), reusing its
+    /// allocation: an agent process asks every step.
+    pub fn dependencies_into(&self, view: &StepView, i: usize, out: &mut Vec<usize>) {
+        out.clear();
         if self.strategy == Strategy::Dclf {
-            return Vec::new();
+            return;
         }
-        self.cluster(view.states, i)
-            .into_iter()
-            .filter(|&j| view.ranks[j] > view.ranks[i] && !view.failed[j])
-            .collect()
+        let pi = position(&view.states[i]);
+        out.extend((0..view.states.len()).filter(|&j| {
+            j != i
+                && view.ranks[j] > view.ranks[i]
+                && !view.failed[j]
+                && crate::cluster::is_member(&pi, &view.states[j], self.r_cl)
+        }));
     }
 
     /// Build agent i's problem. `plan_of(j)` gives the predicted positions of
@@ -109,35 +121,87 @@ impl Controller {
         i: usize,
         plan_of: &dyn Fn(usize) -> Option<Vec<[f64; 3]>>,
     ) -> LocalProblem {
+        let mut pb = LocalProblem {
+            agent: i,
+            step: view.step,
+            state: view.states[i],
+            horizon: self.horizon,
+            policy: self.policy,
+            model: self.model,
+            dbar: self.dbar,
+            dlow: self.dlow,
+            neighbours: Vec::new(),
+            far: FarFieldSummary::empty(position(&view.states[i])),
+        };
+        self.build_problem_into(
+            view,
+            i,
+            &|j, out| match plan_of(j) {
+                Some(p) => {
+                    out.extend_from_slice(&p);
+                    true
+                }
+                None => false,
+            },
+            &mut pb,
+        );
+        pb
+    }
+
+    /// [`Self::build_problem`] into `pb`, reusing its neighbour tracks'
+    /// allocations (an agent process builds one problem per step; fresh
+    /// vectors for ~30 members made the allocator a visible share of its
+    /// time at n = 150). `plan_of(j, out)` appends the predicted positions
+    /// of member j's plan for this step to the empty `out` and says whether
+    /// it had one. The result equals [`Self::build_problem`]'s.
+    pub fn build_problem_into(
+        &self,
+        view: &StepView,
+        i: usize,
+        plan_of: &dyn Fn(usize, &mut Vec<[f64; 3]>) -> bool,
+        pb: &mut LocalProblem,
+    ) {
         let n = self.horizon;
-        let members = self.cluster(view.states, i);
-        let held = |j: usize| vec![position(&view.states[j]); n];
-        let mut neighbours = Vec::with_capacity(members.len());
-        for &j in &members {
-            let positions = if self.strategy == Strategy::Dclf || view.failed[j] {
-                held(j)
+        let centre = position(&view.states[i]);
+        // The members (eq. 12), ascending, each in a reused track.
+        let mut count = 0;
+        for (j, xj) in view.states.iter().enumerate() {
+            if j == i || !crate::cluster::is_member(&centre, xj, self.r_cl) {
+                continue;
+            }
+            if count == pb.neighbours.len() {
+                pb.neighbours.push(NeighbourTrack {
+                    agent: j,
+                    positions: Vec::with_capacity(n),
+                });
+            }
+            let track = &mut pb.neighbours[count];
+            count += 1;
+            track.agent = j;
+            let out = &mut track.positions;
+            out.clear();
+            let filled = if self.strategy == Strategy::Dclf || view.failed[j] {
+                false
             } else if view.ranks[j] > view.ranks[i] {
-                plan_of(j)
-                    .filter(|p| p.len() == n)
-                    .unwrap_or_else(|| held(j))
+                plan_of(j, out) && out.len() == n
             } else {
                 match self.lower_index {
-                    LowerIndex::Hold => held(j),
-                    LowerIndex::ShiftedPlan => self.shifted(view, j).unwrap_or_else(|| held(j)),
+                    LowerIndex::Hold => false,
+                    LowerIndex::ShiftedPlan => self.shifted_into(view, j, out),
                 }
             };
-            neighbours.push(NeighbourTrack {
-                agent: j,
-                positions,
-            });
+            if !filled {
+                out.clear();
+                out.resize(n, position(xj));
+            }
         }
-        let centre = position(&view.states[i]);
-        let far = match self.far_field {
+        pb.neighbours.truncate(count);
+        pb.far = match self.far_field {
             FarField::None => FarFieldSummary::empty(centre),
             FarField::Held => {
                 // Everyone but i and the members (ascending), in index order,
                 // without an n-sized buffer per agent and step.
-                let mut next_member = members.iter().copied().peekable();
+                let mut next_member = pb.neighbours.iter().map(|t| t.agent).peekable();
                 let far = view.states.iter().enumerate().filter_map(|(j, x)| {
                     while next_member.next_if(|&m| m < j).is_some() {}
                     let member = next_member.next_if_eq(&j).is_some();
@@ -146,34 +210,31 @@ impl Controller {
                 FarFieldSummary::from_point_values(centre, far, self.dbar, self.far_weight)
             }
         };
-        LocalProblem {
-            agent: i,
-            step: view.step,
-            state: view.states[i],
-            horizon: n,
-            policy: self.policy,
-            model: self.model,
-            dbar: self.dbar,
-            dlow: self.dlow,
-            neighbours,
-            far,
-        }
+        pb.agent = i;
+        pb.step = view.step;
+        pb.state = view.states[i];
+        pb.horizon = n;
+        pb.policy = self.policy;
+        pb.model = self.model;
+        pb.dbar = self.dbar;
+        pb.dlow = self.dlow;
     }
 
-    /// j's previous plan shifted by one step, then hold, rolled out from x_j(k).
-    fn shifted(&self, view: &StepView, j: usize) -> Option<Vec<[f64; 3]>> {
+    /// j's previous plan shifted by one step, then hold, rolled out from
+    /// x_j(k), appended to the empty `out`; `false` (nothing appended) when
+    /// j has no previous plan of the full horizon.
+    fn shifted_into(&self, view: &StepView, j: usize, out: &mut Vec<[f64; 3]>) -> bool {
         let prev = &view.previous[j];
         if prev.len() != self.horizon {
-            return None;
+            return false;
         }
         let mut x = view.states[j];
-        let mut out = Vec::with_capacity(self.horizon);
         for t in 0..self.horizon {
             let m = prev.get(t + 1).copied().unwrap_or(Mode::HOLD);
             x = step(&x, m, &self.model);
             out.push(position(&x));
         }
-        Some(out)
+        true
     }
 
     /// Solve a problem with the configured solver.
@@ -194,5 +255,98 @@ pub fn model_params(cfg: &Config) -> ModelParams {
         phi_max: cfg.phi_max,
         theta_max: cfg.theta_max,
         psi_max: cfg.psi_max,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use swarm_config::{Config, FarField, LowerIndex, Strategy};
+
+    /// Random swarms, random failures and random member plans (some of the
+    /// wrong length): a problem rebuilt in place over the previous agent's
+    /// equals a freshly built one, and so do the dependency sets.
+    #[test]
+    fn problems_rebuilt_in_place_equal_fresh_ones() {
+        let mut seed = 0x2545f4914f6cdd1du64;
+        let mut next = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let variants = [
+            (Strategy::Dsmpc, LowerIndex::Hold, FarField::Held),
+            (Strategy::Dsmpc, LowerIndex::ShiftedPlan, FarField::None),
+            (Strategy::Dclf, LowerIndex::Hold, FarField::Held),
+        ];
+        for (strategy, lower_index, far_field) in variants {
+            let cfg = Config {
+                strategy,
+                lower_index,
+                far_field,
+                horizon: if strategy == Strategy::Dclf { 1 } else { 3 },
+                ..Config::default()
+            };
+            let ctl = Controller::new(&cfg);
+            let h = ctl.horizon;
+            let mut reused: Option<LocalProblem> = None;
+            let mut deps = vec![99usize; 7];
+            for trial in 0..60 {
+                let n = 2 + trial % 30;
+                let side = 0.5 + 2.5 * next();
+                let states: Vec<State> = (0..n)
+                    .map(|_| [side * next(), side * next(), side * next(), 0.0, 0.0, 0.0])
+                    .collect();
+                let failed: Vec<bool> = (0..n).map(|_| next() < 0.1).collect();
+                let previous: Vec<Vec<Mode>> = (0..n)
+                    .map(|_| {
+                        let len = if next() < 0.7 { h } else { 1 };
+                        (0..len)
+                            .filter_map(|_| Mode::new(1 + (next() * 12.0) as u8))
+                            .collect()
+                    })
+                    .collect();
+                // Member j's plan: none, the wrong length, or a full one.
+                let plans: Vec<Option<Vec<[f64; 3]>>> = (0..n)
+                    .map(|j| {
+                        let r = next();
+                        let len = if r < 0.2 { h + 1 } else { h };
+                        (r > 0.1).then(|| (0..len).map(|t| [j as f64, t as f64, r]).collect())
+                    })
+                    .collect();
+                let ranks = ctl.ranks(&states);
+                let view = StepView {
+                    step: trial as u64,
+                    states: &states,
+                    ranks: &ranks,
+                    failed: &failed,
+                    previous: &previous,
+                };
+                for i in 0..n {
+                    let fresh = ctl.build_problem(&view, i, &|j| plans[j].clone());
+                    let plan_of = |j: usize, out: &mut Vec<[f64; 3]>| match &plans[j] {
+                        Some(p) => {
+                            out.extend_from_slice(p);
+                            true
+                        }
+                        None => false,
+                    };
+                    let pb = reused.get_or_insert_with(|| fresh.clone());
+                    ctl.build_problem_into(&view, i, &plan_of, pb);
+                    assert_eq!(*pb, fresh, "{strategy:?} trial {trial} agent {i}");
+                    ctl.dependencies_into(&view, i, &mut deps);
+                    let want: Vec<usize> = if strategy == Strategy::Dclf {
+                        Vec::new()
+                    } else {
+                        ctl.cluster(&states, i)
+                            .into_iter()
+                            .filter(|&j| ranks[j] > ranks[i] && !failed[j])
+                            .collect()
+                    };
+                    assert_eq!(deps, want, "{strategy:?} trial {trial} agent {i}");
+                }
+            }
+        }
     }
 }

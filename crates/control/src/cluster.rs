@@ -18,10 +18,16 @@ pub fn cluster(states: &[State], i: usize, r_cl: f64) -> Vec<usize> {
     // it in glibc's per-thread cache (<= 1032 bytes); `states.len()` at
     // n = 150 did not, and cost more than the reallocations (perf).
     let mut members = Vec::with_capacity(states.len().min(64));
-    members.extend(
-        (0..states.len()).filter(|&j| j != i && distance(&pi, &position(&states[j])) <= r_cl),
-    );
+    members.extend((0..states.len()).filter(|&j| j != i && is_member(&pi, &states[j], r_cl)));
     members
+}
+
+/// Whether the agent in state `xj` is within `r_cl` of the position `pi`
+/// (eq. 12, boundary included): the one membership test every cluster,
+/// dependency set and local problem uses.
+#[inline]
+pub fn is_member(pi: &[f64; 3], xj: &State, r_cl: f64) -> bool {
+    distance(pi, &position(xj)) <= r_cl
 }
 
 /// Barycentre of the positions (summed in index order).

@@ -195,6 +195,19 @@ fn signal_stops_every_process_and_a_new_run_works(sig: libc::c_int, tag: &str) {
         7,
         "expected a coordinator and 6 agents, saw {kids:?}"
     );
+    // The agents run under SCHED_BATCH (`--agent-scheduling`, default
+    // batch), the coordinator under the launcher's own policy.
+    for &k in &kids {
+        let comm = std::fs::read_to_string(format!("/proc/{k}/comm")).unwrap_or_default();
+        // SAFETY: querying the policy of a process this test started.
+        let policy = unsafe { libc::sched_getscheduler(k as libc::pid_t) };
+        // (comm is the name cut to 15 bytes.)
+        match comm.trim() {
+            "swarm-agent" => assert_eq!(policy, libc::SCHED_BATCH, "agent {k}"),
+            "swarm-coordinat" => assert_eq!(policy, libc::SCHED_OTHER, "coordinator {k}"),
+            other => panic!("unexpected child {k} ({other})"),
+        }
+    }
     std::thread::sleep(Duration::from_millis(500));
     // SAFETY: a signal to the launcher this test started.
     unsafe { libc::kill(launcher as i32, sig) };

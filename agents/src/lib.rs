@@ -88,6 +88,57 @@ pub struct AgentArgs {
     /// Give up if the coordinator's services do not appear within this many seconds.
     #[arg(long, default_value_t = 30.0)]
     pub open_timeout_s: f64,
+    /// Linux scheduling policy of this process (see [`Scheduling`]).
+    #[arg(long, value_enum, default_value_t = Scheduling::Batch)]
+    pub scheduling: Scheduling,
+}
+
+/// The Linux scheduling policy an agent runs under.
+///
+/// An agent's step ends with waking the members due next; under the default
+/// policy (`SCHED_OTHER`) a woken agent usually preempts its waker on the
+/// same core, which then needs a second context switch only to go to sleep
+/// a few microseconds later. `SCHED_BATCH` tasks do not preempt on wake-up
+/// (the kernel treats them as throughput work; their time slices are the
+/// same): at n = 150 it removed ~90% of the run's involuntary context
+/// switches, and most of the realtime clock's deadline misses (README,
+/// "Speed"). The coordinator stays under the launcher's policy, so its
+/// clock still preempts the agents. Unprivileged: any process may move
+/// itself to `SCHED_BATCH`. Acts on the calling thread (an agent has one).
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Scheduling {
+    /// `SCHED_BATCH`: no preemption of a running agent by the agents it wakes.
+    #[default]
+    Batch,
+    /// `SCHED_OTHER`, the Linux default (whatever the launcher ran under).
+    Normal,
+}
+
+impl Scheduling {
+    /// The value of the `--scheduling` flag.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Scheduling::Batch => "batch",
+            Scheduling::Normal => "normal",
+        }
+    }
+
+    /// Moves the calling process to this policy (nice value unchanged).
+    /// `Normal` leaves the process as it is.
+    pub fn apply(self) -> std::io::Result<()> {
+        if self == Scheduling::Normal {
+            return Ok(());
+        }
+        let param = libc::sched_param { sched_priority: 0 };
+        // SAFETY: pid 0 is the calling process; `param` is a valid pointer
+        // for the duration of the call.
+        let r = unsafe { libc::sched_setscheduler(0, libc::SCHED_BATCH, &param) };
+        if r == 0 {
+            Ok(())
+        } else {
+            Err(std::io::Error::last_os_error())
+        }
+    }
 }
 
 /// Why an agent stopped other than by the coordinator's command.
@@ -336,6 +387,13 @@ pub fn run(args: &AgentArgs) -> Result<(), AgentError> {
     let n = cfg.agents;
     let span = tracing::info_span!("agent", agent = me);
     let _g = span.enter();
+    if let Err(e) = args.scheduling.apply() {
+        // Slower, never wrong: go on under the inherited policy.
+        tracing::warn!(
+            "cannot switch to --scheduling {}: {e}; running under the inherited policy",
+            args.scheduling.as_str()
+        );
+    }
     let mut ports =
         AgentPorts::open_timeout(&ns, me, n, Duration::from_secs_f64(args.open_timeout_s))
             .map_err(|e| {
@@ -708,6 +766,32 @@ mod tests {
             }
         }
         msg
+    }
+
+    /// `sched_setscheduler(0, ..)` acts on the calling thread: each case
+    /// runs on a thread of its own, so the test harness is left alone.
+    #[test]
+    fn scheduling_batch_moves_the_caller_and_normal_leaves_it() {
+        let policy_after = |s: Scheduling| {
+            std::thread::spawn(move || {
+                s.apply().map(|()| {
+                    // SAFETY: querying the calling thread's policy.
+                    unsafe { libc::sched_getscheduler(0) }
+                })
+            })
+            .join()
+            .expect("the test thread panicked")
+        };
+        // SAFETY: as above.
+        let inherited = unsafe { libc::sched_getscheduler(0) };
+        assert_eq!(
+            policy_after(Scheduling::Batch).expect("SCHED_BATCH is unprivileged"),
+            libc::SCHED_BATCH
+        );
+        assert_eq!(
+            policy_after(Scheduling::Normal).expect("normal is a no-op"),
+            inherited
+        );
     }
 
     #[test]

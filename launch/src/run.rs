@@ -52,6 +52,10 @@ pub struct RunArgs {
     /// Lockstep: seconds without a plan before an agent is declared failed.
     #[arg(long, default_value_t = 5.0)]
     pub agent_timeout_s: f64,
+    /// Linux scheduling policy of the agents: batch (SCHED_BATCH, no
+    /// wake-up preemption: faster) | normal (SCHED_OTHER).
+    #[arg(long, value_enum, default_value_t = swarm_agent::Scheduling::Batch)]
+    pub agent_scheduling: swarm_agent::Scheduling,
     /// Respawn an agent process that dies; it rejoins from the current true state.
     #[arg(long)]
     pub restart_failed: bool,
@@ -312,6 +316,7 @@ fn supervise(
             .arg(cfg_path);
         c.arg("--coordinator-pid").arg(coord_pid.to_string());
         c.arg("--log-level").arg(&args.process_log_level);
+        c.arg("--scheduling").arg(args.agent_scheduling.as_str());
         if args.dump_agent == Some(i) {
             if let Some(k) = args.dump_step {
                 c.arg("--dump-step")

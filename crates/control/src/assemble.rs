@@ -113,6 +113,35 @@ impl Controller {
         }));
     }
 
+    /// [`Self::dependencies`] of every agent, each pair's distance taken
+    /// once (the coordinator's schedule needs all n sets every step; n
+    /// separate calls took n^2 distances).
+    pub fn all_dependencies(&self, view: &StepView) -> Vec<Vec<usize>> {
+        let n = view.states.len();
+        let mut deps: Vec<Vec<usize>> = vec![Vec::new(); n];
+        if self.strategy == Strategy::Dclf {
+            return deps;
+        }
+        for i in 0..n {
+            let pi = position(&view.states[i]);
+            for j in i + 1..n {
+                if !crate::cluster::is_member(&pi, &view.states[j], self.r_cl) {
+                    continue;
+                }
+                // Ascending order holds: deps[j] gets every i < j before
+                // the outer loop reaches j, deps[i] its j > i in order.
+                if view.ranks[j] > view.ranks[i] {
+                    if !view.failed[j] {
+                        deps[i].push(j);
+                    }
+                } else if !view.failed[i] {
+                    deps[j].push(i);
+                }
+            }
+        }
+        deps
+    }
+
     /// Build agent i's problem. `plan_of(j)` gives the predicted positions of
     /// an earlier-solving member's plan for this step.
     pub fn build_problem(
@@ -345,6 +374,12 @@ mod tests {
                             .collect()
                     };
                     assert_eq!(deps, want, "{strategy:?} trial {trial} agent {i}");
+                }
+                let all = ctl.all_dependencies(&view);
+                assert_eq!(all.len(), n);
+                for (i, d) in all.iter().enumerate() {
+                    ctl.dependencies_into(&view, i, &mut deps);
+                    assert_eq!(*d, deps, "{strategy:?} trial {trial} all, agent {i}");
                 }
             }
         }

@@ -25,9 +25,28 @@ pub fn cluster(states: &[State], i: usize, r_cl: f64) -> Vec<usize> {
 /// Whether the agent in state `xj` is within `r_cl` of the position `pi`
 /// (eq. 12, boundary included): the one membership test every cluster,
 /// dependency set and local problem uses.
+///
+/// Exactly `distance(pi, xj) <= r_cl`, without the square root for pairs
+/// clearly inside or outside: the square root is correctly rounded and
+/// monotone, so a squared distance `s` more than a relative 1e-9 away from
+/// `r_cl^2` decides the comparison the same way; only pairs within that
+/// band take the square root. (The swarm's clusters, and so every
+/// trajectory, are bit for bit those of the plain test.)
 #[inline]
 pub fn is_member(pi: &[f64; 3], xj: &State, r_cl: f64) -> bool {
-    distance(pi, &position(xj)) <= r_cl
+    let dx = pi[0] - xj[0];
+    let dy = pi[1] - xj[1];
+    let dz = pi[2] - xj[2];
+    // The same sum, in the same order, as `swarm_model::distance`.
+    let s = dx * dx + dy * dy + dz * dz;
+    let r2 = r_cl * r_cl;
+    if s < r2 * (1.0 - 1e-9) {
+        true
+    } else if s > r2 * (1.0 + 1e-9) {
+        false
+    } else {
+        s.sqrt() <= r_cl
+    }
 }
 
 /// Barycentre of the positions (summed in index order).
@@ -104,6 +123,50 @@ pub fn solve_sequence(ranks: &[usize]) -> Vec<usize> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `is_member` agrees with the plain `distance <= r_cl` everywhere,
+    /// above all next to the boundary (offsets of a few ulps around r_cl,
+    /// in every direction), for NaN positions too.
+    #[test]
+    fn is_member_is_exactly_the_distance_test() {
+        let mut seed = 0x853c49e6748fea9bu64;
+        let mut next = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut near = 0;
+        for k in 0..200_000 {
+            let r = 0.1 + 2.0 * next();
+            let pi = [next() * 4.0 - 2.0, next() * 4.0 - 2.0, next() * 4.0 - 2.0];
+            let dir = [next() - 0.5, next() - 0.5, next() - 0.5];
+            let norm = (dir[0] * dir[0] + dir[1] * dir[1] + dir[2] * dir[2]).sqrt();
+            // Half the cases within a few ulps of the boundary, half anywhere.
+            let len = if k % 2 == 0 {
+                near += 1;
+                r * (1.0 + (next() - 0.5) * 1e-15 * (k % 7) as f64)
+            } else {
+                3.0 * r * next()
+            };
+            let xj: State = [
+                pi[0] + dir[0] / norm * len,
+                pi[1] + dir[1] / norm * len,
+                pi[2] + dir[2] / norm * len,
+                0.0,
+                0.0,
+                0.0,
+            ];
+            assert_eq!(
+                is_member(&pi, &xj, r),
+                distance(&pi, &position(&xj)) <= r,
+                "pi {pi:?} xj {xj:?} r {r}"
+            );
+        }
+        assert!(near > 0);
+        let nan = [f64::NAN, 0.0, 0.0, 0.0, 0.0, 0.0];
+        assert!(!is_member(&[0.0; 3], &nan, 1.0));
+    }
 
     #[test]
     fn cluster_uses_closed_radius() {

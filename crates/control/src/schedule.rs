@@ -53,7 +53,7 @@ impl Schedule {
     /// `cores` cores (it only decides [`Schedule::serial`]).
     pub fn new(ctl: &Controller, view: &StepView, cores: usize) -> Schedule {
         let n = view.states.len();
-        let deps: Vec<Vec<usize>> = (0..n).map(|i| ctl.dependencies(view, i)).collect();
+        let deps = ctl.all_dependencies(view);
         let mut level = vec![0usize; n];
         for i in solve_sequence(view.ranks) {
             if !view.failed[i] {

@@ -290,6 +290,7 @@ pub fn model_params(cfg: &Config) -> ModelParams {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use rand::SeedableRng;
     use swarm_config::{Config, FarField, LowerIndex, Strategy};
 
     /// Random swarms, random failures and random member plans (some of the
@@ -297,13 +298,8 @@ mod tests {
     /// equals a freshly built one, and so do the dependency sets.
     #[test]
     fn problems_rebuilt_in_place_equal_fresh_ones() {
-        let mut seed = 0x2545f4914f6cdd1du64;
-        let mut next = || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x2545f4914f6cdd1d);
+        let mut next = move || rand::Rng::gen::<f64>(&mut rng);
         let variants = [
             (Strategy::Dsmpc, LowerIndex::Hold, FarField::Held),
             (Strategy::Dsmpc, LowerIndex::ShiftedPlan, FarField::None),
@@ -324,10 +320,7 @@ mod tests {
             for trial in 0..60 {
                 let n = 2 + trial % 30;
                 let side = 0.5 + 2.5 * next();
-                let states: Vec<State> = (0..n)
-                    .map(|_| [side * next(), side * next(), side * next(), 0.0, 0.0, 0.0])
-                    .collect();
-                let failed: Vec<bool> = (0..n).map(|_| next() < 0.1).collect();
+                let (states, failed) = crate::testing::random_swarm(&mut next, n, side);
                 let previous: Vec<Vec<Mode>> = (0..n)
                     .map(|_| {
                         let len = if next() < 0.7 { h } else { 1 };

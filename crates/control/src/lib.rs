@@ -40,3 +40,23 @@ pub use problem::{
 };
 pub use schedule::Schedule;
 pub use swarm_clf::SolveStatus;
+
+/// Helpers shared by the unit tests of this crate.
+#[cfg(test)]
+pub(crate) mod testing {
+    use swarm_model::State;
+
+    /// `n` agents at rest, uniform in a cube of side `side`, each failed
+    /// with probability 0.1; `next` draws uniform numbers in [0, 1).
+    pub(crate) fn random_swarm(
+        next: &mut impl FnMut() -> f64,
+        n: usize,
+        side: f64,
+    ) -> (Vec<State>, Vec<bool>) {
+        let states = (0..n)
+            .map(|_| [side * next(), side * next(), side * next(), 0.0, 0.0, 0.0])
+            .collect();
+        let failed = (0..n).map(|_| next() < 0.1).collect();
+        (states, failed)
+    }
+}

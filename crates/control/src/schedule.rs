@@ -128,6 +128,7 @@ impl Schedule {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use rand::SeedableRng;
     use swarm_config::{Config, Strategy};
     use swarm_model::State;
 
@@ -259,20 +260,12 @@ mod tests {
     #[test]
     fn random_swarms_satisfy_the_invariants() {
         let cfg = Config::default();
-        let mut seed = 0x9e3779b97f4a7c15u64;
-        let mut next = || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x9e3779b97f4a7c15);
+        let mut next = move || rand::Rng::gen::<f64>(&mut rng);
         for trial in 0..200 {
             let n = 2 + trial % 40;
             let side = 0.5 + 3.0 * next();
-            let states: Vec<State> = (0..n)
-                .map(|_| [side * next(), side * next(), side * next(), 0.0, 0.0, 0.0])
-                .collect();
-            let failed: Vec<bool> = (0..n).map(|_| next() < 0.1).collect();
+            let (states, failed) = crate::testing::random_swarm(&mut next, n, side);
             let s = schedule(&states, &failed, &cfg);
             // The wake sets are exactly the transitive reduction, by brute
             // force: i is woken by j when j is a member it waits for that no

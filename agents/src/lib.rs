@@ -88,7 +88,9 @@ pub struct AgentArgs {
     /// Give up if the coordinator's services do not appear within this many seconds.
     #[arg(long, default_value_t = 30.0)]
     pub open_timeout_s: f64,
-    /// Linux scheduling policy of this process (see [`Scheduling`]).
+    /// Linux scheduling policy of this process: batch (SCHED_BATCH: the
+    /// agents it wakes do not preempt it; the default) or normal (keep the
+    /// inherited policy, normally SCHED_OTHER).
     #[arg(long, value_enum, default_value_t = Scheduling::Batch)]
     pub scheduling: Scheduling,
 }

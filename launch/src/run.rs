@@ -53,7 +53,7 @@ pub struct RunArgs {
     #[arg(long, default_value_t = 5.0)]
     pub agent_timeout_s: f64,
     /// Linux scheduling policy of the agents: batch (SCHED_BATCH, no
-    /// wake-up preemption: faster) | normal (SCHED_OTHER).
+    /// wake-up preemption: faster; the default) | normal (SCHED_OTHER).
     #[arg(long, value_enum, default_value_t = swarm_agent::Scheduling::Batch)]
     pub agent_scheduling: swarm_agent::Scheduling,
     /// Respawn an agent process that dies; it rejoins from the current true state.

@@ -348,14 +348,7 @@ pub fn encode_plan(
     m
 }
 
-/// Predicted positions of a received plan.
-pub fn plan_positions(m: &PlanMsg) -> Vec<[f64; 3]> {
-    let mut out = Vec::new();
-    plan_positions_into(m, &mut out);
-    out
-}
-
-/// [`plan_positions`] appended to `out`.
+/// The predicted positions of a received plan, appended to `out`.
 pub fn plan_positions_into(m: &PlanMsg, out: &mut Vec<[f64; 3]>) {
     let h = (m.horizon as usize).min(MAX_HORIZON);
     out.extend(m.predicted[..h].iter().map(|x| [x[0], x[1], x[2]]));

@@ -34,11 +34,7 @@ pub fn cluster(states: &[State], i: usize, r_cl: f64) -> Vec<usize> {
 /// trajectory, are bit for bit those of the plain test.)
 #[inline]
 pub fn is_member(pi: &[f64; 3], xj: &State, r_cl: f64) -> bool {
-    let dx = pi[0] - xj[0];
-    let dy = pi[1] - xj[1];
-    let dz = pi[2] - xj[2];
-    // The same sum, in the same order, as `swarm_model::distance`.
-    let s = dx * dx + dy * dy + dz * dz;
+    let s = swarm_model::distance_squared(pi, &position(xj));
     let r2 = r_cl * r_cl;
     if s < r2 * (1.0 - 1e-9) {
         true

@@ -343,10 +343,18 @@ pub fn position(x: &State) -> [f64; 3] {
 /// Euclidean distance between the positions of two states.
 #[inline]
 pub fn distance(a: &[f64; 3], b: &[f64; 3]) -> f64 {
+    distance_squared(a, b).sqrt()
+}
+
+/// The square of [`distance`], the very sum it takes the root of (so a
+/// comparison on it can stand in for one on the distance where the root's
+/// rounding cannot matter).
+#[inline]
+pub fn distance_squared(a: &[f64; 3], b: &[f64; 3]) -> f64 {
     let dx = a[0] - b[0];
     let dy = a[1] - b[1];
     let dz = a[2] - b[2];
-    (dx * dx + dy * dy + dz * dz).sqrt()
+    dx * dx + dy * dy + dz * dz
 }
 
 #[cfg(test)]

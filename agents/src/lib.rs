@@ -89,59 +89,16 @@ pub struct AgentArgs {
     #[arg(long, default_value_t = 30.0)]
     pub open_timeout_s: f64,
     /// Linux scheduling policy of this process: batch (SCHED_BATCH: the
-    /// agents it wakes do not preempt it; the default) or normal (keep the
-    /// inherited policy, normally SCHED_OTHER).
+    /// agents it wakes do not preempt it; the default), normal (keep the
+    /// inherited policy, normally SCHED_OTHER) or fifo (SCHED_FIFO at
+    /// priority 1, which the coordinator then raises by the agent's place
+    /// in each step's dependency graph; needs root, CAP_SYS_NICE or
+    /// `ulimit -r 49`).
     #[arg(long, value_enum, default_value_t = Scheduling::Batch)]
     pub scheduling: Scheduling,
 }
 
-/// The Linux scheduling policy an agent runs under.
-///
-/// An agent's step ends with waking the members due next; under the default
-/// policy (`SCHED_OTHER`) a woken agent usually preempts its waker on the
-/// same core, which then needs a second context switch only to go to sleep
-/// a few microseconds later. `SCHED_BATCH` tasks do not preempt on wake-up
-/// (the kernel treats them as throughput work; their time slices are the
-/// same): at n = 150 it removed ~90% of the run's involuntary context
-/// switches, and most of the realtime clock's deadline misses (README,
-/// "Speed"). The coordinator stays under the launcher's policy, so its
-/// clock still preempts the agents. Unprivileged: any process may move
-/// itself to `SCHED_BATCH`. Acts on the calling thread (an agent has one).
-#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq, Default)]
-pub enum Scheduling {
-    /// `SCHED_BATCH`: no preemption of a running agent by the agents it wakes.
-    #[default]
-    Batch,
-    /// `SCHED_OTHER`, the Linux default (whatever the launcher ran under).
-    Normal,
-}
-
-impl Scheduling {
-    /// The value of the `--scheduling` flag.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Scheduling::Batch => "batch",
-            Scheduling::Normal => "normal",
-        }
-    }
-
-    /// Moves the calling process to this policy (nice value unchanged).
-    /// `Normal` leaves the process as it is.
-    pub fn apply(self) -> std::io::Result<()> {
-        if self == Scheduling::Normal {
-            return Ok(());
-        }
-        let param = libc::sched_param { sched_priority: 0 };
-        // SAFETY: pid 0 is the calling process; `param` is a valid pointer
-        // for the duration of the call.
-        let r = unsafe { libc::sched_setscheduler(0, libc::SCHED_BATCH, &param) };
-        if r == 0 {
-            Ok(())
-        } else {
-            Err(std::io::Error::last_os_error())
-        }
-    }
-}
+pub use swarm_sched::Scheduling;
 
 /// Why an agent stopped other than by the coordinator's command.
 #[derive(Debug)]
@@ -761,32 +718,6 @@ mod tests {
             }
         }
         msg
-    }
-
-    /// `sched_setscheduler(0, ..)` acts on the calling thread: each case
-    /// runs on a thread of its own, so the test harness is left alone.
-    #[test]
-    fn scheduling_batch_moves_the_caller_and_normal_leaves_it() {
-        let policy_after = |s: Scheduling| {
-            std::thread::spawn(move || {
-                s.apply().map(|()| {
-                    // SAFETY: querying the calling thread's policy.
-                    unsafe { libc::sched_getscheduler(0) }
-                })
-            })
-            .join()
-            .expect("the test thread panicked")
-        };
-        // SAFETY: as above.
-        let inherited = unsafe { libc::sched_getscheduler(0) };
-        assert_eq!(
-            policy_after(Scheduling::Batch).expect("SCHED_BATCH is unprivileged"),
-            libc::SCHED_BATCH
-        );
-        assert_eq!(
-            policy_after(Scheduling::Normal).expect("normal is a no-op"),
-            inherited
-        );
     }
 
     #[test]

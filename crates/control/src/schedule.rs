@@ -19,7 +19,21 @@
 //! wakes the coordinator; once every sink has published, every agent has
 //! (each non-sink is an ancestor of a sink).
 //!
-//! The schedule only decides wake-ups. Correctness never rests on it: an
+//! Each agent also gets a **height**, the number of hops of the longest
+//! chain of active agents waiting on it, directly or not:
+//!
+//! ```text
+//! height(j) = 0                                        if no active agent waits for j
+//!           = 1 + max_{i active, j in D_i} height(i)   otherwise
+//! ```
+//!
+//! so `j in D_i` implies `height(j) > height(i)`, and the agents with the
+//! largest height start the step's critical path (its first agent has
+//! height `levels - 1`). `swarm_sched` turns heights into real-time
+//! priorities: among the agents ready to run, the kernel then runs the one
+//! with the most work still waiting on it first.
+//!
+//! The schedule only decides wake-ups (and priorities). Correctness never rests on it: an
 //! agent always re-checks all of `D_i` before it solves, so a spurious or
 //! early wake-up costs one more wait, never a wrong plan.
 
@@ -34,6 +48,9 @@ pub struct Schedule {
     pub deps: Vec<Vec<usize>>,
     /// Dependency level of each agent (0 for failed agents).
     pub level: Vec<usize>,
+    /// Height of each agent: the longest chain of active agents waiting on
+    /// it (0 for sinks and failed agents).
+    pub height: Vec<usize>,
     /// `wakes[j]`: the agents j wakes once it has published (ascending).
     pub wakes: Vec<Vec<usize>>,
     /// `wakes_coordinator[j]`: j is a sink (no active agent waits for it),
@@ -58,6 +75,14 @@ impl Schedule {
         for i in solve_sequence(view.ranks) {
             if !view.failed[i] {
                 level[i] = deps[i].iter().map(|&j| level[j] + 1).max().unwrap_or(0);
+            }
+        }
+        let mut height = vec![0usize; n];
+        for i in solve_sequence(view.ranks).into_iter().rev() {
+            if !view.failed[i] {
+                for &j in &deps[i] {
+                    height[j] = height[j].max(height[i] + 1);
+                }
             }
         }
         // Ancestor sets as bitsets, built in solve order (dependencies first).
@@ -110,6 +135,7 @@ impl Schedule {
         Schedule {
             deps,
             level,
+            height,
             wakes,
             wakes_coordinator,
             levels,
@@ -199,6 +225,23 @@ mod tests {
             let dependents = (0..n).any(|i| !failed[i] && s.deps[i].contains(&j));
             assert_eq!(s.wakes_coordinator[j], !dependents, "agent {j}");
         }
+        // Heights, from the definition: a member is higher than every active
+        // agent waiting for it, and tight (some dependent is exactly one
+        // lower); sinks and failed agents are 0; the critical path starts at
+        // height levels - 1.
+        for j in 0..n {
+            let below = (0..n)
+                .filter(|&i| !failed[i] && s.deps[i].contains(&j))
+                .map(|i| s.height[i] + 1)
+                .max();
+            let want = if failed[j] { 0 } else { below.unwrap_or(0) };
+            assert_eq!(s.height[j], want, "height of {j}");
+        }
+        let top = (0..n)
+            .filter(|&i| !failed[i])
+            .map(|i| s.height[i] + 1)
+            .max();
+        assert_eq!(top.unwrap_or(0), s.levels, "the longest chain");
     }
 
     #[test]
@@ -211,6 +254,7 @@ mod tests {
         let s = schedule(&states, &failed, &cfg);
         assert_eq!(s.levels, 5);
         assert_eq!(s.level, vec![4, 3, 2, 1, 0]);
+        assert_eq!(s.height, vec![0, 1, 2, 3, 4]);
         assert_eq!(s.wakes[4], vec![3]);
         assert_eq!(s.wakes[1], vec![0]);
         assert_eq!(s.wakes_coordinator, vec![true, false, false, false, false]);

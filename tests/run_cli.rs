@@ -282,6 +282,136 @@ fn signal_stops_every_process_and_a_new_run_works(sig: libc::c_int, tag: &str) {
     assert!(again.join("summary.json").is_file());
 }
 
+/// `--agent-scheduling fifo`: where this user may use SCHED_FIFO, the live
+/// coordinator runs at `COORDINATOR_PRIORITY`, every agent under SCHED_FIFO
+/// below it, members above the agents waiting for them (some agent above
+/// the minimum in a packed swarm), and a lockstep run stays bit-identical
+/// to `swarm sim`; where it may not, the run is refused up front with an
+/// error naming the flag, and nothing is started or written.
+#[test]
+fn fifo_priorities_follow_the_graph_or_fifo_is_refused_clearly() {
+    let base = scratch("fifo");
+    let out = base.join("f");
+    let o = out.to_string_lossy().into_owned();
+    let id = run_id("fifo");
+    // A tight start (0.5 m grid, r_cl 0.9 m): agents wait for each other.
+    let args = [
+        "run",
+        "--run-id",
+        &id,
+        "-n",
+        "6",
+        "--seed",
+        "2",
+        "--duration",
+        "4",
+        "--clock",
+        "realtime",
+        "--set",
+        "init_pitch=0.5",
+        "--set",
+        "init_half_width=1.0",
+        "--agent-scheduling",
+        "fifo",
+        "--no-plots",
+        "--quiet",
+        "--out",
+        &o,
+    ];
+    if let Err(e) = swarm_sched::fifo_permitted() {
+        let r = swarm(&args);
+        assert!(!r.status.success(), "fifo ran without permission ({e})");
+        let err = String::from_utf8_lossy(&r.stderr);
+        assert!(
+            err.contains("--agent-scheduling fifo") && err.contains("SCHED_FIFO"),
+            "the error does not name the flag: {err}"
+        );
+        assert!(!out.exists(), "output written for a refused run");
+        return;
+    }
+    let mut child = Command::new(swarm_bin())
+        .args(args)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("start swarm run");
+    let launcher = child.id();
+    let t = Instant::now();
+    let mut seen_above_min = false;
+    let mut seen_all = false;
+    while t.elapsed() < Duration::from_secs(20) && !(seen_above_min && seen_all) {
+        let kids = children_of(launcher);
+        let mut agents = 0;
+        for &k in &kids {
+            let comm = std::fs::read_to_string(format!("/proc/{k}/comm")).unwrap_or_default();
+            let Ok((policy, prio)) = swarm_sched::policy_of(k as i32) else {
+                continue; // gone meanwhile
+            };
+            match comm.trim() {
+                "swarm-coordinat" => {
+                    assert_eq!(policy, libc::SCHED_FIFO, "coordinator {k}");
+                    assert_eq!(prio, swarm_sched::COORDINATOR_PRIORITY);
+                }
+                "swarm-agent" if policy == libc::SCHED_FIFO => {
+                    agents += 1;
+                    assert!(
+                        (swarm_sched::AGENT_PRIORITY_MIN..=swarm_sched::AGENT_PRIORITY_MAX)
+                            .contains(&prio),
+                        "agent {k} at priority {prio}"
+                    );
+                    seen_above_min |= prio > swarm_sched::AGENT_PRIORITY_MIN;
+                }
+                // An agent not yet switched (it is starting).
+                "swarm-agent" => assert!(
+                    t.elapsed() < Duration::from_secs(5),
+                    "agent {k} policy {policy}"
+                ),
+                _ => {}
+            }
+        }
+        seen_all |= agents == 6;
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let status = child.wait().expect("wait launcher");
+    assert!(status.success(), "fifo run failed: {status:?}");
+    assert!(seen_all, "never saw all six agents under SCHED_FIFO");
+    assert!(seen_above_min, "no agent was ever raised above the minimum");
+    assert!(summary(&out)["deadline_misses"].as_u64().is_some());
+    // Lockstep under fifo: still the simulator's trajectory, bit for bit.
+    let flags = [
+        "-n",
+        "6",
+        "--seed",
+        "4",
+        "--duration",
+        "3",
+        "--set",
+        "init_pitch=0.5",
+        "--set",
+        "init_half_width=1.0",
+        "--no-plots",
+        "--quiet",
+    ];
+    let (r, s) = (base.join("eq-run"), base.join("eq-sim"));
+    let (rs, ss) = (r.to_string_lossy(), s.to_string_lossy());
+    let id2 = run_id("fifoeq");
+    let mut a = vec![
+        "run",
+        "--run-id",
+        &id2,
+        "--agent-scheduling",
+        "fifo",
+        "--out",
+        &rs,
+    ];
+    a.extend_from_slice(&flags);
+    swarm_ok(&a);
+    let mut b = vec!["sim", "--out", &ss];
+    b.extend_from_slice(&flags);
+    swarm_ok(&b);
+    assert_identical(&r, &s);
+}
+
 #[test]
 fn manual_agent_end_to_end() {
     let base = scratch("manual");

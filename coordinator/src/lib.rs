@@ -23,6 +23,14 @@
 //! and stays in everyone's clusters as an obstacle; if it delivers a valid
 //! plan for the current step again (it was slow, not dead) it rejoins, and
 //! both events are listed under `faults`.
+//!
+//! Scheduling. With `--agent-scheduling fifo` the coordinator runs under
+//! `SCHED_FIFO` above every agent and, each step, sets every agent's
+//! real-time priority by its height in the step's dependency graph
+//! (`swarm_sched`: the agents with the longest chain still waiting on them
+//! run first). It acts only on a pid whose `/proc/<pid>/cmdline` is this
+//! run's agent of that index. The death watch's thread keeps the default
+//! policy (its node scan is slow and never urgent).
 
 pub mod death_watch;
 
@@ -73,6 +81,12 @@ pub struct CoordinatorArgs {
     /// Log level; RUST_LOG overrides.
     #[arg(long, default_value = "warn")]
     pub log_level: String,
+    /// The agents' scheduling policy (`swarm-agent --scheduling`): with
+    /// fifo the coordinator runs under SCHED_FIFO and sets each agent's
+    /// priority by its height in the step's dependency graph; otherwise it
+    /// only reads the value.
+    #[arg(long, value_enum, default_value_t = swarm_sched::Scheduling::Batch)]
+    pub agent_scheduling: swarm_sched::Scheduling,
 }
 
 /// Why a coordinator did not complete its run.
@@ -160,6 +174,9 @@ pub struct ClockTimes {
     pub wake: Duration,
     /// Agents woken by the coordinator (those that wait for no one).
     pub first_wakes: u64,
+    /// `--agent-scheduling fifo`: agent priorities changed (one system
+    /// call each, part of `schedule`).
+    pub priority_changes: u64,
 }
 
 impl ClockTimes {
@@ -175,8 +192,18 @@ impl ClockTimes {
             broadcast_us = per(self.broadcast),
             wake_us = per(self.wake),
             first_wakes = self.first_wakes as f64 / self.steps.max(1) as f64,
+            priority_changes = self.priority_changes as f64 / self.steps.max(1) as f64,
             "mean time per step"
         );
+    }
+}
+
+/// Moves the coordinator's thread to `SCHED_FIFO` at `priority` (it is
+/// under `SCHED_FIFO` already, so this cannot need more permission than it
+/// had); a failure only costs speed and is logged.
+fn coordinator_priority(priority: i32) {
+    if let Err(e) = swarm_sched::set_own_fifo_priority(priority) {
+        tracing::warn!("cannot move the coordinator to SCHED_FIFO priority {priority}: {e}");
     }
 }
 
@@ -224,6 +251,21 @@ pub fn run(args: &CoordinatorArgs) -> Result<Summary, CoordinatorError> {
         Clock::Realtime => Some(DeathWatch::start(ns.clone()).map_err(failed)?),
         Clock::Lockstep => None,
     };
+    // After the death watch's thread started: it keeps the default policy.
+    let fifo = args.agent_scheduling == swarm_sched::Scheduling::Fifo;
+    if fifo {
+        swarm_sched::become_fifo_coordinator().map_err(|e| {
+            CoordinatorError::Invalid(format!(
+                "--agent-scheduling fifo: cannot run the coordinator under SCHED_FIFO priority {}: {e} \
+                 (needs root, CAP_SYS_NICE or `ulimit -r {}`)",
+                swarm_sched::COORDINATOR_PRIORITY,
+                swarm_sched::COORDINATOR_PRIORITY
+            ))
+        })?;
+    }
+    let mut priorities = swarm_sched::Priorities::new(n);
+    // Each agent's process, from its plans (`PlanMsg::pid`; 0: none yet).
+    let mut agent_pid = vec![0u32; n];
     let mut rec = Recorder::new(&cfg, clock.as_str(), &states, Some(&args.out)).map_err(failed)?;
     let period = Duration::from_secs_f64(cfg.dt);
     let mut t0 = Instant::now();
@@ -280,6 +322,15 @@ pub fn run(args: &CoordinatorArgs) -> Result<Summary, CoordinatorError> {
                 },
                 cores,
             );
+            if fifo {
+                let u = priorities.update(
+                    &schedule.height,
+                    |i| agent_pid[i],
+                    |i, pid| swarm_sched::is_agent_process(pid, &args.run_id, i),
+                    &mut swarm_sched::Kernel,
+                );
+                clock_times.priority_changes += u.changed as u64;
+            }
             tracing::debug!(
                 levels = schedule.levels,
                 serial = schedule.serial.iter().filter(|&&x| x).count(),
@@ -302,7 +353,13 @@ pub fn run(args: &CoordinatorArgs) -> Result<Summary, CoordinatorError> {
                 .publish_state(k, horizon as u32, Command::Plan, &msgs)
                 .map_err(failed)?;
             let t_wake = Instant::now();
-            for i in schedule.first_level(&is_failed) {
+            let mut first = schedule.first_level(&is_failed);
+            if fifo {
+                // Highest first: an agent woken later then never outranks
+                // (preempts) one woken before it.
+                first.sort_by_key(|&i| std::cmp::Reverse(schedule.height[i]));
+            }
+            for i in first {
                 clock_times.first_wakes += 1;
                 ports.wake_agent(i).map_err(failed)?;
             }
@@ -331,6 +388,14 @@ pub fn run(args: &CoordinatorArgs) -> Result<Summary, CoordinatorError> {
                 Clock::Lockstep => Instant::now() + Duration::from_secs_f64(args.agent_timeout_s),
                 Clock::Realtime => t0 + period * (k as u32 + 1),
             };
+            // Lockstep under fifo: collect at the agents' lowest priority, so
+            // a sink waking the coordinator does not preempt an agent (it
+            // drains when a core is free); back on top for the serial part.
+            // Realtime keeps the top priority: its deadline must be kept.
+            let low_collect = fifo && step_clock == Clock::Lockstep;
+            if low_collect {
+                coordinator_priority(swarm_sched::AGENT_PRIORITY_MIN);
+            }
             let mut plans: Vec<Option<PlanMsg>> = vec![None; n];
             let mut modes_of: Vec<Vec<Mode>> = vec![Vec::new(); n];
             let mut pending = is_failed.iter().filter(|f| !**f).count();
@@ -447,8 +512,16 @@ pub fn run(args: &CoordinatorArgs) -> Result<Summary, CoordinatorError> {
                     Err(e) => return Err(failed(e)),
                 }
             }
+            if low_collect {
+                coordinator_priority(swarm_sched::COORDINATOR_PRIORITY);
+            }
             let now = Instant::now();
             clock_times.collect += now - woken;
+            for (pid, p) in agent_pid.iter_mut().zip(&plans) {
+                if let Some(p) = p {
+                    *pid = p.pid;
+                }
+            }
             clock_times.steps += 1;
             collected = Some(now);
             // Realtime: an agent failed for missed deadlines may have died;
@@ -577,6 +650,10 @@ pub fn run(args: &CoordinatorArgs) -> Result<Summary, CoordinatorError> {
         }
         Ok(())
     })();
+    if fifo {
+        // The stop must not wait behind the agents (a collect may have ended early).
+        coordinator_priority(swarm_sched::COORDINATOR_PRIORITY);
+    }
     let _ = ports.publish_state(
         cfg.steps(),
         horizon as u32,

@@ -179,9 +179,14 @@ pub struct BenchFlags {
     /// Scratch directory for the runs (removed afterwards).
     #[arg(long, default_value = "runs/bench")]
     pub out: PathBuf,
-    /// Lockstep: alternating sim/run pairs per size (the table shows the median pair).
+    /// Lockstep: alternating sim/run pairs per size (the table shows the
+    /// median pair); realtime: runs per size (one row each).
     #[arg(long, default_value_t = 1)]
     pub repeats: usize,
+    /// The agents' scheduling policy of the runs (`swarm run
+    /// --agent-scheduling`; default: its default, batch).
+    #[arg(long, value_enum)]
+    pub agent_scheduling: Option<swarm_agent::Scheduling>,
 }
 
 /// CPU time (user + system) of every waited-for descendant so far.
@@ -191,6 +196,13 @@ fn children_cpu_s() -> f64 {
     unsafe { libc::getrusage(libc::RUSAGE_CHILDREN, &mut u) };
     let tv = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
     tv(u.ru_utime) + tv(u.ru_stime)
+}
+
+/// The `--agent-scheduling` part of the printed command line.
+fn scheduling_flag(f: &BenchFlags) -> String {
+    f.agent_scheduling
+        .map(|s| format!(" --agent-scheduling {}", s.as_str()))
+        .unwrap_or_default()
 }
 
 /// One sim/run pair of the lockstep bench.
@@ -258,6 +270,11 @@ fn one(
         cmd.arg("--set").arg(s);
     }
     cmd.args(extra);
+    if kind == "run" {
+        if let Some(s) = flags.agent_scheduling {
+            cmd.arg("--agent-scheduling").arg(s.as_str());
+        }
+    }
     // The run's processes are the launcher's children: their CPU time
     // reaches us when the launcher has waited for them and we for it.
     let st = cmd
@@ -300,8 +317,10 @@ pub fn run(args: &BenchArgs) -> Result<(), CliError> {
                 ));
             }
             println!(
-                "machine: {cpu}, {cores} cores; command: swarm bench lockstep --sizes {} --repeats {}",
-                f.sizes, f.repeats
+                "machine: {cpu}, {cores} cores; command: swarm bench lockstep --sizes {} --repeats {}{}",
+                f.sizes,
+                f.repeats,
+                scheduling_flag(f)
             );
             println!("| n | steps | swarm sim us/step | swarm run us/step | ratio run/sim (range) | CPU us/step sim / run | CPU ratio | mean solve us (run) |");
             println!("|---|---|---|---|---|---|---|---|");
@@ -339,21 +358,25 @@ pub fn run(args: &BenchArgs) -> Result<(), CliError> {
         BenchKind::Realtime(f) => {
             let ns = sizes(&f.sizes)?;
             println!(
-                "machine: {cpu}, {cores} cores; command: swarm bench realtime --sizes {}",
-                f.sizes
+                "machine: {cpu}, {cores} cores; command: swarm bench realtime --sizes {} --repeats {}{}",
+                f.sizes,
+                f.repeats,
+                scheduling_flag(f)
             );
             println!("| n | steps | deadline misses | faults | mean solve us | p99 solve us |");
             println!("|---|---|---|---|---|---|");
             for n in ns {
-                let r = one("run", n, f, &["--clock", "realtime"])?;
-                println!(
-                    "| {n} | {} | {} | {} | {:.1} | {:.1} |",
-                    r.steps,
-                    r.deadline_misses,
-                    r.faults.len(),
-                    r.solve_time_mean_s * 1e6,
-                    r.solve_time_p99_s * 1e6
-                );
+                for _ in 0..f.repeats.max(1) {
+                    let r = one("run", n, f, &["--clock", "realtime"])?;
+                    println!(
+                        "| {n} | {} | {} | {} | {:.1} | {:.1} |",
+                        r.steps,
+                        r.deadline_misses,
+                        r.faults.len(),
+                        r.solve_time_mean_s * 1e6,
+                        r.solve_time_p99_s * 1e6
+                    );
+                }
             }
         }
     }

@@ -53,7 +53,10 @@ pub struct RunArgs {
     #[arg(long, default_value_t = 5.0)]
     pub agent_timeout_s: f64,
     /// Linux scheduling policy of the agents: batch (SCHED_BATCH, no
-    /// wake-up preemption: faster; the default) | normal (SCHED_OTHER).
+    /// wake-up preemption: faster; the default) | normal (SCHED_OTHER) |
+    /// fifo (SCHED_FIFO, each agent's priority set every step by its place
+    /// in the dependency graph: fastest; needs root, CAP_SYS_NICE or
+    /// `ulimit -r 49`).
     #[arg(long, value_enum, default_value_t = swarm_agent::Scheduling::Batch)]
     pub agent_scheduling: swarm_agent::Scheduling,
     /// Respawn an agent process that dies; it rejoins from the current true state.
@@ -168,6 +171,17 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
             }
         }
     }
+    if args.agent_scheduling == swarm_agent::Scheduling::Fifo {
+        // Asked before anything starts, on a thread of its own.
+        if let Err(e) = swarm_sched::fifo_permitted() {
+            return Err(CliError::Invalid(format!(
+                "invalid --agent-scheduling fifo: this user may not use SCHED_FIFO priority {} ({e}); \
+                 run as root, with CAP_SYS_NICE, or after `ulimit -r {}`, or use batch",
+                swarm_sched::COORDINATOR_PRIORITY,
+                swarm_sched::COORDINATOR_PRIORITY
+            )));
+        }
+    }
     if let Some(k) = args.dump_step {
         if k >= cfg.steps() {
             return Err(CliError::Invalid(format!(
@@ -258,6 +272,8 @@ fn supervise(
         .arg(args.agent_timeout_s.to_string())
         .arg("--log-level")
         .arg(&args.process_log_level)
+        .arg("--agent-scheduling")
+        .arg(args.agent_scheduling.as_str())
         .arg("--hello-timeout-s")
         .arg(if args.manual_agent.is_some() {
             "3600"

@@ -177,6 +177,12 @@ pub struct ClockTimes {
     /// `--agent-scheduling fifo`: agent priorities changed (one system
     /// call each, part of `schedule`).
     pub priority_changes: u64,
+    /// Summed over the steps, logged only at `info`: the step's critical
+    /// path in solve times alone (`Schedule::critical_path`), ...
+    pub solve_critical_path: f64,
+    /// ... and all its solve times divided by the cores: together the
+    /// lower bound `max(W / c, L)` on `collect` if messaging were free.
+    pub solve_per_core: f64,
 }
 
 impl ClockTimes {
@@ -193,6 +199,8 @@ impl ClockTimes {
             wake_us = per(self.wake),
             first_wakes = self.first_wakes as f64 / self.steps.max(1) as f64,
             priority_changes = self.priority_changes as f64 / self.steps.max(1) as f64,
+            solve_critical_path_us = self.solve_critical_path * 1e6 / self.steps.max(1) as f64,
+            solve_per_core_us = self.solve_per_core * 1e6 / self.steps.max(1) as f64,
             "mean time per step"
         );
     }
@@ -521,6 +529,11 @@ pub fn run(args: &CoordinatorArgs) -> Result<Summary, CoordinatorError> {
                 if let Some(p) = p {
                     *pid = p.pid;
                 }
+            }
+            if tracing::enabled!(tracing::Level::INFO) {
+                let solve = |i: usize| plans[i].as_ref().map_or(0.0, |p| p.solve_time_s);
+                clock_times.solve_critical_path += schedule.critical_path(&is_failed, solve);
+                clock_times.solve_per_core += (0..n).map(solve).sum::<f64>() / cores as f64;
             }
             clock_times.steps += 1;
             collected = Some(now);

@@ -143,6 +143,23 @@ impl Schedule {
         }
     }
 
+    /// The step's critical path under per-agent times `weight(i)`: the
+    /// largest sum of weights along a chain of active agents, each waiting
+    /// for the next (`L` in `swarm_sched`'s bound `max(W / c, L)`).
+    pub fn critical_path(&self, failed: &[bool], weight: impl Fn(usize) -> f64) -> f64 {
+        let n = self.level.len();
+        let mut order: Vec<usize> = (0..n).filter(|&i| !failed[i]).collect();
+        order.sort_by_key(|&i| self.level[i]);
+        let mut done = vec![0.0f64; n];
+        let mut longest = 0.0f64;
+        for i in order {
+            let before = self.deps[i].iter().map(|&j| done[j]).fold(0.0, f64::max);
+            done[i] = before + weight(i);
+            longest = longest.max(done[i]);
+        }
+        longest
+    }
+
     /// The active agents that wait for no one: the coordinator wakes them.
     pub fn first_level(&self, failed: &[bool]) -> Vec<usize> {
         (0..self.level.len())
@@ -255,6 +272,8 @@ mod tests {
         assert_eq!(s.levels, 5);
         assert_eq!(s.level, vec![4, 3, 2, 1, 0]);
         assert_eq!(s.height, vec![0, 1, 2, 3, 4]);
+        // One chain: the critical path is every agent's time.
+        assert_eq!(s.critical_path(&failed, |i| (i + 1) as f64), 15.0);
         assert_eq!(s.wakes[4], vec![3]);
         assert_eq!(s.wakes[1], vec![0]);
         assert_eq!(s.wakes_coordinator, vec![true, false, false, false, false]);
@@ -273,6 +292,8 @@ mod tests {
         assert!(s.wakes_coordinator.iter().all(|&w| w));
         assert_eq!(s.first_level(&failed), vec![0, 1, 2, 3]);
         assert!(s.serial.iter().all(|&x| !x));
+        // No chains: the slowest agent alone.
+        assert_eq!(s.critical_path(&failed, |i| [3.0, 7.0, 1.0, 2.0][i]), 7.0);
     }
 
     #[test]
@@ -286,6 +307,9 @@ mod tests {
         // Agent 2's own members (3, 4) wake it so it can rejoin quickly.
         assert!(s.wakes[3].contains(&2) && s.wakes[4].contains(&2));
         assert!(!s.first_level(&failed).contains(&2));
+        // The failed agent counts for nothing: the chain 4-3-1-0 goes round it.
+        let w = |i: usize| [1.0, 2.0, 100.0, 4.0, 8.0][i];
+        assert_eq!(s.critical_path(&failed, w), 15.0);
     }
 
     #[test]

@@ -283,7 +283,8 @@ fn signal_stops_every_process_and_a_new_run_works(sig: libc::c_int, tag: &str) {
 }
 
 /// `--agent-scheduling fifo`: where this user may use SCHED_FIFO, the live
-/// coordinator runs at `COORDINATOR_PRIORITY`, every agent under SCHED_FIFO
+/// coordinator runs at `COORDINATOR_PRIORITY` (at the bottom only while it
+/// collects a lockstep step), every agent under SCHED_FIFO
 /// below it, members above the agents waiting for them (some agent above
 /// the minimum in a packed swarm), and a lockstep run stays bit-identical
 /// to `swarm sim`; where it may not, the run is refused up front with an
@@ -339,7 +340,8 @@ fn fifo_priorities_follow_the_graph_or_fifo_is_refused_clearly() {
     let t = Instant::now();
     let mut seen_above_min = false;
     let mut seen_all = false;
-    while t.elapsed() < Duration::from_secs(20) && !(seen_above_min && seen_all) {
+    let mut seen_top = false;
+    while t.elapsed() < Duration::from_secs(20) && !(seen_above_min && seen_all && seen_top) {
         let kids = children_of(launcher);
         let mut agents = 0;
         for &k in &kids {
@@ -348,9 +350,19 @@ fn fifo_priorities_follow_the_graph_or_fifo_is_refused_clearly() {
                 continue; // gone meanwhile
             };
             match comm.trim() {
+                // At the top, or at the bottom while it collects a lockstep
+                // step (step 0 of a realtime run is one).
                 "swarm-coordinat" => {
                     assert_eq!(policy, libc::SCHED_FIFO, "coordinator {k}");
-                    assert_eq!(prio, swarm_sched::COORDINATOR_PRIORITY);
+                    assert!(
+                        [
+                            swarm_sched::COORDINATOR_PRIORITY,
+                            swarm_sched::AGENT_PRIORITY_MIN
+                        ]
+                        .contains(&prio),
+                        "coordinator at priority {prio}"
+                    );
+                    seen_top |= prio == swarm_sched::COORDINATOR_PRIORITY;
                 }
                 "swarm-agent" if policy == libc::SCHED_FIFO => {
                     agents += 1;
@@ -376,6 +388,7 @@ fn fifo_priorities_follow_the_graph_or_fifo_is_refused_clearly() {
     assert!(status.success(), "fifo run failed: {status:?}");
     assert!(seen_all, "never saw all six agents under SCHED_FIFO");
     assert!(seen_above_min, "no agent was ever raised above the minimum");
+    assert!(seen_top, "the coordinator was never above the agents");
     assert!(summary(&out)["deadline_misses"].as_u64().is_some());
     // Lockstep under fifo: still the simulator's trajectory, bit for bit.
     let flags = [

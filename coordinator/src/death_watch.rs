@@ -39,6 +39,12 @@ impl DeathWatch {
         std::thread::Builder::new()
             .name("death-watch".into())
             .spawn(move || {
+                // Under `--agent-scheduling fifo` the thread was born real-time
+                // (from the coordinator): the slow node scan is never urgent,
+                // so it goes back to the default policy (always permitted).
+                if let Err(e) = swarm_sched::Scheduling::leave_realtime() {
+                    tracing::debug!("death watch keeps its policy: {e}");
+                }
                 // Ends when the watch (its request sender) is dropped.
                 while requests.recv().is_ok() {
                     if answers.send(ns.dead_agents()).is_err() {

@@ -29,8 +29,8 @@
 //! real-time priority by its height in the step's dependency graph
 //! (`swarm_sched`: the agents with the longest chain still waiting on them
 //! run first). It acts only on a pid whose `/proc/<pid>/cmdline` is this
-//! run's agent of that index. The death watch's thread keeps the default
-//! policy (its node scan is slow and never urgent).
+//! run's agent of that index. The death watch's thread goes back to the
+//! default policy (its node scan is slow and never urgent).
 
 pub mod death_watch;
 
@@ -240,6 +240,18 @@ pub fn run(args: &CoordinatorArgs) -> Result<Summary, CoordinatorError> {
         .unwrap_or_else(|| swarm_ipc::namespace::FAST_ROOT_BASE.to_string());
     let ns = RunNamespace::with_base(&args.run_id, &base)
         .map_err(|e| CoordinatorError::Invalid(e.to_string()))?;
+    // From the start: agents under SCHED_FIFO must not starve the set-up.
+    let fifo = args.agent_scheduling == swarm_sched::Scheduling::Fifo;
+    if fifo {
+        swarm_sched::become_fifo_coordinator().map_err(|e| {
+            CoordinatorError::Invalid(format!(
+                "--agent-scheduling fifo: cannot run the coordinator under SCHED_FIFO priority {}: {e} \
+                 (needs root, CAP_SYS_NICE or `ulimit -r {}`)",
+                swarm_sched::COORDINATOR_PRIORITY,
+                swarm_sched::COORDINATOR_PRIORITY
+            ))
+        })?;
+    }
     ns.cleanup();
     let mut ports = CoordinatorPorts::create(&ns, n).map_err(failed)?;
     println!("READY {}", std::process::id());
@@ -259,18 +271,6 @@ pub fn run(args: &CoordinatorArgs) -> Result<Summary, CoordinatorError> {
         Clock::Realtime => Some(DeathWatch::start(ns.clone()).map_err(failed)?),
         Clock::Lockstep => None,
     };
-    // After the death watch's thread started: it keeps the default policy.
-    let fifo = args.agent_scheduling == swarm_sched::Scheduling::Fifo;
-    if fifo {
-        swarm_sched::become_fifo_coordinator().map_err(|e| {
-            CoordinatorError::Invalid(format!(
-                "--agent-scheduling fifo: cannot run the coordinator under SCHED_FIFO priority {}: {e} \
-                 (needs root, CAP_SYS_NICE or `ulimit -r {}`)",
-                swarm_sched::COORDINATOR_PRIORITY,
-                swarm_sched::COORDINATOR_PRIORITY
-            ))
-        })?;
-    }
     let mut priorities = swarm_sched::Priorities::new(n);
     // Each agent's process, from its plans (`PlanMsg::pid`; 0: none yet).
     let mut agent_pid = vec![0u32; n];

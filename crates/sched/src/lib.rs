@@ -102,6 +102,19 @@ impl Scheduling {
     }
 }
 
+impl Scheduling {
+    /// Moves the calling thread back to `SCHED_OTHER` if it runs under a
+    /// real-time policy (always permitted); leaves any other policy alone.
+    pub fn leave_realtime() -> io::Result<()> {
+        let (policy, _) = policy_of(0)?;
+        if policy == libc::SCHED_FIFO || policy == libc::SCHED_RR {
+            set_policy(0, libc::SCHED_OTHER, 0)
+        } else {
+            Ok(())
+        }
+    }
+}
+
 /// `sched_setscheduler(pid, policy, priority)`; pid 0 is the calling thread.
 fn set_policy(pid: i32, policy: libc::c_int, priority: i32) -> io::Result<()> {
     let param = libc::sched_param {
@@ -438,6 +451,8 @@ mod tests {
                     let tid = unsafe { libc::gettid() } as u32;
                     k.set(tid, 7).expect("raise own priority");
                     assert_eq!(policy_of(0).expect("query"), (libc::SCHED_FIFO, 7));
+                    Scheduling::leave_realtime().expect("always permitted");
+                    assert_eq!(policy_of(0).expect("query").0, libc::SCHED_OTHER);
                 }
                 Err(e) => {
                     assert_eq!(e.raw_os_error(), Some(libc::EPERM), "{e}");

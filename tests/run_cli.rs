@@ -17,6 +17,15 @@ fn run_id(tag: &str) -> String {
 
 /// `swarm run` and `swarm sim` with the same flags; returns (run dir, sim dir).
 fn run_and_sim(tag: &str, flags: &[&str]) -> (std::path::PathBuf, std::path::PathBuf) {
+    run_and_sim_with(tag, flags, &[])
+}
+
+/// Like [`run_and_sim`], with `run_only` flags for `swarm run` alone.
+fn run_and_sim_with(
+    tag: &str,
+    flags: &[&str],
+    run_only: &[&str],
+) -> (std::path::PathBuf, std::path::PathBuf) {
     let base = scratch(tag);
     let (r, s) = (base.join("run"), base.join("sim"));
     let (rs, ss) = (
@@ -34,6 +43,7 @@ fn run_and_sim(tag: &str, flags: &[&str]) -> (std::path::PathBuf, std::path::Pat
         "--quiet",
     ];
     a.extend_from_slice(flags);
+    a.extend_from_slice(run_only);
     swarm_ok(&a);
     let mut b = vec!["sim", "--out", &ss, "--no-plots", "--quiet"];
     b.extend_from_slice(flags);
@@ -391,37 +401,22 @@ fn fifo_priorities_follow_the_graph_or_fifo_is_refused_clearly() {
     assert!(seen_top, "the coordinator was never above the agents");
     assert!(summary(&out)["deadline_misses"].as_u64().is_some());
     // Lockstep under fifo: still the simulator's trajectory, bit for bit.
-    let flags = [
-        "-n",
-        "6",
-        "--seed",
-        "4",
-        "--duration",
-        "3",
-        "--set",
-        "init_pitch=0.5",
-        "--set",
-        "init_half_width=1.0",
-        "--no-plots",
-        "--quiet",
-    ];
-    let (r, s) = (base.join("eq-run"), base.join("eq-sim"));
-    let (rs, ss) = (r.to_string_lossy(), s.to_string_lossy());
-    let id2 = run_id("fifoeq");
-    let mut a = vec![
-        "run",
-        "--run-id",
-        &id2,
-        "--agent-scheduling",
-        "fifo",
-        "--out",
-        &rs,
-    ];
-    a.extend_from_slice(&flags);
-    swarm_ok(&a);
-    let mut b = vec!["sim", "--out", &ss];
-    b.extend_from_slice(&flags);
-    swarm_ok(&b);
+    let (r, s) = run_and_sim_with(
+        "fifoeq",
+        &[
+            "-n",
+            "6",
+            "--seed",
+            "4",
+            "--duration",
+            "3",
+            "--set",
+            "init_pitch=0.5",
+            "--set",
+            "init_half_width=1.0",
+        ],
+        &["--agent-scheduling", "fifo"],
+    );
     assert_identical(&r, &s);
 }
 

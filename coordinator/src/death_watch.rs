@@ -42,7 +42,7 @@ impl DeathWatch {
                 // Under `--agent-scheduling fifo` the thread was born real-time
                 // (from the coordinator): the slow node scan is never urgent,
                 // so it goes back to the default policy (always permitted).
-                if let Err(e) = swarm_sched::Scheduling::leave_realtime() {
+                if let Err(e) = swarm_sched::leave_realtime() {
                     tracing::debug!("death watch keeps its policy: {e}");
                 }
                 // Ends when the watch (its request sender) is dropped.

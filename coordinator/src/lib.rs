@@ -243,7 +243,7 @@ pub fn run(args: &CoordinatorArgs) -> Result<Summary, CoordinatorError> {
     // From the start: agents under SCHED_FIFO must not starve the set-up.
     let fifo = args.agent_scheduling == swarm_sched::Scheduling::Fifo;
     if fifo {
-        swarm_sched::become_fifo_coordinator().map_err(|e| {
+        swarm_sched::set_own_fifo_priority(swarm_sched::COORDINATOR_PRIORITY).map_err(|e| {
             CoordinatorError::Invalid(format!(
                 "--agent-scheduling fifo: cannot run the coordinator under SCHED_FIFO priority {}: {e} \
                  (needs root, CAP_SYS_NICE or `ulimit -r {}`)",

@@ -13,7 +13,8 @@
 //! with `w_i` agent i's time per step (solve plus messaging). The kernel's
 //! fair scheduler runs the agents that are ready in an order of its own, so
 //! an agent on the critical chain can wait behind agents that nothing waits
-//! for, and a packed n = 150 swarm took ~1.5x that bound (README, "Speed").
+//! for (the coordinator's step report at `info` gives a run's bound in
+//! solve times: `solve_per_core_us`, `solve_critical_path_us`).
 //! Highest-level-first list scheduling closes most of the gap: among the
 //! ready agents, run the one with the longest chain of dependents below it.
 //! With `SCHED_FIFO` the kernel does exactly that if every agent's priority
@@ -31,7 +32,9 @@
 //! busy-polls for a member's plan can never keep that member off a core.
 //! Chains longer than the priority range share the top priority (no
 //! preemption among equals; the poll is bounded). The coordinator runs at
-//! [`COORDINATOR_PRIORITY`], above every agent, so its clock keeps time.
+//! [`COORDINATOR_PRIORITY`], above every agent, so its clock keeps time
+//! (at [`AGENT_PRIORITY_MIN`] while it collects a lockstep step, so that a
+//! sink waking it takes no core from an agent).
 //!
 //! `SCHED_FIFO` needs permission (root, `CAP_SYS_NICE`, or an
 //! `RLIMIT_RTPRIO` of at least [`COORDINATOR_PRIORITY`], e.g. `ulimit -r
@@ -102,16 +105,14 @@ impl Scheduling {
     }
 }
 
-impl Scheduling {
-    /// Moves the calling thread back to `SCHED_OTHER` if it runs under a
-    /// real-time policy (always permitted); leaves any other policy alone.
-    pub fn leave_realtime() -> io::Result<()> {
-        let (policy, _) = policy_of(0)?;
-        if policy == libc::SCHED_FIFO || policy == libc::SCHED_RR {
-            set_policy(0, libc::SCHED_OTHER, 0)
-        } else {
-            Ok(())
-        }
+/// Moves the calling thread back to `SCHED_OTHER` if it runs under a
+/// real-time policy (always permitted); leaves any other policy alone.
+pub fn leave_realtime() -> io::Result<()> {
+    let (policy, _) = policy_of(0)?;
+    if policy == libc::SCHED_FIFO || policy == libc::SCHED_RR {
+        set_policy(0, libc::SCHED_OTHER, 0)
+    } else {
+        Ok(())
     }
 }
 
@@ -130,13 +131,8 @@ fn set_policy(pid: i32, policy: libc::c_int, priority: i32) -> io::Result<()> {
     }
 }
 
-/// Moves the calling thread to `SCHED_FIFO` at [`COORDINATOR_PRIORITY`]
-/// (threads it starts afterwards inherit it).
-pub fn become_fifo_coordinator() -> io::Result<()> {
-    set_policy(0, libc::SCHED_FIFO, COORDINATOR_PRIORITY)
-}
-
-/// Moves the calling thread to `SCHED_FIFO` at `priority`.
+/// Moves the calling thread to `SCHED_FIFO` at `priority` (threads it
+/// starts afterwards inherit it).
 pub fn set_own_fifo_priority(priority: i32) -> io::Result<()> {
     set_policy(0, libc::SCHED_FIFO, priority)
 }
@@ -451,7 +447,7 @@ mod tests {
                     let tid = unsafe { libc::gettid() } as u32;
                     k.set(tid, 7).expect("raise own priority");
                     assert_eq!(policy_of(0).expect("query"), (libc::SCHED_FIFO, 7));
-                    Scheduling::leave_realtime().expect("always permitted");
+                    leave_realtime().expect("always permitted");
                     assert_eq!(policy_of(0).expect("query").0, libc::SCHED_OTHER);
                 }
                 Err(e) => {

@@ -310,6 +310,9 @@ pub fn run(args: &BenchArgs) -> Result<(), CliError> {
             soak(f)?;
         }
         BenchKind::Lockstep(f) => {
+            if let Some(s) = f.agent_scheduling {
+                crate::run::check_scheduling(s)?;
+            }
             let ns = sizes(&f.sizes)?;
             if f.repeats == 0 {
                 return Err(CliError::Invalid(
@@ -356,6 +359,9 @@ pub fn run(args: &BenchArgs) -> Result<(), CliError> {
             }
         }
         BenchKind::Realtime(f) => {
+            if let Some(s) = f.agent_scheduling {
+                crate::run::check_scheduling(s)?;
+            }
             let ns = sizes(&f.sizes)?;
             println!(
                 "machine: {cpu}, {cores} cores; command: swarm bench realtime --sizes {} --repeats {}{}",

@@ -171,17 +171,7 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
             }
         }
     }
-    if args.agent_scheduling == swarm_agent::Scheduling::Fifo {
-        // Asked before anything starts, on a thread of its own.
-        if let Err(e) = swarm_sched::fifo_permitted() {
-            return Err(CliError::Invalid(format!(
-                "invalid --agent-scheduling fifo: this user may not use SCHED_FIFO priority {} ({e}); \
-                 run as root, with CAP_SYS_NICE, or after `ulimit -r {}`, or use batch",
-                swarm_sched::COORDINATOR_PRIORITY,
-                swarm_sched::COORDINATOR_PRIORITY
-            )));
-        }
-    }
+    check_scheduling(args.agent_scheduling)?;
     if let Some(k) = args.dump_step {
         if k >= cfg.steps() {
             return Err(CliError::Invalid(format!(
@@ -246,6 +236,22 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
         crate::report::print_summary(&summary, &out);
     }
     Ok(())
+}
+
+/// `--agent-scheduling fifo` needs permission: asked before anything
+/// starts (on a thread of its own), refused as invalid input.
+pub(crate) fn check_scheduling(s: swarm_agent::Scheduling) -> Result<(), CliError> {
+    if s != swarm_agent::Scheduling::Fifo {
+        return Ok(());
+    }
+    swarm_sched::fifo_permitted().map_err(|e| {
+        CliError::Invalid(format!(
+            "invalid --agent-scheduling fifo: this user may not use SCHED_FIFO priority {} ({e}); \
+             run as root, with CAP_SYS_NICE, or after `ulimit -r {}`, or use batch",
+            swarm_sched::COORDINATOR_PRIORITY,
+            swarm_sched::COORDINATOR_PRIORITY
+        ))
+    })
 }
 
 fn supervise(

@@ -72,13 +72,15 @@ impl Schedule {
         let n = view.states.len();
         let deps = ctl.all_dependencies(view);
         let mut level = vec![0usize; n];
-        for i in solve_sequence(view.ranks) {
+        // Dependencies first (decreasing rank), computed once for the three passes.
+        let order = solve_sequence(view.ranks);
+        for &i in &order {
             if !view.failed[i] {
                 level[i] = deps[i].iter().map(|&j| level[j] + 1).max().unwrap_or(0);
             }
         }
         let mut height = vec![0usize; n];
-        for i in solve_sequence(view.ranks).into_iter().rev() {
+        for &i in order.iter().rev() {
             if !view.failed[i] {
                 for &j in &deps[i] {
                     height[j] = height[j].max(height[i] + 1);
@@ -89,7 +91,7 @@ impl Schedule {
         let words = n.div_ceil(64);
         let bit = |set: &[u64], j: usize| set[j / 64] >> (j % 64) & 1 == 1;
         let mut ancestors: Vec<Vec<u64>> = vec![vec![0u64; words]; n];
-        for i in solve_sequence(view.ranks) {
+        for &i in &order {
             let mut a = vec![0u64; words];
             for &j in &deps[i] {
                 a[j / 64] |= 1u64 << (j % 64);

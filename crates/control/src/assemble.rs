@@ -290,7 +290,6 @@ pub fn model_params(cfg: &Config) -> ModelParams {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use rand::SeedableRng;
     use swarm_config::{Config, FarField, LowerIndex, Strategy};
 
     /// Random swarms, random failures and random member plans (some of the
@@ -298,8 +297,7 @@ mod tests {
     /// equals a freshly built one, and so do the dependency sets.
     #[test]
     fn problems_rebuilt_in_place_equal_fresh_ones() {
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x2545f4914f6cdd1d);
-        let mut next = move || rand::Rng::gen::<f64>(&mut rng);
+        let mut next = crate::testing::uniform(0x2545f4914f6cdd1d);
         let variants = [
             (Strategy::Dsmpc, LowerIndex::Hold, FarField::Held),
             (Strategy::Dsmpc, LowerIndex::ShiftedPlan, FarField::None),

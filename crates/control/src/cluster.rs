@@ -119,15 +119,13 @@ pub fn solve_sequence(ranks: &[usize]) -> Vec<usize> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use rand::SeedableRng;
 
     /// `is_member` agrees with the plain `distance <= r_cl` everywhere,
     /// above all next to the boundary (offsets of a few ulps around r_cl,
     /// in every direction), for NaN positions too.
     #[test]
     fn is_member_is_exactly_the_distance_test() {
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x853c49e6748fea9b);
-        let mut next = move || rand::Rng::gen::<f64>(&mut rng);
+        let mut next = crate::testing::uniform(0x853c49e6748fea9b);
         let mut near = 0;
         for k in 0..200_000 {
             let r = 0.1 + 2.0 * next();

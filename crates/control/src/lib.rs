@@ -46,6 +46,13 @@ pub use swarm_clf::SolveStatus;
 pub(crate) mod testing {
     use swarm_model::State;
 
+    /// A reproducible source of uniform numbers in [0, 1) (ChaCha8 from `seed`).
+    pub fn uniform(seed: u64) -> impl FnMut() -> f64 {
+        use rand::SeedableRng;
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        move || rand::Rng::gen::<f64>(&mut rng)
+    }
+
     /// `n` agents at rest, uniform in a cube of side `side`, each failed
     /// with probability 0.1; `next` draws uniform numbers in [0, 1).
     pub(crate) fn random_swarm(

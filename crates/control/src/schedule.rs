@@ -173,7 +173,6 @@ impl Schedule {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use rand::SeedableRng;
     use swarm_config::{Config, Strategy};
     use swarm_model::State;
 
@@ -330,8 +329,7 @@ mod tests {
     #[test]
     fn random_swarms_satisfy_the_invariants() {
         let cfg = Config::default();
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x9e3779b97f4a7c15);
-        let mut next = move || rand::Rng::gen::<f64>(&mut rng);
+        let mut next = crate::testing::uniform(0x9e3779b97f4a7c15);
         for trial in 0..200 {
             let n = 2 + trial % 40;
             let side = 0.5 + 3.0 * next();

@@ -297,7 +297,7 @@ fn a_rogue_process_changes_nothing() {
         String::from_utf8_lossy(&rogue.stderr)
     );
     let report: serde_json::Value = serde_json::from_slice(&rogue.stdout).expect("rogue report");
-    // Every publisher and plan writer slot was refused (one per service); only notifiers attach.
+    // Every publisher and plan writer slot was refused (one per service); only the wake board opens.
     assert_eq!(report["refused"].as_u64(), Some(5), "{report}");
     assert_eq!(report["samples_sent"].as_u64(), Some(0), "{report}");
     assert!(

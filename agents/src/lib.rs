@@ -626,7 +626,8 @@ fn step(
     Ok(None)
 }
 
-/// Subscribes to the plans of (and connects a wake notifier to) agent `j`.
+/// Subscribes to the plans of agent `j` (wake-ups need no connection: the
+/// run's wake board reaches every agent).
 fn connect(
     ports: &mut AgentPorts,
     me: usize,
@@ -636,11 +637,6 @@ fn connect(
     let t_connect = Instant::now();
     ports
         .subscribe_plans_of(j)
-        .map_err(|e| AgentError::Failed(format!("agent {me}: {e}")))?;
-    // The members j may have to wake are the same neighbours: connect to
-    // their wake services now too.
-    ports
-        .connect_wake(j)
         .map_err(|e| AgentError::Failed(format!("agent {me}: {e}")))?;
     times.connect += t_connect.elapsed();
     times.connects += 1;
@@ -668,7 +664,6 @@ fn keep_subscriptions(
             connect(ports, me, j, times)?;
         } else if dj > r_cl + UNSUBSCRIBE_MARGIN && subscribed {
             ports.unsubscribe(j);
-            ports.disconnect_wake(j);
         }
     }
     Ok(())

@@ -361,21 +361,15 @@ pub fn run(args: &CoordinatorArgs) -> Result<Summary, CoordinatorError> {
                 .publish_state(k, horizon as u32, Command::Plan, &msgs)
                 .map_err(failed)?;
             let t_wake = Instant::now();
+            // (Under fifo the kernel wakes the sleepers of one futex call
+            // highest priority first: its waiter queues are priority-sorted.)
             let mut first = schedule.first_level(&is_failed);
-            if fifo {
-                // Highest first: an agent woken later then never outranks
-                // (preempts) one woken before it.
-                first.sort_by_key(|&i| std::cmp::Reverse(schedule.height[i]));
-            }
-            for i in first {
-                clock_times.first_wakes += 1;
-                ports.wake_agent(i).map_err(failed)?;
-            }
+            clock_times.first_wakes += first.len() as u64;
             // Failed agents may be alive (slow, or restarted): wake them too, so
             // they can plan this step and rejoin.
-            for i in (0..n).filter(|&i| is_failed[i]) {
-                ports.wake_agent(i).map_err(failed)?;
-            }
+            first.extend((0..n).filter(|&i| is_failed[i]));
+            // All at once: one system call per 32 agents (the wake board).
+            ports.wake_agents(&first).map_err(failed)?;
             let woken = Instant::now();
             if let Some(t) = collected.take() {
                 clock_times.serial += woken - t;

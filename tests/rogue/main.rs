@@ -2,12 +2,13 @@
 //! a live run's iceoryx2 namespace and tries to publish on every service of
 //! the message contract: a second publisher on `swarm/state` and on every
 //! `swarm/plan/{i}` (the services allow exactly one, so these must be
-//! refused), and notifiers on every event service, which it uses to send
-//! spurious and out-of-range wake-ups (which must change nothing). It prints
-//! one JSON line: what was refused and what was accepted.
+//! refused), and the run's wake board, which it uses to send spurious and
+//! out-of-range wake-ups (which must change nothing). It prints one JSON
+//! line: what was refused and what was accepted.
 //!
-//! It uses the run's own iceoryx2 service variant ([`swarm_ipc::SwarmService`],
-//! the futex wake-up), as a misbehaving swarm process would.
+//! It uses the run's own iceoryx2 service variant ([`swarm_ipc::SwarmService`])
+//! and wake board ([`swarm_ipc::WakeBoard`]), as a misbehaving swarm
+//! process would.
 //!
 //! `swarm-rogue --run-id ID --agents N [--ipc-base DIR] [--seconds S]`
 
@@ -97,37 +98,33 @@ fn main() -> std::process::ExitCode {
             None => {}
         }
     }
-    // Notifiers on every event service: spurious and out-of-range wake-ups.
-    let mut notifiers = Vec::new();
-    let mut events: Vec<String> = (0..n).map(|i| format!("swarm/wake/{i}")).collect();
-    events.push("swarm/wake/coordinator".into());
-    for name in &events {
-        match ServiceName::new(name)
-            .ok()
-            .map(|s| node.service_builder(&s).event().open())
-        {
-            Some(Ok(svc)) => match svc.notifier_builder().create() {
-                Ok(nf) => {
-                    accepted.push(format!("notifier {name}"));
-                    notifiers.push(nf);
-                }
-                Err(e) => refused.push(format!("notifier {name}: {e:?}")),
-            },
-            Some(Err(e)) => refused.push(format!("open {name}: {e:?}")),
-            None => {}
+    // The run's wake board: spurious and out-of-range wake-ups of every
+    // agent and of the coordinator (in the name of every agent id and beyond).
+    let board = match swarm_ipc::WakeBoard::open(&ns, n) {
+        Ok(b) => {
+            accepted.push(swarm_ipc::WAKE_BOARD.to_string());
+            Some(b)
         }
-    }
+        Err(e) => {
+            refused.push(format!("{}: {e}", swarm_ipc::WAKE_BOARD));
+            None
+        }
+    };
     let until = Instant::now() + Duration::from_secs_f64(secs);
     let mut wakes = 0u64;
     let mut tries = 0usize;
-    while Instant::now() < until {
-        for (k, nf) in notifiers.iter().enumerate() {
-            tries += 1;
-            // In range for the agents' services (0..=2) or the coordinator's (0..n), and beyond.
-            let id = [0, 1, 2, 3, k, 513][tries % 6];
-            if nf.notify_with_custom_event_id(EventId::new(id)).is_ok() {
-                wakes += 1;
-            }
+    while let Some(b) = board.as_ref().filter(|_| Instant::now() < until) {
+        tries += 1;
+        // Every bit of every group (agents >= n included), then the
+        // coordinator as agent 0..n and as ids no agent has.
+        if b.wake_masks(&[u32::MAX; swarm_ipc::wake_board::GROUPS])
+            .is_ok()
+        {
+            wakes += 1;
+        }
+        let id = [0, 1, 2, 3, n, swarm_ipc::MAX_AGENTS - 1][tries % 6];
+        if b.wake_coordinator(id).is_ok() {
+            wakes += 1;
         }
         std::thread::sleep(Duration::from_millis(2));
     }

@@ -1,5 +1,5 @@
 //! What one new neighbour connection costs an agent: a plan reader
-//! (`AgentPorts::subscribe_plans_of`) and a wake notifier (`connect_wake`)
+//! (`AgentPorts::subscribe_plans_of`; wake-ups need no port since the wake board)
 //! in a run of `n` agents whose ports all exist, on the tmpfs base every
 //! `swarm run` uses. A measurement, not a test:
 //!
@@ -36,25 +36,22 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             .collect::<Result<_, _>>()?;
         let t = Instant::now();
         // What an agent does for a new neighbour: a reader of its plans
-        // and a notifier of its wake service.
+        // (wake-ups need no port: the run's wake board reaches everyone).
         for j in 1..n {
             me.subscribe_plans_of(j)?;
-            me.connect_wake(j)?;
         }
         let first = t.elapsed() / (n as u32 - 1);
         for j in 1..n {
             me.unsubscribe(j);
-            me.disconnect_wake(j);
         }
         let t = Instant::now();
         for j in 1..n {
             me.subscribe_plans_of(j)?;
-            me.connect_wake(j)?;
         }
         let again = t.elapsed() / (n as u32 - 1);
         println!(
             "n = {n}, dead-node scan on open: {}: first connection {first:?} \
-             (plan reader + wake notifier), re-connection {again:?}",
+             (plan reader), re-connection {again:?}",
             if scan { "on" } else { "off" }
         );
         Ok(())

@@ -43,11 +43,6 @@ fn main() {
     println!("subscribe_plans_of: {:?}/subscription", t.elapsed() / k);
     let t = Instant::now();
     for a in agents.iter_mut().skip(1) {
-        a.connect_wake(0).unwrap();
-    }
-    println!("connect_wake: {:?}/notifier", t.elapsed() / k);
-    let t = Instant::now();
-    for a in agents.iter_mut().skip(1) {
         a.unsubscribe(0);
     }
     println!("unsubscribe: {:?}/subscription", t.elapsed() / k);

@@ -1,11 +1,10 @@
 //! An agent's ports.
 
 use core::time::Duration;
-use std::collections::BTreeMap;
 use std::time::Instant;
 
 use iceoryx2::port::writer::EntryHandleMutError;
-use iceoryx2::prelude::{EventId, NodeBuilder};
+use iceoryx2::prelude::NodeBuilder;
 use iceoryx2::sample::Sample;
 
 use crate::common::*;
@@ -14,6 +13,7 @@ use crate::msg::*;
 use crate::namespace::RunNamespace;
 use crate::services::*;
 use crate::signal;
+use crate::wake_board::{BoardError, SliceEnd, WakeBoard};
 
 /// A received state broadcast, read in place from shared memory (zero copy;
 /// derefs to [`SwarmStateMsg`]). Release it before holding more than two:
@@ -41,10 +41,9 @@ impl core::fmt::Debug for StateSample {
 /// of a run the coordinator created.
 ///
 /// Ports: a `swarm/state` subscriber, the `swarm/plan/{agent}` blackboard
-/// writer, the `swarm/wake/{agent}` listener, a `swarm/wake/coordinator`
-/// notifier, plus lazily created and cached readers of `swarm/plan/{j}` and
-/// notifiers of `swarm/wake/{j}` for the neighbours it chooses. Not `Send`:
-/// open and use it on one thread.
+/// writer, the run's [`WakeBoard`] (through which it wakes and is woken),
+/// plus lazily created and cached readers of `swarm/plan/{j}` for the
+/// neighbours it chooses. Not `Send`: open and use it on one thread.
 pub struct AgentPorts {
     agent: usize,
     n: usize,
@@ -55,12 +54,10 @@ pub struct AgentPorts {
     _plan_writer: BoardWriter,
     /// This process's id, stamped into every plan ([`PlanMsg::pid`]).
     pid: u32,
-    listener: IpcListener,
-    coord_notifier: IpcNotifier,
+    board: WakeBoard,
     /// Per agent j: the reader of j's plan blackboard, if any (indexed by
     /// j). Boxed: the agent scans this vector every step.
     plans: Vec<Option<Box<PlanSlots>>>,
-    notifiers: BTreeMap<usize, IpcNotifier>,
 }
 
 impl core::fmt::Debug for AgentPorts {
@@ -79,7 +76,7 @@ impl AgentPorts {
     /// coordinator. Fails with [`OpenError::ServiceMissing`] when the
     /// coordinator has not created the run (yet): see [`Self::open_timeout`].
     ///
-    /// If the agent's plan publisher or wake listener is still held by a
+    /// If the agent's plan writer is still held by a
     /// dead process (a SIGKILLed predecessor), the namespace's dead nodes are
     /// cleaned up ([`RunNamespace::cleanup`]) and the open is retried once.
     pub fn open(ns: &RunNamespace, agent: usize, n: usize) -> Result<Self, OpenError> {
@@ -114,39 +111,6 @@ impl AgentPorts {
                     service: STATE_SERVICE.into(),
                     cause: cause(e),
                 })?;
-
-        let wake_name = wake_service(agent);
-        let wake = node
-            .service_builder(&service_name(&wake_name))
-            .event()
-            .open()
-            .map_err(|e| open_error(&wake_name, e))?;
-        let listener = wake
-            .listener_builder()
-            .create()
-            .map_err(|e| match cause(e) {
-                c if c == "ExceedsMaxSupportedListeners" => {
-                    OpenError::AgentAlreadyAttached { agent }
-                }
-                c => OpenError::Port {
-                    service: wake_name.clone(),
-                    cause: c,
-                },
-            })?;
-
-        let coord = node
-            .service_builder(&service_name(WAKE_COORDINATOR_SERVICE))
-            .event()
-            .open()
-            .map_err(|e| open_error(WAKE_COORDINATOR_SERVICE, e))?;
-        let coord_notifier = coord
-            .notifier_builder()
-            .default_event_id(EventId::new(agent_event_id(agent)))
-            .create()
-            .map_err(|e| OpenError::Port {
-                service: WAKE_COORDINATOR_SERVICE.into(),
-                cause: cause(e),
-            })?;
 
         let plan_name = plan_service(agent);
         let plan = node
@@ -183,6 +147,16 @@ impl AgentPorts {
             slots: PLAN_SLOTS as usize,
         })?;
 
+        let mut board = WakeBoard::open(ns, n).map_err(|e| match e {
+            BoardError::Missing => OpenError::ServiceMissing {
+                service: WAKE_BOARD.into(),
+            },
+            e => OpenError::Incompatible {
+                service: WAKE_BOARD.into(),
+                cause: e.to_string(),
+            },
+        })?;
+        board.attach_agent(agent);
         signal::install_handler();
         let mut ports = AgentPorts {
             agent,
@@ -192,17 +166,15 @@ impl AgentPorts {
             plan_entry,
             _plan_writer: plan_writer,
             pid: std::process::id(),
-            listener,
-            coord_notifier,
+            board,
             plans: (0..n).map(|_| None).collect(),
-            notifiers: BTreeMap::new(),
         };
         ports
             .publish_plan(&PlanMsg::hello(agent as u32))
             .map_err(OpenError::Hello)?;
         ports.wake_coordinator().map_err(|e| {
             OpenError::Hello(PublishError::Send {
-                service: WAKE_COORDINATOR_SERVICE.into(),
+                service: WAKE_BOARD.into(),
                 cause: e.to_string(),
             })
         })?;
@@ -354,73 +326,24 @@ impl AgentPorts {
         Ok(())
     }
 
-    fn notifier(&mut self, j: usize) -> Result<&IpcNotifier, NotifyError> {
-        if j >= self.n || j == self.agent {
+    /// Wakes each agent of `agents` through the wake board: one system
+    /// call per group of 32 agents in which one of them sleeps, none if
+    /// none does. Fails for an index `>= n` or this agent's own.
+    pub fn wake_agents(&mut self, agents: &[usize]) -> Result<(), NotifyError> {
+        if let Some(&j) = agents.iter().find(|&&j| j >= self.n || j == self.agent) {
             return Err(NotifyError::InvalidAgent { agent: j });
         }
-        if !self.notifiers.contains_key(&j) {
-            let name = wake_service(j);
-            let svc = self
-                .node
-                .service_builder(&service_name(&name))
-                .event()
-                .open()
-                .map_err(|e| NotifyError::Connect {
-                    service: name.clone(),
-                    cause: cause(e),
-                })?;
-            let notifier = svc
-                .notifier_builder()
-                .default_event_id(EventId::new(PLAN_EVENT_ID))
-                .create()
-                .map_err(|e| NotifyError::Connect {
-                    service: name.clone(),
-                    cause: cause(e),
-                })?;
-            self.notifiers.insert(j, notifier);
-        }
-        Ok(&self.notifiers[&j])
-    }
-
-    fn notify_agent(&mut self, j: usize, id: usize) -> Result<(), NotifyError> {
-        let notifier = self.notifier(j)?;
-        notifier
-            .notify_with_custom_event_id(EventId::new(id))
-            .map_err(|e| NotifyError::Notify {
-                service: wake_service(j),
-                cause: cause(e),
-            })?;
+        self.board
+            .wake_agents(agents.iter().copied())
+            .map_err(board_notify_error)?;
         Ok(())
     }
 
-    /// Creates (and caches) the notifier for agent `j`'s wake service now,
-    /// so that the first [`Self::wake_agents`] does not pay for it.
-    pub fn connect_wake(&mut self, j: usize) -> Result<(), NotifyError> {
-        self.notifier(j).map(|_| ())
-    }
-
-    /// Drops the cached notifier of agent `j`. Returns whether one existed.
-    pub fn disconnect_wake(&mut self, j: usize) -> bool {
-        self.notifiers.remove(&j).is_some()
-    }
-
-    /// Wakes each agent of `agents` (event id = this agent's index),
-    /// creating and caching notifiers on first use. Stops at the first error.
-    pub fn wake_agents(&mut self, agents: &[usize]) -> Result<(), NotifyError> {
-        for &j in agents {
-            self.notify_agent(j, PLAN_EVENT_ID)?;
-        }
-        Ok(())
-    }
-
-    /// Wakes the coordinator (event id = this agent's index).
+    /// Wakes the coordinator, telling it that this agent did.
     pub fn wake_coordinator(&mut self) -> Result<(), NotifyError> {
-        self.coord_notifier
-            .notify()
-            .map_err(|e| NotifyError::Notify {
-                service: WAKE_COORDINATOR_SERVICE.into(),
-                cause: cause(e),
-            })?;
+        self.board
+            .wake_coordinator(self.agent)
+            .map_err(board_notify_error)?;
         Ok(())
     }
 
@@ -437,18 +360,15 @@ impl AgentPorts {
                 Some(d) => d.saturating_duration_since(Instant::now()),
                 None => Duration::MAX,
             };
-            let mut woken = false;
-            wait_slice(
-                &self.listener,
-                "swarm/wake/{agent}",
-                remaining.min(WAIT_SLICE),
-                |_| woken = true,
-            )?;
+            let end = self
+                .board
+                .agent_wait(self.agent, remaining.min(WAIT_SLICE))
+                .map_err(board_wait_error)?;
             check_signal()?;
-            if woken {
+            if end == SliceEnd::Woken {
                 return Ok(Wake::Notified);
             }
-            if remaining <= WAIT_SLICE {
+            if remaining.is_zero() || deadline.is_some_and(|d| Instant::now() >= d) {
                 return Ok(Wake::TimedOut);
             }
         }

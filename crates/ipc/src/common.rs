@@ -2,7 +2,6 @@
 
 use core::time::Duration;
 
-use iceoryx2::port::listener::{Listener, ListenerWaitError};
 use iceoryx2::prelude::{NodeName, ServiceName};
 
 use crate::error::WaitError;
@@ -16,7 +15,6 @@ pub(crate) type Pub<T> = iceoryx2::port::publisher::Publisher<Svc, T, ()>;
 pub(crate) type Sub<T> = iceoryx2::port::subscriber::Subscriber<Svc, T, ()>;
 pub(crate) type PubSubFactory<T> =
     iceoryx2::service::port_factory::publish_subscribe::PortFactory<Svc, T, ()>;
-pub(crate) type EventFactory = iceoryx2::service::port_factory::event::PortFactory<Svc>;
 /// A plan blackboard (`swarm/plan/{i}`, key type `u64`).
 pub(crate) type BoardFactory = iceoryx2::service::port_factory::blackboard::PortFactory<Svc, u64>;
 pub(crate) type BoardReader = iceoryx2::port::reader::Reader<Svc, u64>;
@@ -24,8 +22,6 @@ pub(crate) type BoardWriter = iceoryx2::port::writer::Writer<Svc, u64>;
 type PlanEntry = iceoryx2::port::reader::EntryHandle<Svc, u64, crate::msg::PlanMsg>;
 pub(crate) type PlanEntryMut =
     iceoryx2::port::writer::EntryHandleMut<Svc, u64, crate::msg::PlanMsg>;
-pub(crate) type IpcListener = Listener<Svc>;
-pub(crate) type IpcNotifier = iceoryx2::port::notifier::Notifier<Svc>;
 
 /// Longest single blocking slice: a signal that lands between our check and
 /// the blocking syscall (so it does not interrupt it) delays the exit by at
@@ -61,22 +57,23 @@ pub(crate) fn check_signal() -> Result<(), WaitError> {
     }
 }
 
-/// One blocking slice on `listener`, calling `on_event(id)` for every event
-/// id that fired. An EINTR returns `Ok(0)` (the caller's loop then checks
-/// for a termination request).
-pub(crate) fn wait_slice(
-    listener: &IpcListener,
-    service: &str,
-    slice: Duration,
-    mut on_event: impl FnMut(usize),
-) -> Result<u64, WaitError> {
-    match listener.timed_wait(|ev| on_event(ev.id.as_value()), slice) {
-        Ok(n) => Ok(n),
-        Err(ListenerWaitError::InterruptSignal) => Ok(0),
-        Err(e) => Err(WaitError::Internal {
-            service: service.to_string(),
-            cause: cause(e),
-        }),
+fn errno_text(errno: i32) -> String {
+    std::io::Error::from_raw_os_error(errno).to_string()
+}
+
+/// A failed wake-up on the [`crate::WakeBoard`] (a futex error: should not happen).
+pub(crate) fn board_notify_error(errno: i32) -> crate::NotifyError {
+    crate::NotifyError::Notify {
+        service: crate::services::WAKE_BOARD.into(),
+        cause: errno_text(errno),
+    }
+}
+
+/// A failed wait on the [`crate::WakeBoard`] (a futex error: should not happen).
+pub(crate) fn board_wait_error(errno: i32) -> WaitError {
+    WaitError::Internal {
+        service: crate::services::WAKE_BOARD.into(),
+        cause: errno_text(errno),
     }
 }
 

@@ -4,7 +4,7 @@ use core::time::Duration;
 use std::time::Instant;
 
 use iceoryx2::port::update_connections::UpdateConnections;
-use iceoryx2::prelude::{EventId, NodeBuilder, PortFactory};
+use iceoryx2::prelude::{NodeBuilder, PortFactory};
 
 use crate::common::*;
 use crate::error::*;
@@ -12,6 +12,7 @@ use crate::msg::*;
 use crate::namespace::RunNamespace;
 use crate::services::*;
 use crate::signal;
+use crate::wake_board::{SliceEnd, WakeBoard};
 
 /// Everything the coordinator talks through. It **creates** (never opens)
 /// and sizes every service of the run for `n` agents ([`Sizing`]), so it must
@@ -19,15 +20,14 @@ use crate::signal;
 /// the agents have let go too.
 ///
 /// Ports: the `swarm/state` publisher, one reader per `swarm/plan/{i}`,
-/// one notifier per `swarm/wake/{i}` and the `swarm/wake/coordinator`
-/// listener. Not `Send`: create and use it on one thread.
+/// and the run's [`WakeBoard`] (created here, first). Not `Send`: create
+/// and use it on one thread.
 pub struct CoordinatorPorts {
     n: usize,
     sizing: Sizing,
     state_pub: Pub<SwarmStateMsg>,
     plan_boards: Vec<PlanBoard>,
-    wake_notifiers: Vec<IpcNotifier>,
-    listener: IpcListener,
+    board: WakeBoard,
     pending: Vec<PlanMsg>,
     woken_flags: Vec<bool>,
     woken_list: Vec<usize>,
@@ -35,8 +35,6 @@ pub struct CoordinatorPorts {
     // Keep the services themselves alive for the whole run.
     _state_service: PubSubFactory<SwarmStateMsg>,
     _plan_services: Vec<BoardFactory>,
-    _wake_services: Vec<EventFactory>,
-    _coord_wake_service: EventFactory,
     _node: IpcNode,
 }
 
@@ -105,30 +103,6 @@ fn create_board(
 /// publisher's connections (history for late subscribers).
 const REFRESH_PERIOD: Duration = Duration::from_millis(5);
 
-fn create_event(
-    node: &IpcNode,
-    name: &str,
-    s: &Sizing,
-    event_id_max: usize,
-) -> Result<EventFactory, CreateError> {
-    node.service_builder(&service_name(name))
-        .event()
-        .max_listeners(s.wake_max_listeners)
-        .max_notifiers(s.wake_max_notifiers)
-        .max_nodes(s.max_nodes)
-        .event_id_max_value(event_id_max)
-        .create()
-        .map_err(|e| match cause(e) {
-            c if c == "AlreadyExists" => CreateError::AlreadyExists {
-                service: name.to_string(),
-            },
-            c => CreateError::Service {
-                service: name.to_string(),
-                cause: c,
-            },
-        })
-}
-
 /// Limits of one publish-subscribe service (see [`Sizing`]).
 struct PubSubLimits {
     publishers: usize,
@@ -177,6 +151,11 @@ impl CoordinatorPorts {
         let s = Sizing::for_agents(n);
         // Stale resources of SIGKILLed processes of an earlier run with this id.
         ns.cleanup();
+        // First: an agent that finds the services finds the board.
+        let board = WakeBoard::create(ns, n).map_err(|e| CreateError::Service {
+            service: WAKE_BOARD.into(),
+            cause: e.to_string(),
+        })?;
         let node = NodeBuilder::new()
             .name(&node_name("swarm-coordinator"))
             .config(ns.config())
@@ -204,41 +183,12 @@ impl CoordinatorPorts {
                 cause: cause(e),
             })?;
 
-        let coord_wake_service = create_event(
-            &node,
-            WAKE_COORDINATOR_SERVICE,
-            &s,
-            s.coordinator_event_id_max,
-        )?;
-        let listener = coord_wake_service
-            .listener_builder()
-            .create()
-            .map_err(|e| CreateError::Port {
-                service: WAKE_COORDINATOR_SERVICE.into(),
-                cause: cause(e),
-            })?;
-
         let mut plan_services = Vec::with_capacity(n);
         let mut plan_boards = Vec::with_capacity(n);
-        let mut wake_services = Vec::with_capacity(n);
-        let mut wake_notifiers = Vec::with_capacity(n);
         for i in 0..n {
-            let (svc, board) = create_board(&node, i, &s)?;
+            let (svc, plan_board) = create_board(&node, i, &s)?;
             plan_services.push(svc);
-            plan_boards.push(board);
-
-            let name = wake_service(i);
-            let svc = create_event(&node, &name, &s, s.agent_event_id_max)?;
-            let notifier = svc
-                .notifier_builder()
-                .default_event_id(EventId::new(COORDINATOR_EVENT_ID))
-                .create()
-                .map_err(|e| CreateError::Port {
-                    service: name.clone(),
-                    cause: cause(e),
-                })?;
-            wake_services.push(svc);
-            wake_notifiers.push(notifier);
+            plan_boards.push(plan_board);
         }
         signal::install_handler();
         Ok(CoordinatorPorts {
@@ -246,16 +196,13 @@ impl CoordinatorPorts {
             sizing: s,
             state_pub,
             plan_boards,
-            wake_notifiers,
-            listener,
+            board,
             pending: Vec::new(),
             woken_flags: vec![false; n],
             woken_list: Vec::new(),
             last_refresh: Instant::now(),
             _state_service: state_service,
             _plan_services: plan_services,
-            _wake_services: wake_services,
-            _coord_wake_service: coord_wake_service,
             _node: node,
         })
     }
@@ -314,31 +261,50 @@ impl CoordinatorPorts {
         Ok(())
     }
 
-    /// Wakes every agent (event id [`COORDINATOR_EVENT_ID`]). Returns how
-    /// many agent listeners were reached (agents not yet attached, or dead,
-    /// are not counted).
+    /// Wakes every agent. Returns how many agents have the run open (a
+    /// SIGKILLed agent counts until it is restarted).
     pub fn wake_all(&mut self) -> Result<usize, NotifyError> {
-        let mut reached = 0;
-        for (i, notifier) in self.wake_notifiers.iter().enumerate() {
-            reached += notifier.notify().map_err(|e| NotifyError::Notify {
-                service: wake_service(i),
-                cause: cause(e),
-            })?;
-        }
-        Ok(reached)
+        self.board.wake_all_agents().map_err(board_notify_error)?;
+        Ok(self.board.present_agents())
     }
 
-    /// Wakes one agent. Returns whether its listener was reached.
-    pub fn wake_agent(&mut self, agent: usize) -> Result<bool, NotifyError> {
-        let notifier = self
-            .wake_notifiers
-            .get(agent)
-            .ok_or(NotifyError::InvalidAgent { agent })?;
-        let n = notifier.notify().map_err(|e| NotifyError::Notify {
-            service: wake_service(agent),
-            cause: cause(e),
-        })?;
-        Ok(n > 0)
+    /// Wakes one agent.
+    pub fn wake_agent(&mut self, agent: usize) -> Result<(), NotifyError> {
+        self.wake_agents(&[agent])
+    }
+
+    /// Wakes the given agents, all at once: one system call per group of
+    /// 32 agents in which one of them sleeps ([`WakeBoard`]). Fails (waking
+    /// no one) for an index `>= n`.
+    pub fn wake_agents(&mut self, agents: &[usize]) -> Result<(), NotifyError> {
+        if let Some(&agent) = agents.iter().find(|&&a| a >= self.n) {
+            return Err(NotifyError::InvalidAgent { agent });
+        }
+        self.board
+            .wake_agents(agents.iter().copied())
+            .map_err(board_notify_error)?;
+        Ok(())
+    }
+
+    /// Moves the agents that woke the coordinator (ids `< n`) from the
+    /// board into `woken_list`. Returns whether any id was set.
+    fn take_board_wakes(&mut self) -> bool {
+        let mut words = [0u64; MAX_AGENTS / 64];
+        if !self.board.take_coordinator_wakes(&mut words) {
+            return false;
+        }
+        for (w, &bits) in words.iter().enumerate() {
+            let mut bits = bits;
+            while bits != 0 {
+                let id = w * 64 + bits.trailing_zeros() as usize;
+                bits &= bits - 1;
+                if id < self.woken_flags.len() && !self.woken_flags[id] {
+                    self.woken_flags[id] = true;
+                    self.woken_list.push(id);
+                }
+            }
+        }
+        true
     }
 
     /// Blocks until an agent wakes the coordinator or `timeout` passes.
@@ -356,31 +322,23 @@ impl CoordinatorPorts {
                 let _ = self.state_pub.update_connections();
                 self.last_refresh = Instant::now();
             }
+            if self.take_board_wakes() {
+                return Ok(Wake::Notified);
+            }
             let remaining = match deadline {
                 Some(d) => d.saturating_duration_since(Instant::now()),
                 None => Duration::MAX,
             };
-            let mut got = 0u64;
-            let woken_flags = &mut self.woken_flags;
-            let woken_list = &mut self.woken_list;
-            wait_slice(
-                &self.listener,
-                WAKE_COORDINATOR_SERVICE,
-                remaining.min(WAIT_SLICE),
-                |id| {
-                    got += 1;
-                    if id < woken_flags.len() && !woken_flags[id] {
-                        woken_flags[id] = true;
-                        woken_list.push(id);
-                    }
-                },
-            )?;
-            check_signal()?;
-            if got > 0 {
-                return Ok(Wake::Notified);
-            }
-            if remaining <= WAIT_SLICE {
+            if remaining.is_zero() {
                 return Ok(Wake::TimedOut);
+            }
+            let end = self
+                .board
+                .coordinator_sleep(remaining.min(WAIT_SLICE))
+                .map_err(board_wait_error)?;
+            check_signal()?;
+            if end == SliceEnd::Woken && self.take_board_wakes() {
+                return Ok(Wake::Notified);
             }
         }
     }

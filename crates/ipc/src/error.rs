@@ -220,14 +220,6 @@ pub enum NotifyError {
         /// The agent index.
         agent: usize,
     },
-    /// The wake service of the target could not be opened or its notifier
-    /// not be created.
-    Connect {
-        /// Service name.
-        service: String,
-        /// iceoryx2's reason.
-        cause: String,
-    },
     /// The notification could not be sent.
     Notify {
         /// Service name.
@@ -241,9 +233,6 @@ impl fmt::Display for NotifyError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             NotifyError::InvalidAgent { agent } => write!(f, "cannot wake agent {agent}"),
-            NotifyError::Connect { service, cause } => {
-                write!(f, "cannot connect to \"{service}\": {cause}")
-            }
             NotifyError::Notify { service, cause } => {
                 write!(f, "cannot notify \"{service}\": {cause}")
             }

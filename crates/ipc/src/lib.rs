@@ -25,8 +25,6 @@
 //! |---|---|---|---|---|
 //! | `swarm/state` | publish-subscribe | `swarm::SwarmStateMsg` | coordinator (max 1) | every agent (max n + 2) |
 //! | `swarm/plan/{i}` | blackboard, keys `0u64..8` (slots) | `swarm::PlanMsg` | agent `i` (one writer) | coordinator + neighbours of `i` (max n + 2) |
-//! | `swarm/wake/{i}` | event | — | agent `i` (max 1 listener) | coordinator + neighbours (max n + 2 notifiers) |
-//! | `swarm/wake/coordinator` | event | — | coordinator (max 1 listener) | every agent (max n + 2 notifiers) |
 //!
 //! Every service admits `n + 3` nodes (all processes of the run plus two
 //! observers such as `iox2 service subscribe` or a Python reader; the `+ 2`
@@ -40,12 +38,14 @@
 //! subscriber's queue: 9-13x the cost at 30 readers, `cargo run --release
 //! -p swarm-ipc --example plan_board_cost`). See [`Sizing`].
 //!
-//! **Event ids.** On `swarm/wake/coordinator`: `j` = agent `j` woke you (it
-//! published a plan; ids `0..n`). On `swarm/wake/{i}`: `0` a member you may
-//! wait for published its plan, `1` the coordinator woke you (new broadcast,
-//! stop, liveness nudge). The id ranges are kept this small because
-//! iceoryx2 0.10 swaps one atomic counter per possible id on every wait.
-//!
+//! **Wake-ups** do not go through iceoryx2 events but through the run's
+//! [`WakeBoard`], one shared-memory segment `/dev/shm/<prefix>wake_board`
+//! the coordinator creates before the services: agents in groups of 32 per
+//! futex word, so the coordinator wakes every first-level agent of a step
+//! with at most `ceil(n / 32)` system calls, and an agent reaches any
+//! member without a port per member; the coordinator learns from a bit per
+//! agent who woke it (see [`wake_board`] for the layout and protocol).
+
 //! **Hello.** No separate service: once its ports exist an agent writes a
 //! [`PlanMsg`] with `step = u64::MAX` ([`HELLO_STEP`]), all other fields
 //! zero except `agent` and `pid`, into its own `swarm/plan/{i}`, and wakes
@@ -106,10 +106,10 @@
 //!   unix datagram socket ([`futex_event`]; an event round trip between two
 //!   processes 22-23 us instead of 31-33 us, CPU per side 10-12 us instead
 //!   of 15-20 us: `cargo run --release -p swarm-ipc --example wake_cost`).
-//!   Publish-subscribe and blackboard services are unchanged, so the
-//!   iceoryx2 CLI and Python bindings (`ipc::Service`) still read
-//!   `swarm/state` and list every service; an `ipc::Service` notifier on a `swarm/wake/*`
-//!   service reaches no one (it cannot connect; tested).
+//!   The run itself no longer creates event services (the [`WakeBoard`]
+//!   replaced them); publish-subscribe and blackboard services are those
+//!   of `ipc::Service`, so the iceoryx2 CLI and Python bindings still read
+//!   `swarm/state` and list every service.
 //! * Waits block in the futex, in slices of at most 100 ms; no busy polling
 //!   (except the agents' bounded spin on serial stretches).
 //! * Signals: see [`signal`]. After the ports exist, SIGINT/SIGTERM no
@@ -149,6 +149,7 @@ pub mod signal;
 pub mod testing;
 pub mod transport;
 pub mod validate;
+pub mod wake_board;
 
 pub use agent::{AgentPorts, StateSample};
 pub use common::Wake;
@@ -160,10 +161,9 @@ pub use error::{
 pub use fd::{fd_limit, raise_fd_limit};
 pub use msg::*;
 pub use namespace::{CleanupReport, NamespaceError, RemoveError, RunNamespace};
-pub use services::{
-    plan_service, wake_service, Sizing, PLAN_SLOTS, STATE_SERVICE, WAKE_COORDINATOR_SERVICE,
-};
+pub use services::{plan_service, Sizing, PLAN_SLOTS, STATE_SERVICE, WAKE_BOARD};
 pub use transport::{AgentTransport, CoordinatorTransport};
+pub use wake_board::WakeBoard;
 
 #[cfg(test)]
 mod layout_tests {
@@ -311,20 +311,14 @@ mod layout_tests {
         let doc = include_str!("lib.rs");
         for name in [
             STATE_SERVICE.to_string(),
-            WAKE_COORDINATOR_SERVICE.to_string(),
             plan_service(0).replace('0', "{i}"),
-            wake_service(0).replace('0', "{i}"),
         ] {
             assert!(
                 doc.contains(&format!("| `{name}` |")),
                 "{name} not in the service table"
             );
         }
-        assert_eq!(services::PLAN_EVENT_ID, 0);
-        assert_eq!(services::COORDINATOR_EVENT_ID, 1);
-        assert_eq!(services::AGENT_EVENT_ID_MAX, 1);
         assert_eq!(services::PLAN_SLOTS, 8);
-        assert_eq!(Sizing::for_agents(10).coordinator_event_id_max, 9);
         assert_eq!(Sizing::for_agents(10).max_nodes, 13);
         assert_eq!(Sizing::for_agents(10).plan_max_readers, 12);
     }

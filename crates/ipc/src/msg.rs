@@ -116,7 +116,7 @@ pub struct SwarmStateMsg {
     pub agents: [AgentStateMsg; MAX_AGENTS],
 }
 
-/// One agent's plan for one step: the value under key [`crate::PLAN_KEY`]
+/// One agent's plan for one step: the value in one slot ([`crate::PLAN_SLOTS`])
 /// of the blackboard service `swarm/plan/{i}`.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
 #[type_name("swarm::PlanMsg")]

@@ -1,9 +1,11 @@
-//! Service names, event ids and the sizing the coordinator fixes for `n`.
+//! Service names and the sizing the coordinator fixes for `n`.
 
 /// The coordinator's state broadcast (publish-subscribe, [`crate::SwarmStateMsg`]).
 pub const STATE_SERVICE: &str = "swarm/state";
-/// The coordinator's wake-up event service (listener: the coordinator).
-pub const WAKE_COORDINATOR_SERVICE: &str = "swarm/wake/coordinator";
+/// The run's wake board (not an iceoryx2 service: the shared-memory
+/// segment `/dev/shm/<prefix>wake_board`, see [`crate::wake_board`]); the
+/// name errors give it.
+pub const WAKE_BOARD: &str = "wake_board";
 
 /// Agent `i`'s plan service: a blackboard with [`PLAN_SLOTS`] entries,
 /// keys `0..PLAN_SLOTS` (`u64`), values [`crate::PlanMsg`]; one writer:
@@ -22,28 +24,6 @@ pub fn plan_service(i: usize) -> String {
 /// fails with [`crate::OpenError::NoPlanSlot`].
 pub const PLAN_SLOTS: u64 = 8;
 
-/// Agent `i`'s wake-up event service (listener: agent `i`).
-pub fn wake_service(i: usize) -> String {
-    format!("swarm/wake/{i}")
-}
-
-/// On `swarm/wake/coordinator`, event id `j` (`0 <= j < n`): "agent `j`
-/// woke you" (it published a plan). The coordinator drains by these ids.
-pub const fn agent_event_id(j: usize) -> usize {
-    j
-}
-/// On `swarm/wake/{i}`: "a member you may wait for published its plan".
-pub const PLAN_EVENT_ID: usize = 0;
-/// On `swarm/wake/{i}`: "the coordinator woke you" (a new state broadcast,
-/// the stop command, or a liveness nudge).
-pub const COORDINATOR_EVENT_ID: usize = 1;
-/// Largest event id of the agents' `swarm/wake/{i}` services.
-///
-/// Kept small on purpose: iceoryx2 0.10 keeps one atomic counter per event
-/// id and swaps every one of them on each wait, so the id range is a
-/// per-wake-up cost (514 ids cost ~5 us per wait here).
-pub const AGENT_EVENT_ID_MAX: usize = COORDINATOR_EVENT_ID;
-
 /// Extra ports/nodes every service admits beyond the swarm's own, for
 /// observers such as `iox2 service subscribe` or a Python reader.
 pub const SPARE: usize = 2;
@@ -51,8 +31,8 @@ pub const SPARE: usize = 2;
 /// The limits the coordinator creates every service with, for `n` agents.
 ///
 /// iceoryx2's defaults (2 publishers, 8 subscribers, 20 nodes per pub-sub
-/// service; 16 listeners/notifiers, 36 nodes per event service) break past
-/// n = 8, and only the creator can set limits; openers merely use them.
+/// service) break past n = 8, and only the creator can set limits; openers
+/// merely use them.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Sizing {
     /// Number of agents.
@@ -71,16 +51,8 @@ pub struct Sizing {
     /// agents + observers). A blackboard has one writer (agent `i`; a
     /// second one is refused).
     pub plan_max_readers: usize,
-    /// `swarm/wake/*`: 1 listener (its owner).
-    pub wake_max_listeners: usize,
-    /// `swarm/wake/*`: `n + SPARE` notifiers (coordinator / agents + spare).
-    pub wake_max_notifiers: usize,
     /// Every service: `n + 1 + SPARE` nodes (every process of the run + observers).
     pub max_nodes: usize,
-    /// `swarm/wake/{i}`: largest event id ([`AGENT_EVENT_ID_MAX`]).
-    pub agent_event_id_max: usize,
-    /// `swarm/wake/coordinator`: largest event id, `n - 1` (one per agent).
-    pub coordinator_event_id_max: usize,
 }
 
 impl Sizing {
@@ -94,11 +66,7 @@ impl Sizing {
             state_history: 1,
             state_max_borrowed: 4,
             plan_max_readers: n + SPARE,
-            wake_max_listeners: 1,
-            wake_max_notifiers: n + SPARE,
             max_nodes: n + 1 + SPARE,
-            agent_event_id_max: AGENT_EVENT_ID_MAX,
-            coordinator_event_id_max: n.saturating_sub(1),
         }
     }
 }

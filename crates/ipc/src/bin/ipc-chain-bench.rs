@@ -40,9 +40,6 @@ fn agent_main(args: &[String]) -> Result<(), String> {
     if chain && i + 1 < n {
         ports.subscribe_plans_of(i + 1).map_err(|e| e.to_string())?;
     }
-    if chain && i > 0 {
-        ports.connect_wake(i - 1).map_err(|e| e.to_string())?;
-    }
     loop {
         let state = match ports.wait_state(T) {
             Ok(Some(s)) => s,

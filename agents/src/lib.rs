@@ -605,7 +605,7 @@ fn step(
         .map_err(|e| AgentError::Failed(format!("agent {me}: {e}")))?;
     if d.wake_coordinator {
         ports
-            .wake_coordinator()
+            .wake_coordinator_after(d.step)
             .map_err(|e| AgentError::Failed(format!("agent {me}: {e}")))?;
     }
     times.publish += t_publish.elapsed();

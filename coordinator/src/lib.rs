@@ -357,6 +357,13 @@ pub fn run(args: &CoordinatorArgs) -> Result<Summary, CoordinatorError> {
                 }
             }
             let t_pub = Instant::now();
+            // Only the last sink to finish wakes the coordinator.
+            ports.expect_sinks(
+                k,
+                (0..n)
+                    .filter(|&i| schedule.wakes_coordinator[i] && !is_failed[i])
+                    .count(),
+            );
             ports
                 .publish_state(k, horizon as u32, Command::Plan, &msgs)
                 .map_err(failed)?;

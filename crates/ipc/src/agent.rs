@@ -347,6 +347,16 @@ impl AgentPorts {
         Ok(())
     }
 
+    /// After publishing the plan of `step` as a sink (no one waits for
+    /// this agent): tells the coordinator, and wakes it only if this is the
+    /// last sink of the step it waits for ([`WakeBoard::wake_coordinator_after`]).
+    pub fn wake_coordinator_after(&mut self, step: u64) -> Result<(), NotifyError> {
+        self.board
+            .wake_coordinator_after(self.agent, step)
+            .map_err(board_notify_error)?;
+        Ok(())
+    }
+
     /// Blocks until this agent is woken (by the coordinator or an agent) or
     /// `timeout` passes. Wake-ups persist until consumed, so "check data,
     /// then wait" loses none; a wake-up may be spurious for the caller's

@@ -286,6 +286,14 @@ impl CoordinatorPorts {
         Ok(())
     }
 
+    /// Before broadcasting step `step`: `sinks` agents will report their
+    /// plans of it ([`crate::AgentPorts::wake_coordinator_after`]), and only
+    /// the last of them wakes the coordinator ([`WakeBoard::expect_sinks`]).
+    pub fn expect_sinks(&mut self, step: u64, sinks: usize) {
+        self.board
+            .expect_sinks(step, sinks.min(u32::MAX as usize) as u32);
+    }
+
     /// Moves the agents that woke the coordinator (ids `< n`) from the
     /// board into `woken_list`. Returns whether any id was set.
     fn take_board_wakes(&mut self) -> bool {

@@ -25,6 +25,10 @@ pub trait CoordinatorTransport {
     ) -> Result<(), PublishError>;
     /// Wakes every agent; returns how many were reached.
     fn wake_all(&mut self) -> Result<usize, NotifyError>;
+    /// Wakes the given agents.
+    fn wake_agents(&mut self, agents: &[usize]) -> Result<(), NotifyError>;
+    /// Announces how many sinks will report their plans of `step`.
+    fn expect_sinks(&mut self, step: u64, sinks: usize);
     /// Blocks until woken or `timeout`.
     fn wait_woken(&mut self, timeout: Duration) -> Result<Wake, WaitError>;
     /// Appends every plan received since the last call to `out`.
@@ -65,6 +69,8 @@ pub trait AgentTransport {
     fn wake_agents(&mut self, agents: &[usize]) -> Result<(), NotifyError>;
     /// Wakes the coordinator.
     fn wake_coordinator(&mut self) -> Result<(), NotifyError>;
+    /// Reports this sink's plan of `step`; wakes the coordinator if last.
+    fn wake_coordinator_after(&mut self, step: u64) -> Result<(), NotifyError>;
     /// Blocks until woken or `timeout`.
     fn wait_woken(&mut self, timeout: Duration) -> Result<Wake, WaitError>;
 }
@@ -84,6 +90,12 @@ impl CoordinatorTransport for crate::CoordinatorPorts {
     }
     fn wake_all(&mut self) -> Result<usize, NotifyError> {
         crate::CoordinatorPorts::wake_all(self)
+    }
+    fn wake_agents(&mut self, agents: &[usize]) -> Result<(), NotifyError> {
+        crate::CoordinatorPorts::wake_agents(self, agents)
+    }
+    fn expect_sinks(&mut self, step: u64, sinks: usize) {
+        crate::CoordinatorPorts::expect_sinks(self, step, sinks)
     }
     fn wait_woken(&mut self, timeout: Duration) -> Result<Wake, WaitError> {
         crate::CoordinatorPorts::wait_woken(self, timeout)
@@ -137,6 +149,9 @@ impl AgentTransport for crate::AgentPorts {
     }
     fn wake_coordinator(&mut self) -> Result<(), NotifyError> {
         crate::AgentPorts::wake_coordinator(self)
+    }
+    fn wake_coordinator_after(&mut self, step: u64) -> Result<(), NotifyError> {
+        crate::AgentPorts::wake_coordinator_after(self, step)
     }
     fn wait_woken(&mut self, timeout: Duration) -> Result<Wake, WaitError> {
         crate::AgentPorts::wait_woken(self, timeout)

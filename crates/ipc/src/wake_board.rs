@@ -28,7 +28,12 @@
 //! (bit b: a wake-up its owner has not consumed). The coordinator's pending
 //! set is the 256-bit mask `woke_coordinator` instead: bit j = "agent j woke
 //! you", so it drains the plans of exactly those agents (and of whoever they
-//! waited for).
+//! waited for). Its `gate` word, `(k as u32) << 32 | c`, counts the sinks of
+//! step k (agents no one waits for) that have not finished yet: a sink's
+//! wake-up after its plan of step k sets its bit and counts the gate down,
+//! and only the one that reaches 0 (or any, once the gate is open, or for
+//! another step) wakes the coordinator — one wake-up per step instead of
+//! one per sink that finds it asleep.
 //!
 //! * **wake(mask)**: `pending |= mask`; `seq += 1`; if `sleeping & mask != 0`,
 //!   `FUTEX_WAKE_BITSET(seq, sleeping & mask)`. No system call when no one
@@ -71,7 +76,7 @@ pub const BOARD_NAME: &str = "wake_board";
 /// Written last by the creator: the board is initialised.
 const MAGIC: u32 = 0x5357_4b42; // "SWKB"
 /// Layout version (bumped when [`Layout`] changes).
-const VERSION: u32 = 1;
+const VERSION: u32 = 2;
 
 /// One futex word and the bit sets that go with it (a cache line).
 #[repr(C, align(64))]
@@ -84,7 +89,7 @@ struct Group {
     present: AtomicU32,
 }
 
-/// The segment's layout (`#[repr(C)]`, 1216 bytes).
+/// The segment's layout (`#[repr(C)]`, 704 bytes).
 #[repr(C)]
 struct Layout {
     magic: AtomicU32,
@@ -96,9 +101,13 @@ struct Layout {
     coordinator: Group,
     /// Bit j: agent j woke the coordinator and it has not looked yet.
     woke_coordinator: [AtomicU64; MAX_AGENTS / 64],
+    /// The coordinator's gate: `(step as u32) << 32 | sinks still to
+    /// finish that step`; see [`WakeBoard::expect_sinks`].
+    gate: AtomicU64,
 }
 
 const _: () = assert!(core::mem::size_of::<Layout>() == 64 + 64 * GROUPS + 64 + 64);
+const _: () = assert!(core::mem::size_of::<Layout>() == 704);
 
 /// Opening or creating the board failed.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -471,6 +480,41 @@ impl WakeBoard {
         l.coordinator.wake_marked(1)
     }
 
+    /// The coordinator, before broadcasting step `step`: `sinks` agents
+    /// will call [`Self::wake_coordinator_after`] for it; the one that
+    /// finishes last wakes it. (If one never does — dead, or slow in a
+    /// realtime step — the coordinator's own timeout ends its wait.)
+    pub fn expect_sinks(&self, step: u64, sinks: u32) {
+        self.layout()
+            .gate
+            .store((u64::from(step as u32) << 32) | u64::from(sinks), SeqCst);
+    }
+
+    /// Agent `agent` has published its plan of `step`: tells the
+    /// coordinator, and wakes it if this is the last sink of that step
+    /// it expects, if it expects none (any more), or if it is in another
+    /// step. Returns whether a system call was made.
+    pub fn wake_coordinator_after(&self, agent: usize, step: u64) -> Result<bool, i32> {
+        let l = self.layout();
+        if let Some(w) = l.woke_coordinator.get(agent / 64) {
+            w.fetch_or(1 << (agent % 64), SeqCst);
+        }
+        let tag = u64::from(step as u32);
+        let mut v = l.gate.load(SeqCst);
+        loop {
+            let left = v & 0xffff_ffff;
+            if v >> 32 != tag || left == 0 {
+                break;
+            }
+            match l.gate.compare_exchange(v, v - 1, SeqCst, SeqCst) {
+                Ok(_) if left > 1 => return Ok(false),
+                Ok(_) => break,
+                Err(now) => v = now,
+            }
+        }
+        l.coordinator.wake_marked(1)
+    }
+
     fn coordinator_pending(&self) -> bool {
         self.layout()
             .woke_coordinator
@@ -658,6 +702,31 @@ mod tests {
         other.join().expect("thread");
         // The other thread slept at least sometimes (else this tested nothing).
         assert!(calls > 0, "no wake-up needed a system call");
+    }
+
+    #[test]
+    fn only_the_last_expected_sink_wakes_the_coordinator() {
+        let (_ns, b) = board(10);
+        let mut who = [0u64; MAX_AGENTS / 64];
+        let asleep = || {
+            b.layout().coordinator.sleeping.fetch_or(1, SeqCst);
+        };
+        // Pretend the coordinator sleeps, so every wake-up that is made is
+        // a system call (seen in the return value).
+        asleep();
+        b.expect_sinks(7, 3);
+        assert_eq!(b.wake_coordinator_after(1, 7), Ok(false));
+        assert_eq!(b.wake_coordinator_after(2, 7), Ok(false));
+        // Another step's (late) sink is not gated.
+        assert_eq!(b.wake_coordinator_after(3, 6), Ok(true));
+        assert_eq!(b.wake_coordinator_after(4, 7), Ok(true));
+        // The gate is open now: every further one wakes.
+        assert_eq!(b.wake_coordinator_after(5, 7), Ok(true));
+        assert!(b.take_coordinator_wakes(&mut who));
+        assert_eq!(who[0], 0b11_1110);
+        // No sinks expected: open from the start.
+        b.expect_sinks(8, 0);
+        assert_eq!(b.wake_coordinator_after(1, 8), Ok(true));
     }
 
     #[test]

@@ -8,7 +8,7 @@
 //! broadcast's schedule names (those due right after it) and, if no one
 //! waits for it, the coordinator; then, with no one waiting for it, keep
 //! its subscriptions: every agent within `r_cl + SUBSCRIBE_MARGIN` (a
-//! subscription costs ~0.45 ms, a member approaches at most `2 vbar T`
+//! subscription costs ~0.23 ms, a member approaches at most `2 vbar T`
 //! per step) is subscribed to ahead of joining the cluster;
 //! **stop** on the coordinator's stop
 //! command, a termination signal, or when the coordinator process is gone.
@@ -32,10 +32,9 @@ use swarm_model::{Mode, State};
 /// Extra radius beyond r_cl within which an agent subscribes to plans in
 /// advance: two agents close in by at most `2 vbar T` = 2 mm per step at the
 /// paper's parameters, so 0.1 m is 50 steps of warning for a subscription
-/// that takes one. (Every neighbour in the shell costs a plan reader and a
-/// wake notifier, ~0.45 ms together: `swarm-ipc` example
-/// `connect_cost`; 0.3 m more than doubled the connections of a packed
-/// swarm.)
+/// that takes one. (Every neighbour in the shell costs a plan reader,
+/// ~0.23 ms: `swarm-ipc` example `connect_cost`; 0.3 m more than doubled
+/// the connections of a packed swarm.)
 pub const SUBSCRIBE_MARGIN: f64 = 0.1;
 /// Beyond r_cl + this, a subscription is dropped (hysteresis of 0.3 m).
 pub const UNSUBSCRIBE_MARGIN: f64 = 0.4;
@@ -130,7 +129,7 @@ pub struct StepTimes {
     pub decode: Duration,
     /// Ranks and dependencies (and subscribing to a dependency not yet subscribed).
     pub prepare: Duration,
-    /// Creating plan subscriptions and wake notifiers for new neighbours.
+    /// Creating plan subscriptions for new neighbours.
     pub connect: Duration,
     /// Number of neighbours connected.
     pub connects: u64,
@@ -611,7 +610,7 @@ fn step(
     times.publish += t_publish.elapsed();
     times.steps += 1;
     // With the plan out, nobody waits for this agent: now is the time to
-    // connect to newcomers (a subscription costs ~0.45 ms).
+    // connect to newcomers (a subscription costs ~0.23 ms).
     // (And after the first step planned: everyone within reach at once.)
     if times.steps == 1 || d.step % KEEP_PERIOD == me as u64 % KEEP_PERIOD {
         let t_keep = Instant::now();

@@ -21,7 +21,7 @@
 //!
 //! ## Services
 //!
-//! | service | pattern | payload type name | publisher / writer / listener | subscribers / readers / notifiers |
+//! | service | pattern | payload type name | publisher / writer | subscribers / readers |
 //! |---|---|---|---|---|
 //! | `swarm/state` | publish-subscribe | `swarm::SwarmStateMsg` | coordinator (max 1) | every agent (max n + 2) |
 //! | `swarm/plan/{i}` | blackboard, keys `0u64..8` (slots) | `swarm::PlanMsg` | agent `i` (one writer) | coordinator + neighbours of `i` (max n + 2) |

@@ -151,11 +151,6 @@ impl CoordinatorPorts {
         let s = Sizing::for_agents(n);
         // Stale resources of SIGKILLed processes of an earlier run with this id.
         ns.cleanup();
-        // First: an agent that finds the services finds the board.
-        let board = WakeBoard::create(ns, n).map_err(|e| CreateError::Service {
-            service: WAKE_BOARD.into(),
-            cause: e.to_string(),
-        })?;
         let node = NodeBuilder::new()
             .name(&node_name("swarm-coordinator"))
             .config(ns.config())
@@ -174,6 +169,13 @@ impl CoordinatorPorts {
                 nodes: s.max_nodes,
             },
         )?;
+        // Right after the first service, which fails if another coordinator
+        // of this run id is alive (so its board is never replaced), and
+        // before the plan services every agent opens before the board.
+        let board = WakeBoard::create(ns, n).map_err(|e| CreateError::Service {
+            service: WAKE_BOARD.into(),
+            cause: e.to_string(),
+        })?;
         let state_pub = state_service
             .publisher_builder()
             .max_loaned_samples(1)

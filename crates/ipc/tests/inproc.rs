@@ -334,6 +334,9 @@ fn n2_minimal_run() {
         CoordinatorPorts::create(&ns, 2),
         Err(CreateError::AlreadyExists { .. })
     ));
+    // The refused coordinator left the live run's wake board alone (a
+    // restarted agent must still find it).
+    assert!(swarm_ipc::WakeBoard::open(&ns, 2).is_ok());
     assert!(matches!(
         CoordinatorPorts::create(&ns, 0),
         Err(CreateError::InvalidAgentCount { n: 0 })

@@ -40,7 +40,7 @@
 //!
 //! **Wake-ups** do not go through iceoryx2 events but through the run's
 //! [`WakeBoard`], one shared-memory segment `/dev/shm/<prefix>wake_board`
-//! the coordinator creates before the services: agents in groups of 32 per
+//! the coordinator creates with its services: agents in groups of 32 per
 //! futex word, so the coordinator wakes every first-level agent of a step
 //! with at most `ceil(n / 32)` system calls, and an agent reaches any
 //! member without a port per member; the coordinator learns from a bit per

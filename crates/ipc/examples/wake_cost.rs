@@ -1,5 +1,6 @@
-//! Round-trip cost of waking another process with an iceoryx2 event,
-//! against the kernel's floor (a pipe), measured in one run.
+//! Round-trip cost of waking another process with an iceoryx2 event and
+//! with the run's wake board (`swarm_ipc::WakeBoard`, what the swarm
+//! uses), against the kernel's floor (a pipe), measured in one run.
 //! `cargo run --release -p swarm-ipc --example wake_cost -- [ROUND_TRIPS]`
 use std::io::{Read, Write};
 use std::process::{Command, Stdio};
@@ -120,17 +121,16 @@ fn main() {
         .create::<ipc::Service>()
         .unwrap();
     let (ping, pong) = (format!("{tag}/ping"), format!("{tag}/pong"));
-    let (fping, fpong) = (format!("{tag}/futex-ping"), format!("{tag}/futex-pong"));
-    if role == "echo" && arg(4).as_deref() == Some("futex") {
-        let node = NodeBuilder::new()
-            .config(ns.config())
-            .create::<swarm_ipc::futex_event::Service>()
-            .unwrap();
-        let (l, n) = event_pair(&node, &fping, &fpong);
+    if role == "echo" && arg(4).as_deref() == Some("board") {
+        // Agent 1 of a two-agent board: answer by waking agent 0.
+        let board = swarm_ipc::WakeBoard::open(&ns, 2).unwrap();
         echo(
-            || l.timed_wait(|_| (), Duration::from_secs(2)).unwrap(),
             || {
-                n.notify().unwrap();
+                let end = board.agent_wait(1, Duration::from_secs(2)).unwrap();
+                u64::from(end == swarm_ipc::wake_board::SliceEnd::Woken)
+            },
+            || {
+                board.wake_agents([0]).unwrap();
             },
         );
         return;
@@ -204,35 +204,33 @@ fn main() {
         result.push(rt);
         cpu.push(c);
     }
-    // The same round trip on `swarm_ipc::futex_event::Service` (iceoryx2's
-    // event machinery, futex wake-up), its own service names.
-    let fnode = NodeBuilder::new()
-        .config(ns.config())
-        .create::<swarm_ipc::futex_event::Service>()
-        .unwrap();
-    let (fl, fnotifier) = event_pair(&fnode, &fpong, &fping);
+    // The same round trip through a wake board (agent 0 here, 1 the echo).
+    let board = swarm_ipc::WakeBoard::create(&ns, 2).unwrap();
     let (rt, c) = round_trips(
         trips,
         &tag,
-        "futex",
+        "board",
         || {
-            fnotifier.notify().unwrap();
+            board.wake_agents([1]).unwrap();
         },
-        || fl.timed_wait(|_| (), Duration::from_secs(1)).unwrap(),
+        || {
+            let end = board.agent_wait(0, Duration::from_secs(1)).unwrap();
+            u64::from(end == swarm_ipc::wake_board::SliceEnd::Woken)
+        },
     );
     result.push(rt);
     cpu.push(c);
     println!(
-        "round trip: futex event (swarm_ipc::futex_event::Service) {:?} ({:.2}x pipe, {:.2}x the iceoryx2 event)",
+        "round trip: wake board (swarm_ipc::WakeBoard) {:?} ({:.2}x pipe, {:.2}x the iceoryx2 event)",
         result[2],
         result[2].as_secs_f64() / pipe.as_secs_f64(),
         result[2].as_secs_f64() / result[0].as_secs_f64()
     );
     println!(
-        "CPU time of one side per round trip: futex event {:?}",
+        "CPU time of one side per round trip: wake board {:?}",
         cpu[2]
     );
-    drop((fl, fnotifier, fnode));
+    drop(board);
     println!(
         "round trip: pipe {pipe:?}, iceoryx2 event with timed_wait {:?} ({:.2}x pipe), with ppoll {:?} ({:.2}x pipe)",
         result[0],

@@ -7,9 +7,8 @@ use iceoryx2::prelude::{NodeName, ServiceName};
 use crate::error::WaitError;
 use crate::signal;
 
-/// The iceoryx2 service variant every port of the run uses: `ipc::Service`
-/// with the futex wake-up ([`crate::futex_event`]).
-pub(crate) type Svc = crate::futex_event::Service;
+/// The iceoryx2 service variant every port of the run uses.
+pub(crate) type Svc = crate::SwarmService;
 pub(crate) type IpcNode = iceoryx2::node::Node<Svc>;
 pub(crate) type Pub<T> = iceoryx2::port::publisher::Publisher<Svc, T, ()>;
 pub(crate) type Sub<T> = iceoryx2::port::subscriber::Subscriber<Svc, T, ()>;

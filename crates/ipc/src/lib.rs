@@ -101,16 +101,11 @@
 //!   was created; the history (the broadcast sent before) is handed over
 //!   only when the publisher next sends or refreshes its connections, which
 //!   the coordinator does at most every 5 ms while it waits.
-//! * Every port uses [`SwarmService`]: iceoryx2's `ipc::Service` with the
-//!   event wake-up done by a futex in the event's shared memory instead of a
-//!   unix datagram socket ([`futex_event`]; an event round trip between two
-//!   processes 22-23 us instead of 31-33 us, CPU per side 10-12 us instead
-//!   of 15-20 us: `cargo run --release -p swarm-ipc --example wake_cost`).
-//!   The run itself no longer creates event services (the [`WakeBoard`]
-//!   replaced them); publish-subscribe and blackboard services are those
-//!   of `ipc::Service`, so the iceoryx2 CLI and Python bindings still read
-//!   `swarm/state` and list every service.
-//! * Waits block in the futex, in slices of at most 100 ms; no busy polling
+//! * Every port uses [`SwarmService`], iceoryx2's plain `ipc::Service`, so
+//!   the iceoryx2 CLI and Python bindings read `swarm/state` and list every
+//!   service. The run creates no event services: wake-ups go through the
+//!   [`WakeBoard`].
+//! * Waits block in the wake board's futex, in slices of at most 100 ms; no busy polling
 //!   (except the agents' bounded spin on serial stretches).
 //! * Signals: see [`signal`]. After the ports exist, SIGINT/SIGTERM no
 //!   longer kill the process; every wait returns [`WaitError::Interrupt`] /
@@ -140,8 +135,11 @@ mod common;
 mod coordinator;
 pub mod error;
 mod fd;
-pub mod futex_event;
-pub use futex_event::Service as SwarmService;
+/// The iceoryx2 service variant of every port of a run: plain
+/// `ipc::Service`, the one the iceoryx2 CLI and Python bindings use.
+/// (Until the [`WakeBoard`] replaced the run's event services it was a
+/// variant with a futex event wake-up.)
+pub type SwarmService = iceoryx2::service::ipc::Service;
 pub mod msg;
 pub mod namespace;
 pub mod services;

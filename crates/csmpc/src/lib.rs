@@ -31,7 +31,7 @@
 //! `{ agent a, mode m }` with `m` different from `a`'s current mode:
 //! `1 + 12 n` choices per step, `(1 + 12 n)^N` schedules.
 //!
-//! Ties **[decision]**: among the schedules of least cost the
+//! Ties **\[decision\]**: among the schedules of least cost the
 //! lexicographically first is returned. Choices are ordered
 //! `Keep < Switch{agent 0, lowest mode index} < ... < Switch{agent 0, highest}
 //! < Switch{agent 1, lowest} < ...`, i.e. by agent index ascending, then by

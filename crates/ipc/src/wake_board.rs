@@ -420,8 +420,10 @@ impl WakeBoard {
     }
 
     /// Marks `agent` as having the board open (cleared when this handle is
-    /// dropped) and forgets wake-ups and a sleeping bit a killed
-    /// predecessor left.
+    /// dropped) and clears the sleeping bit a killed predecessor may have
+    /// left (which would cost every waker a needless system call). A
+    /// wake-up it left pending only ends the new process's first wait
+    /// early.
     pub fn attach_agent(&mut self, agent: usize) {
         if agent >= self.n {
             return;

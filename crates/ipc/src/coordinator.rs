@@ -270,11 +270,6 @@ impl CoordinatorPorts {
         Ok(self.board.present_agents())
     }
 
-    /// Wakes one agent.
-    pub fn wake_agent(&mut self, agent: usize) -> Result<(), NotifyError> {
-        self.wake_agents(&[agent])
-    }
-
     /// Wakes the given agents, all at once: one system call per group of
     /// 32 agents in which one of them sleeps ([`WakeBoard`]). Fails (waking
     /// no one) for an index `>= n`.

@@ -475,11 +475,8 @@ impl WakeBoard {
     /// Wakes the coordinator on behalf of `agent` (`< MAX_AGENTS`; the
     /// coordinator ignores ids `>= n`). Returns whether a system call was made.
     pub fn wake_coordinator(&self, agent: usize) -> Result<bool, i32> {
-        let l = self.layout();
-        if let Some(w) = l.woke_coordinator.get(agent / 64) {
-            w.fetch_or(1 << (agent % 64), SeqCst);
-        }
-        l.coordinator.wake_marked(1)
+        self.mark_woke_coordinator(agent);
+        self.layout().coordinator.wake_marked(1)
     }
 
     /// The coordinator, before broadcasting step `step`: `sinks` agents
@@ -497,10 +494,8 @@ impl WakeBoard {
     /// it expects, if it expects none (any more), or if it is in another
     /// step. Returns whether a system call was made.
     pub fn wake_coordinator_after(&self, agent: usize, step: u64) -> Result<bool, i32> {
+        self.mark_woke_coordinator(agent);
         let l = self.layout();
-        if let Some(w) = l.woke_coordinator.get(agent / 64) {
-            w.fetch_or(1 << (agent % 64), SeqCst);
-        }
         let tag = u64::from(step as u32);
         let mut v = l.gate.load(SeqCst);
         loop {
@@ -515,6 +510,13 @@ impl WakeBoard {
             }
         }
         l.coordinator.wake_marked(1)
+    }
+
+    /// Sets `agent`'s bit of `woke_coordinator` (ids `>= MAX_AGENTS` have none).
+    fn mark_woke_coordinator(&self, agent: usize) {
+        if let Some(w) = self.layout().woke_coordinator.get(agent / 64) {
+            w.fetch_or(1 << (agent % 64), SeqCst);
+        }
     }
 
     fn coordinator_pending(&self) -> bool {

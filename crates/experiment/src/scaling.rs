@@ -461,14 +461,11 @@ fn markdown(
         g(stats.wall_s),
         stats.skipped
     );
-    let _ = writeln!(md, "- machine: {}", util::machine_line());
-    let _ = writeln!(md, "- written: {}", util::utc_now());
-    let _ = writeln!(md, "- command: `{}`\n", util::command_line());
-    md.push_str("Per-size values: `scaling.csv`; per run: `scaling_runs.csv`.\n\n## Figures\n\n");
-    for l in fig_lines {
-        md.push_str(l);
-        md.push('\n');
-    }
+    util::push_provenance(
+        &mut md,
+        "Per-size values: `scaling.csv`; per run: `scaling_runs.csv`.",
+        fig_lines,
+    );
     md
 }
 

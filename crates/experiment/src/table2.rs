@@ -434,15 +434,11 @@ fn markdown(
         g(stats.wall_s),
         stats.skipped
     );
-    let _ = writeln!(md, "- machine: {}", util::machine_line());
-    let _ = writeln!(md, "- written: {}", util::utc_now());
-    let _ = writeln!(md, "- command: `{}`\n", util::command_line());
-    md.push_str("Per-run values: `table2_runs.csv`; run directories: `runs/`.\n\n");
-    md.push_str("## Figures\n\n");
-    for l in fig_lines {
-        md.push_str(l);
-        md.push('\n');
-    }
+    util::push_provenance(
+        &mut md,
+        "Per-run values: `table2_runs.csv`; run directories: `runs/`.",
+        fig_lines,
+    );
     md
 }
 

@@ -152,6 +152,21 @@ pub(crate) fn utc_now() -> String {
     )
 }
 
+/// The end every experiment's `README.md` shares: where and when it ran
+/// and the command, then `files` (which files hold the values) and the
+/// figures' lines under `## Figures`.
+pub(crate) fn push_provenance(md: &mut String, files: &str, fig_lines: &[String]) {
+    let _ = writeln!(md, "- machine: {}", machine_line());
+    let _ = writeln!(md, "- written: {}", utc_now());
+    let _ = writeln!(md, "- command: `{}`\n", command_line());
+    md.push_str(files);
+    md.push_str("\n\n## Figures\n\n");
+    for l in fig_lines {
+        md.push_str(l);
+        md.push('\n');
+    }
+}
+
 /// The machine, one line for the reports.
 pub(crate) fn machine_line() -> String {
     format!("{} cores (nproc), CPU: {}", nproc(), cpu_model())

@@ -123,7 +123,15 @@ fn table2_files_resume_and_figures() {
 
     let md = fs::read_to_string(out.join("table2.md")).unwrap();
     for s in [
-        "dSMPC", "dCLF", "0.4197", "169.5", "μp_opt", "command:", "machine:",
+        "dSMPC",
+        "dCLF",
+        "0.4197",
+        "169.5",
+        "μp_opt",
+        "command:",
+        "machine:",
+        "written:",
+        "`\n\nPer-run values: `table2_runs.csv`; run directories: `runs/`.\n\n## Figures\n\n",
     ] {
         assert!(md.contains(s), "table2.md lacks {s:?}:\n{md}");
     }

@@ -66,8 +66,8 @@ const _: () = assert!(COORDINATOR_PRIORITY < 50 && AGENT_PRIORITY_MIN < AGENT_PR
 /// (the kernel treats them as throughput work; their time slices are the
 /// same): at n = 150 it removed ~90% of the run's involuntary context
 /// switches, and most of the realtime clock's deadline misses
-/// (`docs/speed-log.md`). Unprivileged: any process may move itself to `SCHED_BATCH`.
-/// Under `SCHED_FIFO` the coordinator also sets every agent's priority each
+/// (`docs/speed-log.md`). Unprivileged: any process may move itself to
+/// `SCHED_BATCH`. Under `SCHED_FIFO` the coordinator also sets every agent's priority each
 /// step by its height in the dependency graph (see the crate docs); it
 /// needs permission. Acts on the calling thread (an agent has one).
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq, Default)]

@@ -13,7 +13,8 @@
 //!   agent outside a cluster cannot reach `dlow` within one horizon, so the
 //!   collision constraint only needs the cluster members (SPEC §3);
 //! * `vbar, wbar > 0`, angle bounds `0 < phi_max, theta_max < pi/2`,
-//!   `psi_max > 0`, `0 < far_field_weight <= 1`; every number finite.
+//!   `psi_max > 0`, `0 < far_field_weight <= 1`, `0 < far_field_gain <=`
+//!   [`MAX_FAR_FIELD_GAIN`]; every number finite.
 //!
 //! A failed check is a [`ConfigError`] naming the key and the bad value.
 
@@ -23,6 +24,11 @@ use std::str::FromStr;
 
 /// Largest swarm the message contract carries.
 pub const MAX_AGENTS: usize = 256;
+/// Default constant c of the normalised far field (chosen by measurement:
+/// `swarm experiment packing`, `results/packing/`).
+pub const DEFAULT_FAR_FIELD_GAIN: f64 = 5.0;
+/// Largest constant c of the normalised far field accepted.
+pub const MAX_FAR_FIELD_GAIN: f64 = 1000.0;
 /// Longest horizon the message contract carries; the exhaustive solver
 /// enumerates 13^N sequences, so N = 6 (4.8 M) is the practical top.
 pub const MAX_HORIZON: usize = 6;
@@ -133,6 +139,41 @@ named_enum!(
 );
 
 named_enum!(
+    /// How agent i's far-field weight `w_i` is set, once per agent and step,
+    /// from the far agents' measured distances `d_ij` (j not in `C_i`).
+    /// See `docs/decisions.md` ("Far field").
+    FarFieldNorm {
+        /// `w_i = far_field_weight`, fixed: eq. 9's far pairs as written when
+        /// the weight is 1. Its pull grows with n.
+        None => "none",
+        /// `w_i = c / |F_i|`: the mean far pair instead of the sum.
+        Count => "count",
+        /// `w_i = c dbar / sum_j d_ij`: the pull is at most `c dbar`, whatever n.
+        FirstMoment => "first-moment",
+        /// `w_i = c dbar^2 / sum_j d_ij^2`: the far field is a trap whose
+        /// stiffness falls as the swarm's radius squared, so the pressure it
+        /// builds at the swarm's centre does not grow with n.
+        SecondMoment => "second-moment",
+        /// `w_i = c dbar^2 / sum_j |p_j - pbar|^2`, pbar the far agents'
+        /// centroid: a trap of the same stiffness for every agent, at the
+        /// centre and at the surface, that falls as the swarm's radius squared.
+        Spread => "spread",
+    }
+);
+
+named_enum!(
+    /// Which pairs the centralised baseline (cSMPC) weights how.
+    CsmpcFarField {
+        /// Every pair with weight 1: eq. 9 as written (the paper's cSMPC).
+        Eq9 => "eq9",
+        /// Pairs farther apart than r_cl weighted `(w_i + w_j) / 2` with the
+        /// local controllers' far-field weights (`far_field_norm`): the same
+        /// cost as the distributed controllers, summed over the agents.
+        Local => "local",
+    }
+);
+
+named_enum!(
     /// The index criterion that orders the sequential solves (Remark 4.1).
     SolveOrder {
         /// Agent n first, then n-1, ..., 1 (paper Fig. 2).
@@ -190,8 +231,14 @@ pub struct Config {
     pub lower_index: LowerIndex,
     /// Far-field term.
     pub far_field: FarField,
-    /// Weight w in (0, 1] of the far pairs' terms.
+    /// Weight w in (0, 1] of the far pairs' terms when `far_field_norm = none`.
     pub far_field_weight: f64,
+    /// How the far field's weight is normalised per agent and step.
+    pub far_field_norm: FarFieldNorm,
+    /// The constant c of the normalised rules (`far_field_norm` other than `none`).
+    pub far_field_gain: f64,
+    /// cSMPC's pair weights: eq. 9 as written, or the local far field's.
+    pub csmpc_far_field: CsmpcFarField,
     /// Order of the sequential solves.
     pub solve_order: SolveOrder,
     /// Pitch of the start grid (m).
@@ -226,6 +273,9 @@ impl Default for Config {
             lower_index: LowerIndex::Hold,
             far_field: FarField::Held,
             far_field_weight: 1.0,
+            far_field_norm: FarFieldNorm::SecondMoment,
+            far_field_gain: DEFAULT_FAR_FIELD_GAIN,
+            csmpc_far_field: CsmpcFarField::Eq9,
             solve_order: SolveOrder::Descending,
             init_pitch: 1.0,
             init_half_width: 3.0,
@@ -361,7 +411,7 @@ impl Config {
 
     /// Check every condition of SPEC §1-§3 (see the crate doc).
     pub fn validate(&self) -> Result<(), ConfigError> {
-        let floats: [(&str, f64); 13] = [
+        let floats: [(&str, f64); 14] = [
             ("duration_s", self.duration_s),
             ("frame_length", self.frame_length),
             ("vbar", self.vbar),
@@ -374,6 +424,7 @@ impl Config {
             ("theta_max", self.theta_max),
             ("psi_max", self.psi_max),
             ("far_field_weight", self.far_field_weight),
+            ("far_field_gain", self.far_field_gain),
             ("init_pitch", self.init_pitch),
         ];
         for (k, v) in floats {
@@ -487,6 +538,20 @@ impl Config {
                 "must be in (0, 1]",
             ));
         }
+        if !(self.far_field_gain > 0.0 && self.far_field_gain <= MAX_FAR_FIELD_GAIN) {
+            return Err(invalid(
+                "far_field_gain",
+                self.far_field_gain,
+                format!("must be in (0, {MAX_FAR_FIELD_GAIN}]"),
+            ));
+        }
+        if self.csmpc_far_field == CsmpcFarField::Local && self.far_field == FarField::None {
+            return Err(invalid(
+                "csmpc_far_field",
+                self.csmpc_far_field,
+                "`local` weights the far pairs with the far field, which `far_field = none` removes",
+            ));
+        }
         if self.init_pitch <= 0.0 {
             return Err(invalid("init_pitch", self.init_pitch, "must be > 0"));
         }
@@ -570,6 +635,8 @@ mod tests {
             ("dlow", "0.787", "dlow"),
             ("r_cl", "0.7", "r_cl"),
             ("far_field_weight", "0", "far_field_weight"),
+            ("far_field_gain", "0", "far_field_gain"),
+            ("far_field_gain", "5000", "far_field_gain"),
             ("agents", "400", "agents"),
         ];
         for (k, v, name) in cases {

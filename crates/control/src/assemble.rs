@@ -7,7 +7,7 @@
 //! that solve earlier.
 
 use crate::cluster::{cluster, ranks};
-use crate::problem::{FarFieldSummary, LocalProblem, NeighbourTrack, Plan};
+use crate::problem::{FarFieldSummary, FarMoments, FarWeight, LocalProblem, NeighbourTrack, Plan};
 use crate::{solve_exhaustive, solve_fast};
 use swarm_config::{Config, FarField, LowerIndex, Policy, SolveOrder, SolverKind, Strategy};
 use swarm_model::{position, step, Mode, ModelParams, State};
@@ -50,8 +50,8 @@ pub struct Controller {
     pub lower_index: LowerIndex,
     /// Far-field option.
     pub far_field: FarField,
-    /// Far-field weight.
-    pub far_weight: f64,
+    /// Far-field weight rule.
+    pub far_weight: FarWeight,
     /// Solve order.
     pub order: SolveOrder,
 }
@@ -74,7 +74,7 @@ impl Controller {
             r_cl: cfg.r_cl,
             lower_index: cfg.lower_index,
             far_field: cfg.far_field,
-            far_weight: cfg.far_field_weight,
+            far_weight: FarWeight::of(cfg.far_field_norm, cfg.far_field_weight, cfg.far_field_gain),
             order: cfg.solve_order,
         }
     }
@@ -266,6 +266,58 @@ impl Controller {
         true
     }
 
+    /// The far-field weight `w_i` of every agent at a measured state: what
+    /// [`Self::build_problem`] puts into agent i's [`FarFieldSummary`]
+    /// (`None` without a far field).
+    pub fn far_weights(&self, states: &[State]) -> Option<Vec<f64>> {
+        if self.far_field == FarField::None {
+            return None;
+        }
+        let n = states.len();
+        let mut moments = vec![FarMoments::default(); n];
+        for i in 0..n {
+            let pi = position(&states[i]);
+            for j in i + 1..n {
+                if crate::cluster::is_member(&pi, &states[j], self.r_cl) {
+                    continue;
+                }
+                let pj = position(&states[j]);
+                let r = [pj[0] - pi[0], pj[1] - pi[1], pj[2] - pi[2]];
+                let d = swarm_model::distance(&pi, &pj);
+                moments[i].add(r, d);
+                moments[j].add(r.map(|v| -v), d);
+            }
+        }
+        Some(
+            moments
+                .iter()
+                .map(|m| self.far_weight.weight(m, self.dbar))
+                .collect(),
+        )
+    }
+
+    /// cSMPC's pair weights under `csmpc_far_field = local`, row-major
+    /// `n x n`: 1 for the pairs within `r_cl` of each other at this state,
+    /// `(w_i + w_j) / 2` for the others ([`Self::far_weights`]), so that the
+    /// central cost is half the sum of the agents' local costs (eq. 9 with
+    /// the local far field). `None` without a far field.
+    pub fn central_pair_weights(&self, states: &[State]) -> Option<Vec<f64>> {
+        let w = self.far_weights(states)?;
+        let n = states.len();
+        let mut out = vec![1.0; n * n];
+        for i in 0..n {
+            let pi = position(&states[i]);
+            for j in i + 1..n {
+                if !crate::cluster::is_member(&pi, &states[j], self.r_cl) {
+                    let v = 0.5 * (w[i] + w[j]);
+                    out[i * n + j] = v;
+                    out[j * n + i] = v;
+                }
+            }
+        }
+        Some(out)
+    }
+
     /// Solve a problem with the configured solver.
     pub fn solve(&self, pb: &LocalProblem) -> Plan {
         match self.solver {
@@ -374,5 +426,59 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// `far_weights` is, agent by agent, the weight `build_problem` puts
+    /// into the far-field summary (bit for bit, under every rule), and the
+    /// central pair weights are 1 within r_cl and the mean of the two far
+    /// weights beyond.
+    #[test]
+    fn far_weights_are_the_problems_weights() {
+        use swarm_config::FarFieldNorm;
+        let mut next = crate::testing::uniform(0x5eed_f00d);
+        for norm in FarFieldNorm::ALL.iter().copied() {
+            let cfg = Config {
+                far_field_norm: norm,
+                far_field_gain: 4.0,
+                far_field_weight: 0.3,
+                ..Config::default()
+            };
+            let ctl = Controller::new(&cfg);
+            for trial in 0..20 {
+                let n = 2 + trial % 25;
+                let (states, failed) = crate::testing::random_swarm(&mut next, n, 4.0);
+                let ranks = ctl.ranks(&states);
+                let previous = vec![Vec::new(); n];
+                let view = StepView {
+                    step: 0,
+                    states: &states,
+                    ranks: &ranks,
+                    failed: &failed,
+                    previous: &previous,
+                };
+                let w = ctl.far_weights(&states).expect("far field held");
+                let pw = ctl.central_pair_weights(&states).expect("far field held");
+                for i in 0..n {
+                    let pb = ctl.build_problem(&view, i, &|_| None);
+                    if pb.far.count > 0 {
+                        assert_eq!(pb.far.weight.to_bits(), w[i].to_bits(), "{norm} agent {i}");
+                    }
+                    let members = ctl.cluster(&states, i);
+                    for j in 0..n {
+                        let want = if j == i || members.contains(&j) {
+                            1.0
+                        } else {
+                            0.5 * (w[i] + w[j])
+                        };
+                        assert_eq!(pw[i * n + j], want, "{norm} pair {i} {j}");
+                    }
+                }
+            }
+        }
+        let none = Controller::new(&Config {
+            far_field: FarField::None,
+            ..Config::default()
+        });
+        assert_eq!(none.far_weights(&[[0.0; 6]; 3]), None);
     }
 }

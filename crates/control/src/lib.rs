@@ -35,8 +35,8 @@ pub use exhaustive::{fallback, solve_exhaustive};
 pub use fast::{solve_fast, solve_fast_with_stats, SearchStats};
 pub use policy::SwitchingPolicy;
 pub use problem::{
-    exact_far_field, FarFieldSummary, LocalProblem, NeighbourTrack, Plan, PlanRecord, ProblemDump,
-    ProblemError, DUMP_FORMAT,
+    exact_far_field, FarFieldSummary, FarMoments, FarWeight, LocalProblem, NeighbourTrack, Plan,
+    PlanRecord, ProblemDump, ProblemError, DUMP_FORMAT,
 };
 pub use schedule::Schedule;
 pub use swarm_clf::SolveStatus;

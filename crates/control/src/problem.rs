@@ -23,7 +23,7 @@
 
 use serde::{Deserialize, Serialize};
 use swarm_clf::{PairCost, SolveStatus};
-use swarm_config::Policy;
+use swarm_config::{FarFieldNorm, Policy};
 use swarm_model::{distance, Mode, ModelParams, State};
 
 /// A cluster member's predicted positions `q_{j,1} .. q_{j,N}`.
@@ -33,6 +33,108 @@ pub struct NeighbourTrack {
     pub agent: usize,
     /// Where the member is at `k+1 .. k+N`.
     pub positions: Vec<[f64; 3]>,
+}
+
+/// How agent i's far-field weight `w_i` is chosen (config keys
+/// `far_field_norm`, `far_field_gain`, `far_field_weight`).
+///
+/// With `F_i` the far set (agents outside `C_i`) and `d_ij = |p_i(k) - p_j(k)|`
+/// measured at step k:
+///
+/// ```text
+/// Fixed(w)                      w_i = w
+/// Normalised(count, c)          w_i = c / |F_i|
+/// Normalised(first-moment, c)   w_i = c dbar   / sum_{j in F_i} d_ij
+/// Normalised(second-moment, c)  w_i = c dbar^2 / sum_{j in F_i} d_ij^2
+/// Normalised(spread, c)         w_i = c dbar^2 / sum_{j in F_i} |p_j - pbar_i|^2
+/// ```
+///
+/// (`pbar_i` the far agents' centroid; with `r_j = p_j - p_i`,
+/// `sum |p_j - pbar_i|^2 = sum |r_j|^2 - |sum r_j|^2 / |F_i|`.)
+///
+/// `w_i` is a constant of agent i's problem at step k (computed from the
+/// same measured positions as the summary, in the same pass), so the
+/// summary stays exact to the same order and both solvers see one number.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum FarWeight {
+    /// A fixed weight (`far_field_norm = none`).
+    Fixed(f64),
+    /// A rule with its constant c.
+    Normalised {
+        /// The rule (never [`FarFieldNorm::None`], which is [`FarWeight::Fixed`]).
+        norm: FarFieldNorm,
+        /// The constant c > 0.
+        gain: f64,
+    },
+}
+
+impl From<f64> for FarWeight {
+    fn from(w: f64) -> FarWeight {
+        FarWeight::Fixed(w)
+    }
+}
+
+/// What the normalised rules need of the far set.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct FarMoments {
+    /// `|F_i|`.
+    pub count: usize,
+    /// `sum_j d_ij`.
+    pub sum_d: f64,
+    /// `sum_j d_ij^2`.
+    pub sum_d2: f64,
+    /// `sum_j (p_j - p_i)`.
+    pub sum_r: [f64; 3],
+}
+
+impl FarMoments {
+    /// Add far agent j at offset `r = p_j - p_i`, distance `d = |r|`.
+    #[inline]
+    pub fn add(&mut self, r: [f64; 3], d: f64) {
+        self.count += 1;
+        self.sum_d += d;
+        self.sum_d2 += d * d;
+        for (s, v) in self.sum_r.iter_mut().zip(r) {
+            *s += v;
+        }
+    }
+
+    /// `sum_j |p_j - pbar|^2`, the far agents' scatter about their centroid.
+    pub fn scatter(&self) -> f64 {
+        let s = self.sum_r;
+        let c = (s[0] * s[0] + s[1] * s[1] + s[2] * s[2]) / self.count.max(1) as f64;
+        (self.sum_d2 - c).max(0.0)
+    }
+}
+
+impl FarWeight {
+    /// The weight of a configuration's far field.
+    pub fn of(norm: FarFieldNorm, weight: f64, gain: f64) -> FarWeight {
+        match norm {
+            FarFieldNorm::None => FarWeight::Fixed(weight),
+            norm => FarWeight::Normalised { norm, gain },
+        }
+    }
+
+    /// `w_i` for a far set with these moments (any value when it is empty:
+    /// an empty far field contributes nothing).
+    pub fn weight(self, m: &FarMoments, dbar: f64) -> f64 {
+        match self {
+            FarWeight::Fixed(w) => w,
+            FarWeight::Normalised { gain, .. } if m.count == 0 => gain,
+            FarWeight::Normalised { norm, gain } => match norm {
+                FarFieldNorm::None => gain,
+                FarFieldNorm::Count => gain / m.count as f64,
+                FarFieldNorm::FirstMoment => gain * dbar / m.sum_d,
+                FarFieldNorm::SecondMoment => gain * dbar * dbar / m.sum_d2,
+                FarFieldNorm::Spread => {
+                    // One far agent has no scatter: fall back to its distance.
+                    let s = m.scatter();
+                    gain * dbar * dbar / if s > 0.0 { s } else { m.sum_d2 }
+                }
+            },
+        }
+    }
 }
 
 /// Second-order summary of the far-field term around the agent's position.
@@ -46,7 +148,7 @@ pub struct FarFieldSummary {
     pub centre: [f64; 3],
     /// Number of far agents summed.
     pub count: usize,
-    /// Weight w in (0, 1].
+    /// The weight `w_i` ([`FarWeight`]), applied in [`Self::eval`].
     pub weight: f64,
     /// Sum of the far pair costs at `p_k`.
     pub value: f64,
@@ -73,12 +175,12 @@ impl FarFieldSummary {
         }
     }
 
-    /// Sum the far agents at `points` around `centre`.
+    /// Sum the far agents at `points` around `centre`, weighted by `weight`.
     pub fn from_points<'a>(
         centre: [f64; 3],
         points: impl IntoIterator<Item = &'a [f64; 3]>,
         dbar: f64,
-        weight: f64,
+        weight: impl Into<FarWeight>,
     ) -> FarFieldSummary {
         Self::from_point_values(centre, points.into_iter().copied(), dbar, weight)
     }
@@ -88,13 +190,14 @@ impl FarFieldSummary {
         centre: [f64; 3],
         points: impl IntoIterator<Item = [f64; 3]>,
         dbar: f64,
-        weight: f64,
+        weight: impl Into<FarWeight>,
     ) -> FarFieldSummary {
         let mut f = FarFieldSummary::empty(centre);
-        f.weight = weight;
+        let mut moments = FarMoments::default();
         for q in points {
             let r = [centre[0] - q[0], centre[1] - q[1], centre[2] - q[2]];
-            let d = (r[0] * r[0] + r[1] * r[1] + r[2] * r[2]).sqrt();
+            let d2 = r[0] * r[0] + r[1] * r[1] + r[2] * r[2];
+            let d = d2.sqrt();
             if d <= 0.0 {
                 continue;
             }
@@ -115,7 +218,10 @@ impl FarFieldSummary {
                 f.convex = false;
             }
             f.count += 1;
+            moments.add([-r[0], -r[1], -r[2]], d);
         }
+        moments.count = f.count;
+        f.weight = weight.into().weight(&moments, dbar);
         f
     }
 

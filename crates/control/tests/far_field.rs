@@ -5,8 +5,9 @@ mod common;
 use common as random_problems;
 
 use swarm_clf::PairCost;
+use swarm_config::FarFieldNorm;
 use swarm_config::Policy;
-use swarm_control::{exact_far_field, policy::sequences, LocalProblem};
+use swarm_control::{exact_far_field, policy::sequences, FarFieldSummary, FarWeight, LocalProblem};
 use swarm_model::{position, step, Mode};
 
 /// The cost of a sequence with the far field either summarised or exact.
@@ -79,4 +80,50 @@ fn summary_matches_exact_sum() {
     }
     assert!(checked > 200);
     eprintln!("far field: worst |error| / bound = {worst_ratio:.3e} over {checked} problems");
+}
+
+/// Each normalised rule's weight, computed in the summary's one pass,
+/// equals its formula evaluated directly on the far points; the summary of
+/// a rule is the fixed-weight summary with that weight (same value,
+/// gradient and Hessian bits), so the exactness above carries over.
+#[test]
+fn normalised_weights_follow_their_formulas() {
+    let dbar = random_problems::DBAR;
+    let mut checked = 0;
+    for seed in 0..300 {
+        let (pb, pts) = random_problems::problem(seed + 20_000, 3, Policy::Full);
+        if pts.len() < 2 {
+            continue;
+        }
+        let p0 = pb.far.centre;
+        let d: Vec<f64> = pts.iter().map(|q| swarm_model::distance(&p0, q)).collect();
+        let k = pts.len() as f64;
+        let centroid = [0, 1, 2].map(|r| pts.iter().map(|q| q[r]).sum::<f64>() / k);
+        let scatter: f64 = pts
+            .iter()
+            .map(|q| swarm_model::distance_squared(q, &centroid))
+            .sum();
+        let c = 0.5 + (seed % 17) as f64;
+        for (norm, want) in [
+            (FarFieldNorm::Count, c / k),
+            (FarFieldNorm::FirstMoment, c * dbar / d.iter().sum::<f64>()),
+            (
+                FarFieldNorm::SecondMoment,
+                c * dbar * dbar / d.iter().map(|x| x * x).sum::<f64>(),
+            ),
+            (FarFieldNorm::Spread, c * dbar * dbar / scatter),
+        ] {
+            let rule = FarWeight::Normalised { norm, gain: c };
+            let f = FarFieldSummary::from_points(p0, pts.iter(), dbar, rule);
+            assert!(
+                (f.weight - want).abs() <= 1e-9 * want,
+                "seed {seed} {norm}: weight {} vs formula {want}",
+                f.weight
+            );
+            let fixed = FarFieldSummary::from_points(p0, pts.iter(), dbar, f.weight);
+            assert_eq!(f, fixed, "seed {seed} {norm}");
+        }
+        checked += 1;
+    }
+    assert!(checked > 200, "{checked}");
 }

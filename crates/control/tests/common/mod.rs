@@ -3,8 +3,9 @@
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use swarm_config::FarFieldNorm;
 use swarm_config::Policy;
-use swarm_control::{FarFieldSummary, LocalProblem, NeighbourTrack};
+use swarm_control::{FarFieldSummary, FarWeight, LocalProblem, NeighbourTrack};
 use swarm_model::ModelParams;
 
 pub const DBAR: f64 = 0.7875;
@@ -21,6 +22,25 @@ fn unit(rng: &mut ChaCha8Rng) -> [f64; 3] {
         if n > 0.1 && n <= 1.0 {
             return [v[0] / n, v[1] / n, v[2] / n];
         }
+    }
+}
+
+/// A far-field weight: a fixed one (1, 0.1, 0.02) or one of the normalised
+/// rules with a random constant c in [0.5, 20) (which can weigh a few far
+/// agents well above 1).
+pub fn random_far_weight(rng: &mut ChaCha8Rng) -> FarWeight {
+    const RULES: [FarFieldNorm; 4] = [
+        FarFieldNorm::Count,
+        FarFieldNorm::FirstMoment,
+        FarFieldNorm::SecondMoment,
+        FarFieldNorm::Spread,
+    ];
+    match rng.gen_range(0..7) {
+        k @ 0..=2 => FarWeight::Fixed([1.0, 0.1, 0.02][k]),
+        k => FarWeight::Normalised {
+            norm: RULES[k - 3],
+            gain: rng.gen_range(0.5..20.0),
+        },
     }
 }
 
@@ -87,7 +107,7 @@ pub fn problem(seed: u64, horizon: usize, policy: Policy) -> (LocalProblem, Vec<
         let d = rng.gen_range(0.95..5.0);
         far_points.push([p0[0] + d * dir[0], p0[1] + d * dir[1], p0[2] + d * dir[2]]);
     }
-    let weight = [1.0, 0.1, 0.02][rng.gen_range(0..3)];
+    let weight = random_far_weight(&mut rng);
     let far = FarFieldSummary::from_points(p0, far_points.iter(), DBAR, weight);
     let pb = LocalProblem {
         agent: 0,

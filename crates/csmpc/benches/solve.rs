@@ -16,6 +16,7 @@ use swarm_model::{Mode, State};
 fn run_in(states: &mut [State], prev: &mut [Mode], steps: usize) {
     for _ in 0..steps {
         let p = CentralProblem {
+            pair_weights: None,
             states,
             prev_modes: prev,
             horizon: 3,
@@ -40,6 +41,7 @@ fn bench(c: &mut Criterion) {
             run_in(&mut states, &mut prev, warm);
             let label = if warm == 0 { "hold" } else { "moving" };
             let p = CentralProblem {
+                pair_weights: None,
                 states: &states,
                 prev_modes: &prev,
                 horizon: 3,

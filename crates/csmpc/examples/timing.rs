@@ -20,6 +20,7 @@ fn main() {
             let states = f(n, seed);
             let prev = vec![Mode::HOLD; n];
             let p = CentralProblem {
+                pair_weights: None,
                 states: &states,
                 prev_modes: &prev,
                 horizon: h,
@@ -50,6 +51,7 @@ fn closed_loop(name: &str, seed: u64, start: &[swarm_model::State], h: usize) {
     let mut nodes = 0u64;
     for _ in 0..steps() {
         let p = CentralProblem {
+            pair_weights: None,
             states: &states,
             prev_modes: &prev,
             horizon: h,

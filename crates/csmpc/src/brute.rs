@@ -85,7 +85,7 @@ impl Walk<'_, '_> {
         let ctx = self.ctx;
         self.count += 1;
         if plan_feasible(ctx, &self.flat) {
-            let j = plan_cost(&ctx.cost, &self.flat, ctx.n);
+            let j = plan_cost(ctx, &self.flat);
             if self.best.as_ref().is_none_or(|b| j < b.0) {
                 self.best = Some((j, self.sched.clone()));
             }

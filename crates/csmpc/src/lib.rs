@@ -14,8 +14,15 @@
 //! predicted states are scored, not `x_k`:
 //!
 //! ```text
-//! J = sum_{t=1..N} sum_{i<j} V_ij( d_ij(x_{k+t}) )        V_ij of eqs. 6-7
+//! J = sum_{t=1..N} sum_{i<j} W_ij V_ij( d_ij(x_{k+t}) )    V_ij of eqs. 6-7
 //! ```
+//!
+//! with `W_ij = 1` (eq. 9 as written, [`CentralProblem::pair_weights`]
+//! `None`) or given positive weights, constant over the horizon. The
+//! simulator's `csmpc_far_field = local` weights the pairs farther apart
+//! than `r_cl` at step k by `(w_i + w_j) / 2`, the local controllers'
+//! far-field weights, so that `J` is half the sum of the agents' local
+//! costs. Every bound below is a sum of pair terms and scales with `W_ij`.
 //!
 //! Constraints (eq. 11), at every predicted step `t = 1..N`:
 //! `d_ij(x_{k+t}) > dlow` for every pair, and every agent's Euler angles
@@ -169,6 +176,9 @@ pub struct CentralProblem<'a> {
     pub model: ModelParams,
     /// Pair cost (eqs. 6-7) with `dlow`.
     pub cost: PairCost,
+    /// Pair weights `W_ij`, row-major `n x n`, symmetric, finite and > 0;
+    /// `None`: all 1 (eq. 9).
+    pub pair_weights: Option<&'a [f64]>,
 }
 
 /// The solution of a [`CentralProblem`].
@@ -277,6 +287,18 @@ pub(crate) struct Ctx<'a> {
     pub prev: &'a [Mode],
     pub model: ModelParams,
     pub cost: PairCost,
+    pub weights: Option<&'a [f64]>,
+}
+
+impl Ctx<'_> {
+    /// `W_ij` (1 without weights: multiplying by it changes nothing, bit for bit).
+    #[inline]
+    pub fn weight(&self, i: usize, j: usize) -> f64 {
+        match self.weights {
+            Some(w) => w[i * self.n + j],
+            None => 1.0,
+        }
+    }
 }
 
 fn validate<'a>(p: &CentralProblem<'a>) -> Result<Ctx<'a>, CentralError> {
@@ -326,6 +348,24 @@ fn validate<'a>(p: &CentralProblem<'a>) -> Result<Ctx<'a>, CentralError> {
             "need 0 <= dlow < dbar, both finite",
         ));
     }
+    if let Some(w) = p.pair_weights {
+        if w.len() != n * n {
+            return Err(CentralError::InvalidParameter(
+                "pair_weights must hold n x n values",
+            ));
+        }
+        let symmetric_positive = (0..n).all(|i| {
+            (0..n).all(|j| {
+                let v = w[i * n + j];
+                v.is_finite() && v > 0.0 && v == w[j * n + i]
+            })
+        });
+        if !symmetric_positive {
+            return Err(CentralError::InvalidParameter(
+                "pair_weights must be finite, > 0 and symmetric",
+            ));
+        }
+    }
     Ok(Ctx {
         n,
         h: p.horizon,
@@ -333,6 +373,7 @@ fn validate<'a>(p: &CentralProblem<'a>) -> Result<Ctx<'a>, CentralError> {
         prev: p.prev_modes,
         model: p.model,
         cost: p.cost,
+        weights: p.pair_weights,
     })
 }
 
@@ -392,7 +433,7 @@ pub fn solve_brute_force(p: &CentralProblem) -> Result<CentralPlan, CentralError
 /// Build the plan of a schedule: simulate, score from scratch.
 fn finish(ctx: &Ctx, schedule: &[Choice], status: SolveStatus, nodes: u64) -> CentralPlan {
     let (modes, flat) = simulate(ctx, schedule);
-    let cost = plan_cost(&ctx.cost, &flat, ctx.n);
+    let cost = plan_cost(ctx, &flat);
     let n = ctx.n;
     let predicted = (0..n)
         .map(|a| (0..ctx.h).map(|t| flat[t * n + a]).collect())
@@ -429,13 +470,14 @@ pub(crate) fn simulate(ctx: &Ctx, schedule: &[Choice]) -> (Vec<Vec<Mode>>, Vec<S
 
 /// `J` from scratch over flat predicted states `[t * n + agent]`, in the one
 /// fixed summation order of the crate (stages, then pairs `i < j`).
-pub(crate) fn plan_cost(cost: &PairCost, flat: &[State], n: usize) -> f64 {
+pub(crate) fn plan_cost(ctx: &Ctx, flat: &[State]) -> f64 {
+    let n = ctx.n;
     let mut j = 0.0;
     for stage in flat.chunks_exact(n) {
         for i in 0..n {
             let pi = position(&stage[i]);
-            for s in &stage[i + 1..] {
-                j += cost.value(distance(&pi, &position(s)));
+            for (b, s) in stage.iter().enumerate().skip(i + 1) {
+                j += ctx.weight(i, b) * ctx.cost.value(distance(&pi, &position(s)));
             }
         }
     }

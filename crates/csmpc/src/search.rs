@@ -192,14 +192,25 @@ fn rho(vt: f64, tau: usize) -> f64 {
 
 /// Pair term of two baseline states at absolute stage `tau`.
 #[inline]
-fn pair_term_free(ctx: &Ctx, vt: f64, g3: f64, xi: &State, xj: &State, tau: usize) -> PairTerm {
+#[allow(clippy::too_many_arguments)]
+fn pair_term_free(
+    ctx: &Ctx,
+    vt: f64,
+    g3: f64,
+    (i, j): (usize, usize),
+    xi: &State,
+    xj: &State,
+    tau: usize,
+) -> PairTerm {
     let cost = &ctx.cost;
     let (dlow, dbar) = (cost.dlow, cost.dbar);
     let rho = rho(vt, tau);
     let pi = position(xi);
     let pj = position(xj);
     let d = distance(&pi, &pj);
-    let v = cost.value(d);
+    // Every term of a pair scales with its weight (exactly 1 for eq. 9).
+    let w = ctx.weight(i, j);
+    let v = w * cost.value(d);
     let mut pt = PairTerm {
         d,
         v,
@@ -211,7 +222,7 @@ fn pair_term_free(ctx: &Ctx, vt: f64, g3: f64, xi: &State, xj: &State, tau: usiz
     }
     let lo = d - rho;
     if lo > dlow + TAYLOR_GUARD {
-        let c = cost.derivative(d) / d;
+        let c = w * cost.derivative(d) / d;
         pt.w = [
             c * (pi[0] - pj[0]),
             c * (pi[1] - pj[1]),
@@ -219,10 +230,10 @@ fn pair_term_free(ctx: &Ctx, vt: f64, g3: f64, xi: &State, xj: &State, tau: usiz
         ];
         if lo < dbar {
             let q = lo - dlow;
-            pt.k = g3 * (dbar - lo) / (q * q * q * lo);
+            pt.k = w * g3 * (dbar - lo) / (q * q * q * lo);
         }
     } else {
-        pt.nt = (v - cost.min_over(lo, d + rho)).max(0.0);
+        pt.nt = (v - w * cost.min_over(lo, d + rho)).max(0.0);
     }
     pt
 }
@@ -234,8 +245,8 @@ impl Search<'_, '_> {
     }
 
     #[inline]
-    fn pair_term(&self, xi: &State, xj: &State, tau: usize) -> PairTerm {
-        pair_term_free(self.ctx, self.vt, self.g3, xi, xj, tau)
+    fn pair_term(&self, ij: (usize, usize), xi: &State, xj: &State, tau: usize) -> PairTerm {
+        pair_term_free(self.ctx, self.vt, self.g3, ij, xi, xj, tau)
     }
 
     /// Decrease bound of one agent's row at a stage for `q` differing steps.
@@ -270,7 +281,8 @@ impl Search<'_, '_> {
                 let stage = &lv.traj[s * n..(s + 1) * n];
                 for i in 0..n {
                     for j in (i + 1)..n {
-                        lv.pairs.push(self.pair_term(&stage[i], &stage[j], 1 + s));
+                        lv.pairs
+                            .push(self.pair_term((i, j), &stage[i], &stage[j], 1 + s));
                     }
                 }
             }
@@ -501,8 +513,15 @@ impl Search<'_, '_> {
                             }
                             let (i, jj) = if j < agent { (j, agent) } else { (agent, j) };
                             let idx = s * np + i * n - i * (i + 1) / 2 + (jj - i - 1);
-                            c.pairs[idx] =
-                                pair_term_free(ctx, vt, g3, &stage[i], &stage[jj], tau0 + s);
+                            c.pairs[idx] = pair_term_free(
+                                ctx,
+                                vt,
+                                g3,
+                                (i, jj),
+                                &stage[i],
+                                &stage[jj],
+                                tau0 + s,
+                            );
                         }
                     }
                 }
@@ -584,7 +603,7 @@ impl Search<'_, '_> {
                     if j == a {
                         continue;
                     }
-                    let v = cost.value(distance(&py, &position(xj)));
+                    let v = ctx.weight(a, j) * cost.value(distance(&py, &position(xj)));
                     if !v.is_finite() {
                         ok = false;
                         break;
@@ -635,7 +654,7 @@ impl Search<'_, '_> {
                 self.best_j,
             )
         } else {
-            let j = plan_cost(&self.ctx.cost, &self.flat, n);
+            let j = plan_cost(self.ctx, &self.flat);
             (
                 j < self.best_j
                     || (j == self.best_j

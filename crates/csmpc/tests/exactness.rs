@@ -12,11 +12,13 @@ struct Instance {
     horizon: usize,
     model: ModelParams,
     cost: PairCost,
+    weights: Option<Vec<f64>>,
 }
 
 impl Instance {
     fn problem(&self) -> CentralProblem<'_> {
         CentralProblem {
+            pair_weights: self.weights.as_deref(),
             states: &self.states,
             prev_modes: &self.prev,
             horizon: self.horizon,
@@ -97,7 +99,25 @@ fn instance(rng: &mut SplitMix, n: usize, horizon: usize) -> Instance {
         horizon,
         model,
         cost,
+        weights: None,
     }
+}
+
+/// Random symmetric pair weights: a third of the pairs keep 1, the others
+/// get a weight in [0.01, 2) (the far pairs of `csmpc_far_field = local`
+/// are below 1; above 1 tests the bounds' scaling the other way).
+fn random_weights(rng: &mut SplitMix, n: usize) -> Vec<f64> {
+    let mut w = vec![1.0; n * n];
+    for i in 0..n {
+        for j in (i + 1)..n {
+            if rng.unit() < 2.0 / 3.0 {
+                let v = rng.range(0.01, 2.0);
+                w[i * n + j] = v;
+                w[j * n + i] = v;
+            }
+        }
+    }
+    w
 }
 
 fn same(a: &CentralPlan, b: &CentralPlan) -> bool {
@@ -117,10 +137,17 @@ struct Stats {
 }
 
 fn check_many(seed: u64, n: usize, horizon: usize, count: usize) -> Stats {
+    check_many_weighted(seed, n, horizon, count, false)
+}
+
+fn check_many_weighted(seed: u64, n: usize, horizon: usize, count: usize, weighted: bool) -> Stats {
     let mut rng = SplitMix::new(seed);
     let mut st = Stats::default();
     for k in 0..count {
-        let inst = instance(&mut rng, n, horizon);
+        let mut inst = instance(&mut rng, n, horizon);
+        if weighted {
+            inst.weights = Some(random_weights(&mut rng, n));
+        }
         let p = inst.problem();
         let fast = solve(&p).expect("valid");
         let slow = solve_brute_force(&p).expect("valid");
@@ -189,6 +216,56 @@ fn matches_brute_force_larger() {
 /// A hand-made tie: two agents far apart, both holding, horizon 1. Any
 /// rotation leaves every position unchanged, so it costs exactly what
 /// `Keep` costs; `Keep` comes first in the order.
+/// Weighted pairs (`csmpc_far_field = local`): the branch and bound still
+/// returns the brute force's plan, bit for bit.
+#[test]
+fn matches_brute_force_with_pair_weights() {
+    let st = check_many_weighted(11, 3, 2, 300, true);
+    assert!(st.solved > 150 && st.not_all_keep > 80, "{st:?}");
+    let st = check_many_weighted(12, 4, 2, 60, true);
+    assert!(st.solved > 30, "{st:?}");
+}
+
+/// Weights that are all exactly 1 change nothing: the same plan and the
+/// same cost bits as eq. 9 without weights.
+#[test]
+fn unit_weights_equal_no_weights() {
+    let mut rng = SplitMix::new(13);
+    for _ in 0..100 {
+        let mut inst = instance(&mut rng, 4, 2);
+        let plain = solve(&inst.problem()).unwrap();
+        inst.weights = Some(vec![1.0; 16]);
+        assert!(same(&plain, &solve(&inst.problem()).unwrap()));
+    }
+}
+
+/// Weights that are not n x n, not positive or not symmetric are refused.
+#[test]
+fn bad_pair_weights_are_refused() {
+    let mut rng = SplitMix::new(14);
+    let mut inst = instance(&mut rng, 3, 1);
+    for w in [
+        vec![1.0; 8],
+        {
+            let mut w = vec![1.0; 9];
+            w[1] = 0.5;
+            w
+        },
+        {
+            let mut w = vec![1.0; 9];
+            w[4] = 0.0;
+            w
+        },
+        vec![f64::NAN; 9],
+    ] {
+        inst.weights = Some(w);
+        assert!(matches!(
+            solve(&inst.problem()),
+            Err(CentralError::InvalidParameter(_))
+        ));
+    }
+}
+
 #[test]
 fn ties_go_to_the_lexicographically_first_schedule() {
     let states = [
@@ -197,6 +274,7 @@ fn ties_go_to_the_lexicographically_first_schedule() {
     ];
     let prev = [Mode::HOLD, Mode::HOLD];
     let p = CentralProblem {
+        pair_weights: None,
         states: &states,
         prev_modes: &prev,
         horizon: 1,
@@ -220,6 +298,7 @@ fn infeasible_small_instance_falls_back_exactly() {
     ];
     let prev = [Mode::HOLD; 3];
     let p = CentralProblem {
+        pair_weights: None,
         states: &states,
         prev_modes: &prev,
         horizon: 2,
@@ -247,6 +326,7 @@ fn infeasible_large_instance_falls_back_greedily() {
     states[1][0] += 0.2;
     let prev = vec![Mode::HOLD; 20];
     let p = CentralProblem {
+        pair_weights: None,
         states: &states,
         prev_modes: &prev,
         horizon: 3,
@@ -268,6 +348,7 @@ fn angle_infeasibility_is_a_fallback_not_a_panic() {
     ];
     let prev = [Mode::HOLD; 2];
     let p = CentralProblem {
+        pair_weights: None,
         states: &states,
         prev_modes: &prev,
         horizon: 2,
@@ -284,6 +365,7 @@ fn bad_input_gives_each_error() {
     let s2 = [[0.0; 6], [1.0, 0.0, 0.0, 0.0, 0.0, 0.0]];
     let m2 = [Mode::HOLD; 2];
     let base = CentralProblem {
+        pair_weights: None,
         states: &s2,
         prev_modes: &m2,
         horizon: 2,
@@ -311,6 +393,7 @@ fn bad_input_gives_each_error() {
         ),
         (
             CentralProblem {
+                pair_weights: None,
                 states: &s1,
                 prev_modes: &m1,
                 ..base
@@ -319,6 +402,7 @@ fn bad_input_gives_each_error() {
         ),
         (
             CentralProblem {
+                pair_weights: None,
                 states: &[],
                 prev_modes: &[],
                 ..base
@@ -365,6 +449,7 @@ fn bad_input_gives_each_error() {
     }
     let nan = [[0.0; 6], [1.0, f64::NAN, 0.0, 0.0, 0.0, 0.0]];
     let e = solve(&CentralProblem {
+        pair_weights: None,
         states: &nan,
         ..base
     })
@@ -374,6 +459,7 @@ fn bad_input_gives_each_error() {
     let big = swarm_csmpc::scenarios::aggregated(20, 1);
     let bm = vec![Mode::HOLD; 20];
     let p = CentralProblem {
+        pair_weights: None,
         states: &big,
         prev_modes: &bm,
         horizon: 3,
@@ -401,6 +487,7 @@ fn matches_brute_force_on_paper_scenarios() {
             ] {
                 let prev: Vec<Mode> = (0..n).map(|_| Mode::ALL[rng.below(13)]).collect();
                 let p = CentralProblem {
+                    pair_weights: None,
                     states: &states,
                     prev_modes: &prev,
                     horizon,
@@ -444,6 +531,7 @@ fn closed_loop_matches_brute_force() {
     let mut prev = vec![Mode::HOLD; n];
     for _ in 0..40 {
         let p = CentralProblem {
+            pair_weights: None,
             states: &states,
             prev_modes: &prev,
             horizon: 2,
@@ -472,6 +560,7 @@ fn matches_brute_force_n12_h3() {
         ] {
             let prev: Vec<Mode> = (0..12).map(|_| Mode::ALL[rng.below(13)]).collect();
             let p = CentralProblem {
+                pair_weights: None,
                 states: &states,
                 prev_modes: &prev,
                 horizon: 3,
@@ -500,6 +589,7 @@ fn closed_loop_paper_parameters_match_brute_force() {
     let mut prev = vec![Mode::HOLD; n];
     for k in 0..156 {
         let p = CentralProblem {
+            pair_weights: None,
             states: &states,
             prev_modes: &prev,
             horizon: 3,

@@ -8,6 +8,9 @@
 //!   fraction, where `mu_p_opt(n)` is the best known density of n equal
 //!   spheres in a sphere ([`packing_reference`]: published values where they
 //!   exist, the project's own optimiser elsewhere, always with provenance).
+//! * Packed structure: the median over agents of the distance to the
+//!   nearest other agent ([`nn_distance_median`]); in a packing of spheres
+//!   of diameter dbar it is dbar.
 //! * Solve-time statistics: mean and nearest-rank p50, p99, max.
 
 use serde::Serialize;
@@ -76,6 +79,29 @@ pub fn min_distance(positions: &[[f64; 3]]) -> f64 {
         }
     }
     m
+}
+
+/// Median over the agents of the distance to their nearest neighbour (the
+/// mean of the two middle values for even n); `None` for fewer than two points.
+pub fn nn_distance_median(positions: &[[f64; 3]]) -> Option<f64> {
+    let n = positions.len();
+    if n < 2 {
+        return None;
+    }
+    let mut nearest = vec![f64::INFINITY; n];
+    for i in 0..n {
+        for j in (i + 1)..n {
+            let d = dist(&positions[i], &positions[j]);
+            nearest[i] = nearest[i].min(d);
+            nearest[j] = nearest[j].min(d);
+        }
+    }
+    nearest.sort_by(f64::total_cmp);
+    Some(if n % 2 == 1 {
+        nearest[n / 2]
+    } else {
+        0.5 * (nearest[n / 2 - 1] + nearest[n / 2])
+    })
 }
 
 #[inline]
@@ -231,6 +257,24 @@ mod tests {
             .map(|k| [k as f64 * (2.0 * DBAR + 1e-9), 0.0, 0.0])
             .collect();
         assert_eq!(mu_a(&p, DBAR), 0.25);
+    }
+
+    #[test]
+    fn nn_median_of_known_arrangements() {
+        assert_eq!(nn_distance_median(&[[0.0; 3]]), None);
+        // A line at pitch 1 with one far outlier: nearest distances
+        // 1, 1, 1, 1 and 10 (the outlier's), median 1.
+        let mut p: Vec<[f64; 3]> = (0..4).map(|k| [k as f64, 0.0, 0.0]).collect();
+        p.push([13.0, 0.0, 0.0]);
+        assert_eq!(nn_distance_median(&p), Some(1.0));
+        // Two pairs, at 0.5 and 2 apart: nearest 0.5, 0.5, 2, 2; median 1.25.
+        let p = [
+            [0.0; 3],
+            [0.5, 0.0, 0.0],
+            [10.0, 0.0, 0.0],
+            [12.0, 0.0, 0.0],
+        ];
+        assert_eq!(nn_distance_median(&p), Some(1.25));
     }
 
     #[test]

@@ -59,6 +59,10 @@ pub struct Summary {
     pub solve_time_max_s: f64,
     pub solves: usize,
     pub min_distance_m: f64,
+    /// Median nearest-neighbour distance at the end (absent in summaries
+    /// written before it existed).
+    #[serde(default)]
+    pub nn_distance_median_m: Option<f64>,
     pub collisions: u64,
     pub infeasible_solves: u64,
     pub deadline_misses: u64,

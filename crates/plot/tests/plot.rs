@@ -58,6 +58,7 @@ fn summary(n: usize, seed: u64, strategy: &str, mu_p_opt: Option<f64>) -> Summar
         solve_time_max_s: 2e-3,
         solves: 20_000,
         min_distance_m: 0.5,
+        nn_distance_median_m: Some(0.8),
         collisions: 0,
         infeasible_solves: 0,
         deadline_misses: 0,

@@ -4,7 +4,7 @@
 use crate::init::initial_states;
 use std::time::Instant;
 use swarm_clf::{PairCost, SolveStatus};
-use swarm_config::{Config, Strategy};
+use swarm_config::{Config, CsmpcFarField, Strategy};
 use swarm_control::cluster::solve_sequence;
 use swarm_control::{model_params, Controller, LocalProblem, Plan, StepView};
 use swarm_csmpc::{CentralError, CentralProblem};
@@ -30,6 +30,7 @@ pub struct Simulation {
     model: ModelParams,
     horizon: usize,
     cost: PairCost,
+    csmpc_far_field: CsmpcFarField,
     states: Vec<State>,
     previous: Vec<Vec<Mode>>,
     applied: Vec<Mode>,
@@ -48,6 +49,7 @@ impl Simulation {
             model: model_params(cfg),
             horizon: cfg.horizon,
             cost: PairCost::new(cfg.dbar, cfg.dlow),
+            csmpc_far_field: cfg.csmpc_far_field,
             states,
             previous: vec![Vec::new(); n],
             applied: vec![Mode::HOLD; n],
@@ -74,7 +76,12 @@ impl Simulation {
     ) -> Result<StepOutcome, CentralError> {
         let n = self.states.len();
         if self.strategy == Strategy::Csmpc {
+            let weights = match self.csmpc_far_field {
+                CsmpcFarField::Eq9 => None,
+                CsmpcFarField::Local => self.ctl.central_pair_weights(&self.states),
+            };
             let p = CentralProblem {
+                pair_weights: weights.as_deref(),
                 states: &self.states,
                 prev_modes: &self.applied,
                 horizon: self.horizon,

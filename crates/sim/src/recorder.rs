@@ -5,8 +5,8 @@ use std::collections::{BTreeMap, VecDeque};
 use std::path::Path;
 use swarm_clf::PairCost;
 use swarm_config::Config;
-use swarm_metrics::{mu_delta, packing_reference, PackingReference, TimeStats};
-use swarm_model::{Mode, State};
+use swarm_metrics::{mu_delta, nn_distance_median, packing_reference, PackingReference, TimeStats};
+use swarm_model::{position, Mode, State};
 use swarm_output::{Fault, MetricsRow, RunDir, RunDirError, Summary};
 
 /// Per-state figures computed in one pass over the pairs.
@@ -63,6 +63,7 @@ pub struct Recorder {
     rejected: BTreeMap<String, u64>,
     time_to_aggregate: Option<f64>,
     last: Option<StateMetrics>,
+    last_positions: Vec<[f64; 3]>,
     steps: u64,
 }
 
@@ -104,6 +105,7 @@ impl Recorder {
             rejected: BTreeMap::new(),
             time_to_aggregate: None,
             last: None,
+            last_positions: Vec::new(),
             steps: 0,
         };
         // Reserve the whole run up front: growing this by doubling copies tens
@@ -163,6 +165,8 @@ impl Recorder {
             _ => (None, None),
         };
         self.last = Some(m);
+        self.last_positions.clear();
+        self.last_positions.extend(states.iter().map(position));
         if let Some(dir) = &mut self.dir {
             dir.metrics_row(&MetricsRow {
                 step: k,
@@ -273,6 +277,7 @@ impl Recorder {
             solve_time_max_s: st.max,
             solves: st.count,
             min_distance_m: self.min_distance,
+            nn_distance_median_m: nn_distance_median(&self.last_positions),
             collisions: self.collisions,
             infeasible_solves: self.infeasible,
             deadline_misses: self.deadline_misses,

@@ -20,6 +20,8 @@ pub enum Study {
     Scaling(swarm_experiment::scaling::ScalingArgs),
     /// What the options the paper leaves open do (SPEC §3, Remark 4.1).
     Ablation(swarm_experiment::ablation::AblationArgs),
+    /// Which far-field rule packs the swarm at every size: μδ against n per rule.
+    Packing(swarm_experiment::packing::PackingArgs),
 }
 
 fn map(e: ExperimentError) -> CliError {
@@ -35,6 +37,7 @@ pub fn run(args: &ExperimentArgs) -> Result<(), CliError> {
         Study::Table2(a) => swarm_experiment::table2::run(a),
         Study::Scaling(a) => swarm_experiment::scaling::run(a),
         Study::Ablation(a) => swarm_experiment::ablation::run(a),
+        Study::Packing(a) => swarm_experiment::packing::run(a),
     }
     .map_err(map)
 }

@@ -18,7 +18,7 @@ fn load_series(dirs: &[PathBuf]) -> Result<Vec<Series>, String> {
         .collect()
 }
 
-fn figure_line(stem: &str, what: &str) -> String {
+pub(crate) fn figure_line(stem: &str, what: &str) -> String {
     format!("- `{stem}.png` / `{stem}.svg`: {what}\n\n  ![{stem}]({stem}.png)")
 }
 

@@ -5,6 +5,7 @@
 //! | [`table2`] | §V Table II and Figs. 3-6: dSMPC, cSMPC, dCLF, n = 20, 25 seeds, 100 s | `results/table2` |
 //! | [`scaling`] | Fig. 7: dSMPC solve times for n = 10, 20, ..., 150 | `results/scaling` |
 //! | [`ablation`] | what the options the paper leaves open do (SPEC §3, Remark 4.1) | `results/ablation` |
+//! | [`packing`] | which far-field rule packs the swarm at every size (the default's evidence) | `results/packing` |
 //!
 //! Every study is a list of runs, each a run directory `DIR/runs/NAME/`
 //! written by [`swarm_sim::run`] (atomically: `NAME.partial` is renamed to
@@ -22,6 +23,7 @@
 
 pub mod ablation;
 pub mod figures;
+pub mod packing;
 pub mod runner;
 pub mod scaling;
 pub mod table2;

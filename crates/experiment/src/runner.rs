@@ -171,6 +171,7 @@ fn check_same_config(dir: &Path, cfg: &Config) -> Result<(), ExperimentError> {
             dir.display()
         ))
     })?;
+    missing_keys(&path, cfg)?;
     if &found != cfg {
         let want = cfg.to_toml_string();
         let have = found.to_toml_string();
@@ -188,6 +189,41 @@ fn check_same_config(dir: &Path, cfg: &Config) -> Result<(), ExperimentError> {
         )));
     }
     Ok(())
+}
+
+/// A configuration file written before a key existed reads back with that key's
+/// *current* default, so it can compare equal to a configuration it was not run
+/// with (a run made before `far_field_norm` existed flew the unnormalised far
+/// field). Such a run is refused rather than reused.
+fn missing_keys(path: &Path, cfg: &Config) -> Result<(), ExperimentError> {
+    let unreadable = |e: String| {
+        ExperimentError::Invalid(format!(
+            "{}: unreadable configuration ({e}); remove that run or use another --out",
+            path.display()
+        ))
+    };
+    let text = std::fs::read_to_string(path).map_err(|e| unreadable(e.to_string()))?;
+    let have: toml::Table = text
+        .parse()
+        .map_err(|e: toml::de::Error| unreadable(e.to_string()))?;
+    let want: toml::Table = cfg
+        .to_toml_string()
+        .parse()
+        .map_err(|e: toml::de::Error| unreadable(e.to_string()))?;
+    let missing: Vec<&str> = want
+        .keys()
+        .filter(|k| !have.contains_key(*k))
+        .map(String::as_str)
+        .collect();
+    if missing.is_empty() {
+        return Ok(());
+    }
+    Err(ExperimentError::Invalid(format!(
+        "{} holds a finished run made by an older version (its config.toml has no `{}`); \
+         remove that directory or use another --out",
+        path.parent().unwrap_or(path).display(),
+        missing.join("`, `")
+    )))
 }
 
 /// What [`execute`] did.

@@ -1,11 +1,14 @@
 //! `swarm experiment table2`: the paper's §V protocol (Table II, Figs. 3-6).
 //!
 //! n = 20 agents, seeds 1..=25, 100 s at T = 0.01 s with the paper's Table I
-//! parameters, for dSMPC, cSMPC and dCLF. Writes into `--out DIR`:
+//! parameters, for dSMPC, cSMPC and dCLF, and a fourth row ([`Row`]):
+//! cSMPC with its far pairs weighted like the local controllers' far field
+//! (`csmpc_far_field = local`), which compares like with like. Writes into
+//! `--out DIR`:
 //!
 //! | file | content |
 //! |---|---|
-//! | `runs/{strategy}-seed{S}/` | one run directory per run ([`swarm_sim::run`]) |
+//! | `runs/{row}-seed{S}/` | one run directory per run ([`swarm_sim::run`]) |
 //! | `table2_runs.csv` | one row per run: strategy, seed and the `summary.json` keys |
 //! | `table2.md` | means per strategy next to the paper's values, the μp_opt reference, an account of every run that did not aggregate or collided, the machine and the command |
 //! | `fig3_dsmpc`, `fig4_trajectories`, `fig5_csmpc`, `fig6_dclf` (`.png`, `.svg`) | the paper's figures, for the strategies that ran |
@@ -31,8 +34,9 @@ pub struct Table2Args {
     /// Simulated time per run (s).
     #[arg(long, default_value_t = 100.0)]
     pub duration: f64,
-    /// Comma-separated strategies: dsmpc, csmpc, dclf.
-    #[arg(long, default_value = "dsmpc,csmpc,dclf")]
+    /// Comma-separated rows: dsmpc, csmpc, csmpc-local (cSMPC with the local
+    /// far field's weights), dclf.
+    #[arg(long, default_value = DEFAULT_ROWS)]
     pub strategies: String,
     /// Swarm size n.
     #[arg(long, default_value_t = 20)]
@@ -62,13 +66,80 @@ impl Default for Table2Args {
             out: PathBuf::from("results/table2"),
             seeds: 25,
             duration: 100.0,
-            strategies: "dsmpc,csmpc,dclf".into(),
+            strategies: DEFAULT_ROWS.into(),
             agents: 20,
             jobs: None,
             set: Vec::new(),
             strategy_seeds: Vec::new(),
             note: None,
             no_figures: false,
+        }
+    }
+}
+
+const ROW_NAMES: &str = "dsmpc, csmpc, csmpc-local, dclf";
+
+/// The rows `--strategies` runs by default.
+pub const DEFAULT_ROWS: &str = "dsmpc,csmpc,csmpc-local,dclf";
+
+/// One row of the table: a strategy, and for cSMPC which pair weights.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Row {
+    /// dSMPC (the configuration's far field).
+    Dsmpc,
+    /// cSMPC with eq. 9 as written (`csmpc_far_field = eq9`): the paper's row.
+    Csmpc,
+    /// cSMPC with the local far field's weights (`csmpc_far_field = local`).
+    CsmpcLocal,
+    /// dCLF (the configuration's far field).
+    Dclf,
+}
+
+impl Row {
+    /// Every row, in table order.
+    pub const ALL: [Row; 4] = [Row::Dsmpc, Row::Csmpc, Row::CsmpcLocal, Row::Dclf];
+
+    /// The name in `--strategies` and in run directory names.
+    pub fn name(self) -> &'static str {
+        match self {
+            Row::Dsmpc => "dsmpc",
+            Row::Csmpc => "csmpc",
+            Row::CsmpcLocal => "csmpc-local",
+            Row::Dclf => "dclf",
+        }
+    }
+
+    /// The strategy the row flies.
+    pub fn strategy(self) -> Strategy {
+        match self {
+            Row::Dsmpc => Strategy::Dsmpc,
+            Row::Csmpc | Row::CsmpcLocal => Strategy::Csmpc,
+            Row::Dclf => Strategy::Dclf,
+        }
+    }
+
+    /// The paper's spelling, and what the extra row is.
+    pub fn display(self) -> &'static str {
+        match self {
+            Row::CsmpcLocal => "cSMPC, local far field",
+            r => display_name(r.strategy()),
+        }
+    }
+
+    /// The paper's Table II values of the row, if the paper has it.
+    pub fn paper(self) -> Option<(f64, f64, f64, f64)> {
+        (self != Row::CsmpcLocal).then(|| paper_values(self.strategy()))
+    }
+
+    fn parse(s: &str) -> Option<Row> {
+        Row::ALL.into_iter().find(|r| r.name() == s)
+    }
+
+    fn csmpc_far_field(self) -> &'static str {
+        if self == Row::CsmpcLocal {
+            "local"
+        } else {
+            "eq9"
         }
     }
 }
@@ -92,12 +163,12 @@ pub fn display_name(s: Strategy) -> &'static str {
 }
 
 /// Run directory name of one run.
-pub fn run_name(s: Strategy, seed: u64) -> String {
-    format!("{}-seed{seed}", s.as_str())
+pub fn run_name(r: Row, seed: u64) -> String {
+    format!("{}-seed{seed}", r.name())
 }
 
 struct Plan {
-    strategies: Vec<(Strategy, usize)>,
+    strategies: Vec<(Row, usize)>,
     planned: Vec<Planned>,
     workers: usize,
 }
@@ -109,15 +180,15 @@ fn plan(args: &Table2Args) -> Result<Plan, ExperimentError> {
     let names = util::split_list(&args.strategies);
     if names.is_empty() {
         return Err(ExperimentError::Invalid(format!(
-            "--strategies {:?}: no strategy given (expected dsmpc, csmpc, dclf)",
+            "--strategies {:?}: no strategy given (expected {ROW_NAMES})",
             args.strategies
         )));
     }
-    let mut strategies: Vec<(Strategy, usize)> = Vec::new();
+    let mut strategies: Vec<(Row, usize)> = Vec::new();
     for n in names {
-        let s: Strategy = n.parse().map_err(|_| {
+        let s = Row::parse(n).ok_or_else(|| {
             ExperimentError::Invalid(format!(
-                "--strategies: unknown strategy {n:?} (expected dsmpc, csmpc, dclf)"
+                "--strategies: unknown strategy {n:?} (expected {ROW_NAMES})"
             ))
         })?;
         if strategies.iter().any(|(t, _)| *t == s) {
@@ -131,7 +202,7 @@ fn plan(args: &Table2Args) -> Result<Plan, ExperimentError> {
         let (n, k) = item.split_once('=').ok_or_else(|| {
             ExperimentError::Invalid(format!("--strategy-seeds {item:?}: expected STRATEGY=K"))
         })?;
-        let s: Strategy = n.trim().parse().map_err(|_| {
+        let s = Row::parse(n.trim()).ok_or_else(|| {
             ExperimentError::Invalid(format!("--strategy-seeds {item:?}: unknown strategy {n:?}"))
         })?;
         let k: usize = k.trim().parse().map_err(|_| {
@@ -153,11 +224,23 @@ fn plan(args: &Table2Args) -> Result<Plan, ExperimentError> {
             }
         }
     }
+    if args.set.iter().any(|s| {
+        s.split_once('=')
+            .is_some_and(|(k, _)| k.trim() == "csmpc_far_field")
+    }) {
+        return Err(ExperimentError::Invalid(
+            "--set csmpc_far_field: the rows set it (use --strategies csmpc or csmpc-local)".into(),
+        ));
+    }
     let base = util::base_config(&args.set)?;
     let mut jobs = Vec::new();
     for &(s, k) in &strategies {
+        let mut row_base = base.clone();
+        row_base
+            .set("csmpc_far_field", s.csmpc_far_field())
+            .map_err(|e| ExperimentError::Invalid(e.to_string()))?;
         for seed in 1..=k as u64 {
-            let cfg = util::run_config(&base, args.agents, seed, args.duration, s)?;
+            let cfg = util::run_config(&row_base, args.agents, seed, args.duration, s.strategy())?;
             jobs.push(Job {
                 name: run_name(s, seed),
                 cfg,
@@ -171,6 +254,14 @@ fn plan(args: &Table2Args) -> Result<Plan, ExperimentError> {
         planned,
         workers,
     })
+}
+
+/// Index into `plan.strategies` of a planned run's row.
+fn k_of(plan: &Plan, p: &Planned) -> usize {
+    plan.strategies
+        .iter()
+        .position(|(r, _)| p.job.name.starts_with(&format!("{}-seed", r.name())))
+        .unwrap_or(0)
 }
 
 /// Run the study with Ctrl-C handling and progress bars.
@@ -198,7 +289,10 @@ pub fn run_with(args: &Table2Args, ctl: &Control) -> Result<(), ExperimentError>
         .zip(&summaries)
         .map(|(p, s)| {
             (
-                vec![p.job.cfg.strategy.to_string(), p.job.cfg.seed.to_string()],
+                vec![
+                    plan.strategies[k_of(&plan, p)].0.name().to_string(),
+                    p.job.cfg.seed.to_string(),
+                ],
                 s,
             )
         })
@@ -211,14 +305,9 @@ pub fn run_with(args: &Table2Args, ctl: &Control) -> Result<(), ExperimentError>
     // Runs per strategy, in seed order.
     let mut by: BTreeMap<usize, Vec<(&Planned, &Summary)>> = BTreeMap::new();
     for (p, s) in plan.planned.iter().zip(&summaries) {
-        let k = plan
-            .strategies
-            .iter()
-            .position(|(t, _)| *t == p.job.cfg.strategy)
-            .unwrap_or(0);
-        by.entry(k).or_default().push((p, s));
+        by.entry(k_of(&plan, p)).or_default().push((p, s));
     }
-    let groups: Vec<(Strategy, Vec<(&Planned, &Summary)>)> = by
+    let groups: Vec<(Row, Vec<(&Planned, &Summary)>)> = by
         .into_iter()
         .map(|(k, v)| (plan.strategies[k].0, v))
         .collect();
@@ -226,11 +315,13 @@ pub fn run_with(args: &Table2Args, ctl: &Control) -> Result<(), ExperimentError>
     let (fig_lines, fig_err) = if args.no_figures {
         (vec!["(figures not drawn: --no-figures)".to_string()], None)
     } else {
+        // The paper's figures: one per strategy, its paper row.
         let fg: Vec<(Strategy, Vec<PathBuf>, Vec<&Summary>)> = groups
             .iter()
+            .filter(|(r, _)| *r != Row::CsmpcLocal)
             .map(|(s, v)| {
                 (
-                    *s,
+                    s.strategy(),
                     v.iter().map(|(p, _)| p.dir.clone()).collect(),
                     v.iter().map(|(_, s)| *s).collect(),
                 )
@@ -252,7 +343,7 @@ pub fn run_with(args: &Table2Args, ctl: &Control) -> Result<(), ExperimentError>
 fn markdown(
     args: &Table2Args,
     plan: &Plan,
-    groups: &[(Strategy, Vec<(&Planned, &Summary)>)],
+    groups: &[(Row, Vec<(&Planned, &Summary)>)],
     all: &[Summary],
     stats: &runner::ExecStats,
     fig_lines: &[String],
@@ -271,11 +362,12 @@ fn markdown(
          configuration; solve and wall times are measured on this machine.\n"
     );
     md.push_str(
-        "| Strategy | runs | μa (end) | paper μa | μp (end) | μp (time-mean) | paper μp | μδ (end) | μδ (time-mean) | paper μδ | mean solve time (s) | paper (s) | μJ (m²) | paper μJ |\n",
+        "| Strategy | runs | μa (end) | paper μa | μp (end) | μp (time-mean) | paper μp | μδ (end) | μδ (time-mean) | paper μδ | NN distance (m, end) | mean solve time (s) | paper (s) | μJ (m²) | paper μJ |\n",
     );
-    md.push_str("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+    md.push_str("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
     for (s, v) in groups {
-        let (pp, pd, pt, pj) = paper_values(*s);
+        let paper = s.paper();
+        let pv = |f: fn((f64, f64, f64, f64)) -> f64| paper.map_or("—".to_string(), |p| g(f(p)));
         let m = |f: &dyn Fn(&Summary) -> f64| mean(v.iter().map(|(_, x)| f(x)));
         let mo = |f: &dyn Fn(&Summary) -> Option<f64>| {
             let xs: Vec<f64> = v.iter().filter_map(|(_, x)| f(x)).collect();
@@ -283,20 +375,22 @@ fn markdown(
         };
         let _ = writeln!(
             md,
-            "| {} | {} | {} | 1 | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
-            display_name(*s),
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+            s.display(),
             v.len(),
             go(m(&|x| x.mu_a)),
+            if paper.is_some() { "1" } else { "—" },
             go(m(&|x| x.mu_p)),
             go(m(&|x| x.mu_p_time_mean)),
-            g(pp),
+            pv(|p| p.0),
             go(mo(&|x| x.mu_delta)),
             go(mo(&|x| x.mu_delta_time_mean)),
-            g(pd),
+            pv(|p| p.1),
+            go(mo(&|x| x.nn_distance_median_m)),
             go(m(&|x| x.solve_time_mean_s)),
-            g(pt),
+            pv(|p| p.2),
             go(m(&|x| x.cost_j)),
-            g(pj),
+            pv(|p| p.3),
         );
     }
     md.push('\n');
@@ -328,7 +422,7 @@ fn markdown(
         let _ = writeln!(
             md,
             "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
-            display_name(*s),
+            s.display(),
             util::time_to_aggregate_cell(&tta),
             coll,
             coll_runs,
@@ -377,7 +471,7 @@ fn markdown(
     let per: Vec<String> = plan
         .strategies
         .iter()
-        .map(|(s, k)| format!("{} {}", display_name(*s), seeds_desc(*k)))
+        .map(|(s, k)| format!("{} {}", s.display(), seeds_desc(*k)))
         .collect();
     let _ = writeln!(
         md,
@@ -392,7 +486,7 @@ fn markdown(
         .strategies
         .iter()
         .filter(|(_, k)| *k < args.seeds)
-        .map(|(s, k)| format!("{} has {k} of {} seeds", display_name(*s), args.seeds))
+        .map(|(s, k)| format!("{} has {k} of {} seeds", s.display(), args.seeds))
         .collect();
     if !reduced.is_empty() {
         let _ = writeln!(

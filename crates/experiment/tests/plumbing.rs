@@ -171,6 +171,23 @@ fn table2_files_resume_and_figures() {
         matches!(e, ExperimentError::Invalid(ref m) if m.contains("different configuration")),
         "{e}"
     );
+
+    // A finished run written before a key existed reads back with that key's
+    // current default; it is refused, not reused as if it had flown that default.
+    let cfg_path = runs.join("dclf-seed1/config.toml");
+    let text = fs::read_to_string(&cfg_path).unwrap();
+    let old: String = text
+        .lines()
+        .filter(|l| !l.starts_with("far_field_norm"))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    assert_ne!(old, text, "config.toml has no far_field_norm line");
+    fs::write(&cfg_path, old).unwrap();
+    let e = table2::run_with(&args, &quiet(&stop)).unwrap_err();
+    assert!(
+        matches!(e, ExperimentError::Invalid(ref m) if m.contains("older version") && m.contains("far_field_norm")),
+        "{e}"
+    );
 }
 
 #[test]

@@ -13,6 +13,7 @@
 //! | [`plot_metric_bands`] | Fig. 3 (dSMPC, n = 20): mean / min-max / median of μa(t) and μp(t) over runs, with μa* = 1 and μp* in green; Figs. 5 and 6 (cSMPC, dCLF) with the dSMPC set drawn faintly behind (`faint`) |
 //! | [`plot_trajectories`] | Fig. 4: swarm trajectories, (a) planar x-y view, (b) 3-D view; start = black circles, end = blue stars |
 //! | [`plot_solve_time_boxes`] | Fig. 7: box plot of the solve times per swarm size n (log axis when the data span more than two decades), with the mean marked |
+//! | [`plot_lines`] | a study's summary: one line per variant against n (e.g. the packing study's μδ) |
 //! | [`plot_run`] | one run directory: `metrics.png/svg` (Fig. 3 layout, a single run) and `trajectories.png/svg` (Fig. 4) |
 //!
 //! [`series_from_run`] loads the [`Series`] that [`plot_metric_bands`]
@@ -30,6 +31,9 @@ use std::io;
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 use swarm_output::Trajectory;
+
+mod lines;
+pub use lines::{plot_lines, Line};
 
 /// The embedded font (DejaVu Sans, Bitstream Vera license).
 static FONT_BYTES: &[u8] = include_bytes!("../fonts/DejaVuSans.ttf");

@@ -101,6 +101,8 @@ fn lockstep_equality_holds_for_other_options() {
     for extra in [
         ["--set", "lower_index=shifted-plan"],
         ["--set", "solve_order=outside-in"],
+        ["--set", "far_field_norm=none"],
+        ["--set", "far_field_norm=first-moment"],
         ["--policy", "single-switch"],
     ] {
         let mut flags = vec!["-n", "6", "--seed", "9", "--duration", "3"];

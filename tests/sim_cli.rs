@@ -118,6 +118,68 @@ fn summary_has_every_contract_key() {
         .starts_with("published"));
 }
 
+/// `far_field_norm = none` is the far field every result before the
+/// normalised default was made with: it must still fly those runs exactly.
+/// The fixture is `results/table2/runs/dsmpc-seed1/final_state.csv` as
+/// committed with that far field (n = 20, seed 1, 100 s).
+#[test]
+fn unnormalised_far_field_reproduces_the_earlier_default_byte_for_byte() {
+    let base = scratch("far-none");
+    let dir = base.join("run");
+    let d = dir.to_string_lossy().into_owned();
+    swarm_ok(&[
+        "sim",
+        "-n",
+        "20",
+        "--seed",
+        "1",
+        "--duration",
+        "100",
+        "--set",
+        "far_field_norm=none",
+        "--out",
+        &d,
+        "--no-plots",
+        "--quiet",
+    ]);
+    let got = std::fs::read(dir.join("final_state.csv")).expect("final_state.csv");
+    let want = std::fs::read(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../tests/data/dsmpc-n20-seed1-far-unnormalised.final_state.csv"),
+    )
+    .expect("fixture");
+    assert!(
+        got == want,
+        "far_field_norm = none no longer flies the earlier default"
+    );
+    let _ = std::fs::remove_dir_all(&base);
+}
+
+/// The default far field packs a swarm of 50 close to the best known packing
+/// (the unnormalised far field ended 77% too dense at this size), without
+/// pressing neighbours together.
+#[test]
+fn default_far_field_packs_a_swarm_of_fifty() {
+    for seed in [1, 2] {
+        let s = fly("dsmpc", seed, 50, "100", &[]);
+        assert_aggregated_safely(&s);
+        assert_eq!(
+            s["config"]["far_field_norm"].as_str(),
+            Some(swarm_config::Config::default().far_field_norm.as_str())
+        );
+        let (mu_p, opt) = (f(&s, "mu_p"), f(&s, "mu_p_opt"));
+        assert!(
+            (mu_p - opt).abs() <= 0.15 * opt,
+            "seed {seed}: mu_p {mu_p} vs mu_p_opt {opt}"
+        );
+        let nn = f(&s, "nn_distance_median_m") / 0.7875;
+        assert!(
+            (0.8..=1.1).contains(&nn),
+            "seed {seed}: median NN {nn} dbar"
+        );
+    }
+}
+
 #[test]
 fn fast_and_exhaustive_solvers_fly_identical_trajectories() {
     let base = scratch("solvers");

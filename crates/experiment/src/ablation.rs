@@ -1,9 +1,10 @@
 //! `swarm experiment ablation`: what the options the paper leaves open do
 //! (SPEC §3, Remark 4.1), for dSMPC.
 //!
-//! Every variant is the baseline (the paper's choices plus SPEC's far field:
-//! `lower_index = hold`, `solve_order = descending`, `far_field = held`,
-//! `far_field_weight = 1`) with one option changed; see [`VARIANTS`].
+//! Every variant is the baseline (the paper's choices plus the default far
+//! field: `lower_index = hold`, `solve_order = descending`, `far_field = held`,
+//! `far_field_norm = spread`, `far_field_gain = 2`, see `docs/decisions.md`)
+//! with one option changed; see [`VARIANTS`].
 //! Writes into `--out DIR`:
 //!
 //! | file | content |
@@ -37,6 +38,8 @@ pub const BASELINE: &[(&str, &str)] = &[
     ("lower_index", "hold"),
     ("solve_order", "descending"),
     ("far_field", "held"),
+    ("far_field_norm", "spread"),
+    ("far_field_gain", "2.0"),
     ("far_field_weight", "1.0"),
 ];
 
@@ -45,7 +48,7 @@ pub const VARIANTS: &[Variant] = &[
     Variant {
         name: "baseline",
         set: &[],
-        what: "paper's choices: lower-index members hold still, descending order; far field held, w = 1",
+        what: "paper's choices: lower-index members hold still, descending order; far field held, the default rule",
     },
     Variant {
         name: "lower-index-shifted-plan",
@@ -68,19 +71,24 @@ pub const VARIANTS: &[Variant] = &[
         what: "nearest to the barycentre solves first",
     },
     Variant {
-        name: "far-weight-0.5",
-        set: &[("far_field_weight", "0.5")],
-        what: "far pairs weighted 0.5",
+        name: "far-gain-half",
+        set: &[("far_field_gain", "1.0")],
+        what: "the default far-field rule at half its constant",
     },
     Variant {
-        name: "far-weight-0.1",
-        set: &[("far_field_weight", "0.1")],
-        what: "far pairs weighted 0.1",
+        name: "far-gain-double",
+        set: &[("far_field_gain", "4.0")],
+        what: "the default far-field rule at twice its constant",
     },
     Variant {
-        name: "far-weight-0.02",
-        set: &[("far_field_weight", "0.02")],
-        what: "far pairs weighted 0.02",
+        name: "far-unnormalised-w1",
+        set: &[("far_field_norm", "none")],
+        what: "every far pair at weight 1: eq. 9 as written, the earlier default",
+    },
+    Variant {
+        name: "far-unnormalised-w0.1",
+        set: &[("far_field_norm", "none"), ("far_field_weight", "0.1")],
+        what: "every far pair at weight 0.1 (fits n = 20 only)",
     },
     Variant {
         name: "far-field-none",
@@ -509,6 +517,13 @@ mod tests {
             .unwrap();
         assert_eq!(none.job.cfg.far_field, swarm_config::FarField::None);
         assert!(!a.out.exists());
+    }
+
+    #[test]
+    fn baseline_is_the_default_configuration() {
+        let mut c = swarm_config::Config::default();
+        apply(&mut c, BASELINE).unwrap();
+        assert_eq!(c, swarm_config::Config::default());
     }
 
     #[test]

@@ -34,7 +34,7 @@ pub struct PackingArgs {
     #[arg(long, default_value = "10,20,50,100,150")]
     pub sizes: String,
     /// Number of seeds per rule and size (seeds 1..=K).
-    #[arg(long, default_value_t = 5)]
+    #[arg(long, default_value_t = 3)]
     pub seeds: usize,
     /// Simulated time per run (s).
     #[arg(long, default_value_t = 100.0)]
@@ -59,8 +59,9 @@ pub struct PackingArgs {
 }
 
 /// The rules compared by default: eq. 9 as written, and each normalisation
-/// at the constant that packs best for it.
-pub const DEFAULT_RULES: &str = "none:1,count:2,first-moment:4,second-moment:5,spread:3";
+/// near the constant that packs best for it (`docs/decisions.md`).
+pub const DEFAULT_RULES: &str =
+    "none:1,count:1,first-moment:3,second-moment:5,second-moment:6,spread:1.7,spread:2";
 
 impl Default for PackingArgs {
     /// The committed study (the same values as the flags' defaults).
@@ -68,7 +69,7 @@ impl Default for PackingArgs {
         PackingArgs {
             out: PathBuf::from("results/packing"),
             sizes: "10,20,50,100,150".into(),
-            seeds: 5,
+            seeds: 3,
             duration: 100.0,
             rules: DEFAULT_RULES.into(),
             jobs: None,

@@ -114,16 +114,20 @@ impl Rule {
         format!("{}-{key}{}", self.norm.as_str(), self.value)
     }
 
-    /// The `(key, value)` settings of the rule.
-    fn sets(&self) -> [(&'static str, String); 2] {
-        let key = if self.norm == FarFieldNorm::None {
-            "far_field_weight"
+    /// The `(key, value)` settings of the rule. The key the rule does not use
+    /// (`far_field_gain` for `none`, `far_field_weight` otherwise) is pinned
+    /// to 1, so that a run's configuration, and whether a finished run can
+    /// be reused, does not depend on the defaults of the day.
+    fn sets(&self) -> [(&'static str, String); 3] {
+        let (used, unused) = if self.norm == FarFieldNorm::None {
+            ("far_field_weight", "far_field_gain")
         } else {
-            "far_field_gain"
+            ("far_field_gain", "far_field_weight")
         };
         [
             ("far_field_norm", self.norm.as_str().to_string()),
-            (key, self.value.to_string()),
+            (used, self.value.to_string()),
+            (unused, "1".to_string()),
         ]
     }
 }
@@ -578,6 +582,21 @@ mod tests {
     fn defaults_match_flags() {
         let c = Cli::try_parse_from(["x"]).unwrap();
         assert_eq!(c.a, PackingArgs::default());
+    }
+
+    #[test]
+    fn a_rule_pins_every_far_field_key() {
+        for r in ["none:0.1", "spread:2", "count:1"] {
+            let keys: Vec<&str> = Rule::parse(r)
+                .unwrap()
+                .sets()
+                .iter()
+                .map(|(k, _)| *k)
+                .collect();
+            for k in ["far_field_norm", "far_field_weight", "far_field_gain"] {
+                assert!(keys.contains(&k), "{r} leaves {k} to the default");
+            }
+        }
     }
 
     #[test]

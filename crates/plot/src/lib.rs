@@ -196,6 +196,13 @@ pub fn series_from_run(dir: &Path) -> Result<Series, PlotError> {
 // ---------------------------------------------------------------------------
 // Infrastructure: font, output files, one drawing routine for both backends.
 
+/// Register the embedded font with plotters under [`FONT_FAMILY`] (once per
+/// process), so that text drawn by another crate's plotters backend (e.g.
+/// `swarm-view`'s animation) needs no system font either.
+pub fn register_embedded_font() -> Result<(), String> {
+    ensure_font()
+}
+
 fn ensure_font() -> Result<(), String> {
     static OK: OnceLock<bool> = OnceLock::new();
     if *OK.get_or_init(|| register_font(FONT_FAMILY, FontStyle::Normal, FONT_BYTES).is_ok()) {

@@ -4,6 +4,7 @@
 //! * `swarm sim` — the single-process reference simulation (all strategies);
 //! * `swarm experiment table2|scaling|ablation` — the paper's studies;
 //! * `swarm plot DIR` — figures of a run or experiment directory;
+//! * `swarm view DIR` — the replay page and animation of a run (or experiment);
 //! * `swarm solve FILE` — re-solve a dumped local problem offline;
 //! * `swarm bench lockstep|realtime` — multi-process speed as ratios.
 //!
@@ -19,6 +20,7 @@ mod report;
 mod run;
 mod sim;
 mod solve;
+mod view;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -47,6 +49,8 @@ enum Command {
     Experiment(experiment::ExperimentArgs),
     /// Draw the figures of a run or an experiment directory.
     Plot(plot::PlotArgs),
+    /// Write a run's interactive replay page (replay.html) and animation (trajectories.gif).
+    View(view::ViewArgs),
     /// Re-solve a dumped local problem and print the plan as JSON.
     Solve(solve::SolveArgs),
     /// Measure the multi-process system against the single-process simulator.
@@ -61,6 +65,7 @@ fn main() -> ExitCode {
         Command::Sim(a) => sim::run(a),
         Command::Experiment(a) => experiment::run(a),
         Command::Plot(a) => plot::run(a),
+        Command::View(a) => view::run(a),
         Command::Solve(a) => solve::run(a),
         Command::Bench(a) => bench::run(a),
     };

@@ -62,7 +62,7 @@ pub struct RunArgs {
     /// Respawn an agent process that dies; it rejoins from the current true state.
     #[arg(long)]
     pub restart_failed: bool,
-    /// Do not draw the run's figures.
+    /// Do not draw the run's figures nor write its replay.html and trajectories.gif.
     #[arg(long)]
     pub no_plots: bool,
     /// Print nothing but errors.

@@ -22,7 +22,7 @@ pub struct SimArgs {
     /// Step at which to dump (with --dump-agent).
     #[arg(long, requires = "dump_agent")]
     pub dump_step: Option<u64>,
-    /// Do not draw the run's figures.
+    /// Do not draw the run's figures nor write its replay.html and trajectories.gif.
     #[arg(long)]
     pub no_plots: bool,
     /// Print nothing but errors.

@@ -11,7 +11,10 @@
 //! drawing of the scene, i.e. once that frame has been painted: it covers
 //! reading and parsing the file, decoding the data and drawing. Each load
 //! is a new page in one browser; the first load (a fresh browser) is
-//! printed apart from the median of the others.
+//! printed apart from the median of the others. Each load is followed by
+//! one of a baseline page (an empty canvas, the same two-animation-frame
+//! clock), so the browser's own cost of opening any page is measured in the
+//! same invocation: the difference of the medians is the replay's.
 
 use std::path::PathBuf;
 use std::time::Duration;
@@ -54,8 +57,18 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     if !hash.is_empty() {
         url = format!("{url}#{hash}");
     }
+    let base_page =
+        std::env::temp_dir().join(format!("replay-probe-baseline-{}.html", std::process::id()));
+    std::fs::write(
+        &base_page,
+        "<!DOCTYPE html><meta charset=\"utf-8\"><canvas></canvas><script>\
+         const t0 = performance.now(); requestAnimationFrame(() => requestAnimationFrame(() => {\
+         window.replayState = { firstDrawMs: t0, firstFrameMs: performance.now() }; }));</script>",
+    )?;
+    let base_url = format!("file://{}", base_page.display());
     let mut b = Browser::launch(&LaunchOptions::default())?;
     let mut times: Vec<(f64, f64)> = Vec::new();
+    let mut base: Vec<f64> = Vec::new();
     for k in 0..loads.max(1) {
         let p = b.new_page(size.0, size.1)?;
         b.navigate(&p, &url)?;
@@ -89,7 +102,17 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
             }
         }
         b.close_page(p)?;
+        let q = b.new_page(size.0, size.1)?;
+        b.navigate(&q, &base_url)?;
+        let v = b.wait_for(
+            &q,
+            "window.replayState && window.replayState.firstFrameMs",
+            Duration::from_secs(60),
+        )?;
+        base.push(v.as_f64().unwrap_or(f64::NAN));
+        b.close_page(q)?;
     }
+    let _ = std::fs::remove_file(&base_page);
     let mut rest: Vec<f64> = times.iter().skip(1).map(|t| t.1).collect();
     rest.sort_by(f64::total_cmp);
     if !rest.is_empty() {
@@ -100,6 +123,13 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
             rest[rest.len() / 2],
             rest[0],
             rest[rest.len() - 1]
+        );
+        let mut bs: Vec<f64> = base.iter().skip(1).copied().collect();
+        bs.sort_by(f64::total_cmp);
+        println!(
+            "baseline (an empty canvas page, same loads): median {:.0} ms; the replay's own share {:.0} ms",
+            bs[bs.len() / 2],
+            rest[rest.len() / 2] - bs[bs.len() / 2]
         );
     }
     b.close()?;

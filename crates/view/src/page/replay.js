@@ -10,6 +10,7 @@
   const FOV = 40 * Math.PI / 180;
   const AZ0 = -60 * Math.PI / 180, EL0 = 25 * Math.PI / 180;
   const TRAIL_S = 10;
+  const FOLLOW_MARGIN = 1.2; // room around the swarm when following it
   const S = {
     runIndex: -1, frame: 0, playing: false, simT: 0, speed: 10, trails: true, follow: false,
     az: AZ0, el: EL0, zoom: 1, violations: [], firstFrameMs: null, firstDrawMs: null,
@@ -37,7 +38,12 @@
     const times = meta.frame_step.map((k) => k * meta.dt);
     const hi = [0, 1, 2].map((d) => lo[d] + 65535 * sc[d]);
     const center = [0, 1, 2].map((d) => (lo[d] + hi[d]) / 2);
-    const radius = 0.5 * Math.hypot(hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]) + meta.dbar / 2;
+    // The smallest sphere about the box's centre holding every position.
+    let r2 = 0;
+    for (let j = 0; j < pos.length; j += 3) {
+      r2 = Math.max(r2, (pos[j] - center[0]) ** 2 + (pos[j + 1] - center[1]) ** 2 + (pos[j + 2] - center[2]) ** 2);
+    }
+    const radius = Math.sqrt(r2) + meta.dbar / 2;
     const rgb = [];
     for (let i = 0; i < n; i++) rgb.push(hsl((i * 137.508) % 360, 0.62, 0.5));
     const failed = new Map();
@@ -87,7 +93,7 @@
         const p = agentPos(S.frame, i);
         r = Math.max(r, Math.hypot(p[0] - c[0], p[1] - c[1], p[2] - c[2]));
       }
-      target = c; radius = r + R.meta.dbar / 2;
+      target = c; radius = FOLLOW_MARGIN * (r + R.meta.dbar / 2);
     }
     const dist = radius / Math.sin(FOV / 2) * S.zoom;
     const el = Math.max(-89, Math.min(89, S.el * 180 / Math.PI)) * Math.PI / 180;

@@ -20,40 +20,44 @@ pub fn out_dir(test: &str) -> PathBuf {
     d
 }
 
+/// The summary of a synthetic run. Built from JSON rather than as a struct
+/// literal, so that a field `swarm_output::Summary` gains with a serde
+/// default (an `Option`) needs no change here.
 pub fn summary(n: usize, steps: usize, faults: Vec<Fault>) -> Summary {
-    Summary {
-        n_agents: n,
-        seed: 7,
-        strategy: "dsmpc".into(),
-        policy: "full".into(),
-        solver: "fast".into(),
-        clock: "lockstep".into(),
-        steps: steps as u64,
-        duration_s: steps as f64 * DT,
-        mu_a: 1.0,
-        mu_p: 0.4,
-        mu_p_opt: Some(0.52),
-        mu_p_opt_source: "published".into(),
-        mu_delta: Some(0.2),
-        mu_p_time_mean: 0.3,
-        mu_delta_time_mean: Some(0.4),
-        time_to_aggregate_s: Some(steps as f64 * DT * 0.6),
-        cost_j: 10.0,
-        solve_time_mean_s: 1e-4,
-        solve_time_p50_s: 1e-4,
-        solve_time_p99_s: 2e-4,
-        solve_time_max_s: 3e-4,
-        solves: steps * n,
-        min_distance_m: 0.6,
-        collisions: 0,
-        infeasible_solves: 0,
-        deadline_misses: 0,
-        faults,
-        rejected_messages: BTreeMap::new(),
-        wall_time_s: 1.0,
-        wall_time_per_step_s: 1e-3,
-        config: serde_json::json!({"agents": n, "dbar": DBAR, "dlow": 0.45, "dt": DT}),
-    }
+    serde_json::from_value(serde_json::json!({
+        "n_agents": n,
+        "seed": 7,
+        "strategy": "dsmpc",
+        "policy": "full",
+        "solver": "fast",
+        "clock": "lockstep",
+        "steps": steps as u64,
+        "duration_s": steps as f64 * DT,
+        "mu_a": 1.0,
+        "mu_p": 0.4,
+        "mu_p_opt": 0.52,
+        "mu_p_opt_source": "published",
+        "mu_delta": 0.2,
+        "mu_p_time_mean": 0.3,
+        "mu_delta_time_mean": 0.4,
+        "time_to_aggregate_s": steps as f64 * DT * 0.6,
+        "cost_j": 10.0,
+        "solve_time_mean_s": 1e-4,
+        "solve_time_p50_s": 1e-4,
+        "solve_time_p99_s": 2e-4,
+        "solve_time_max_s": 3e-4,
+        "solves": steps * n,
+        "min_distance_m": 0.6,
+        "collisions": 0,
+        "infeasible_solves": 0,
+        "deadline_misses": 0,
+        "faults": faults,
+        "rejected_messages": BTreeMap::<String, u64>::new(),
+        "wall_time_s": 1.0,
+        "wall_time_per_step_s": 1e-3,
+        "config": {"agents": n, "dbar": DBAR, "dlow": 0.45, "dt": DT},
+    }))
+    .expect("a complete summary")
 }
 
 /// Write a run directory whose agent i is at `pos(k, i)` at step k.

@@ -1,21 +1,26 @@
 //! `swarm-agent`: one UAV as its own OS process (SPEC §5).
 //!
-//! Lifecycle: **open** the run's services (the coordinator created them) and
-//! say hello; then for every state broadcast of step k: form the cluster
-//! (eq. 12) from the measured state, **wait** for the plans of the members
-//! that solve earlier, **solve** the local problem of eq. 16 with the same
-//! code as `swarm sim`, **publish** the plan, and wake the members the
-//! broadcast's schedule names (those due right after it) and, if no one
-//! waits for it, the coordinator; then, with no one waiting for it, keep
-//! its subscriptions: every agent within `r_cl + SUBSCRIBE_MARGIN` (a
-//! subscription costs ~0.23 ms, a member approaches at most `2 vbar T`
-//! per step) is subscribed to ahead of joining the cluster;
-//! **stop** on the coordinator's stop
-//! command, a termination signal, or when the coordinator process is gone.
+//! The agent is a state machine over its transport ([`Agent`], generic over
+//! [`swarm_ipc::AgentTransport`]: iceoryx2 shared memory on one host, Zenoh
+//! across hosts, or in memory in tests), with a documented lifecycle:
+//! **new** (open the run's transport, which says hello), **start**
+//! (scheduling policy), **step** for every state broadcast of step k: form
+//! the cluster (eq. 12) from the measured state, **wait** for the plans of
+//! the members that solve earlier, **solve** the local problem of eq. 16
+//! with the same code as `swarm sim`, **publish** the plan, and wake the
+//! members the broadcast's schedule names (those due right after it) and,
+//! if no one waits for it, the coordinator (over Zenoh the plan's arrival
+//! is the wake-up); then, with no one waiting for it, keep its
+//! subscriptions: every agent within `r_cl + SUBSCRIBE_MARGIN` (a
+//! subscription costs ~0.23 ms over iceoryx2, a member approaches at most
+//! `2 vbar T` per step) is subscribed to ahead of joining the cluster;
+//! **stop** on the coordinator's stop command, a termination signal, or
+//! when the coordinator is gone (its pid on this host, its liveliness
+//! token over Zenoh).
 //!
 //! Run one agent by hand against a live coordinator:
 //! `swarm-agent --run-id ID --agent I --config FILE` — `swarm run
-//! --manual-agent I` prints that exact command.
+//! --manual-agent I` prints that exact command (with the transport flags).
 
 use clap::Parser;
 use std::path::PathBuf;
@@ -25,7 +30,8 @@ use swarm_control::{
     Controller, Plan, PlanRecord, ProblemDump, Ranker, SolveStatus, StepView, DUMP_FORMAT,
 };
 use swarm_ipc::{
-    AgentPorts, PlanMsg, RunNamespace, SwarmStateMsg, AGENT_FAILED, COMMAND_STOP, MAX_HORIZON,
+    AgentPorts, AgentTransport, PlanMsg, RunNamespace, SwarmStateMsg, TransportArgs, TransportKind,
+    AGENT_FAILED, COMMAND_STOP, MAX_HORIZON,
 };
 use swarm_model::{Mode, State};
 
@@ -51,8 +57,8 @@ pub const KEEP_PERIOD: u64 = 8;
 #[derive(Parser, Debug, Clone)]
 #[command(
     name = "swarm-agent",
-    about = "One UAV of a swarm: solves its local switching MPC every step and talks to its cluster over iceoryx2.",
-    long_about = "One UAV of a swarm: solves its local switching MPC every step and talks to its cluster over iceoryx2.\n\n\
+    about = "One UAV of a swarm: solves its local switching MPC every step and talks to its cluster over iceoryx2 or Zenoh.",
+    long_about = "One UAV of a swarm: solves its local switching MPC every step and talks to its cluster over iceoryx2 (one host) or Zenoh (--transport zenoh, several hosts).\n\n\
 Normally started by `swarm run`. To run one agent by hand (under a debugger, or with its own log level), start the \
 swarm with `swarm run --manual-agent I`: it starts every other process, waits for agent I, and prints the exact \
 command line to use, e.g.\n\n  swarm-agent --run-id RUN --agent I --config runs/x.partial/config.toml --log-level debug\n\n\
@@ -95,6 +101,10 @@ pub struct AgentArgs {
     /// `ulimit -r 49`).
     #[arg(long, value_enum, default_value_t = Scheduling::Batch)]
     pub scheduling: Scheduling,
+    /// The transport and, for Zenoh, the session (`--zenoh-mode` default:
+    /// client; `--zenoh-connect` the coordinator's endpoint).
+    #[command(flatten)]
+    pub transport: TransportArgs,
 }
 
 pub use swarm_sched::Scheduling;
@@ -314,6 +324,209 @@ pub fn plan_positions_into(m: &PlanMsg, out: &mut Vec<[f64; 3]>) {
 /// for the plans it waits for before it blocks (see [`swarm_ipc::FLAG_SPIN`]).
 pub const SPIN_BUDGET: Duration = Duration::from_micros(50);
 
+/// What an agent is told besides the configuration.
+#[derive(Debug, Clone, Default)]
+pub struct AgentParams {
+    /// This agent's index.
+    pub agent: usize,
+    /// The run id (in problem dumps).
+    pub run_id: String,
+    /// The coordinator's pid on this host: the agent exits when it is gone
+    /// (None: only the transport can tell, e.g. across hosts).
+    pub coordinator_pid: Option<u32>,
+    /// Dump the local problem at this step ...
+    pub dump_step: Option<u64>,
+    /// ... into this directory.
+    pub dump_dir: Option<PathBuf>,
+}
+
+/// Whether the coordinator is still there: its pid (if on this host) and
+/// what the transport knows (Zenoh: its liveliness token).
+fn coordinator_alive<T: AgentTransport>(t: &mut T, p: &AgentParams) -> bool {
+    p.coordinator_pid.is_none_or(process_alive) && t.coordinator_alive()
+}
+
+/// What one [`Agent::step`] did.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Progress {
+    /// Planned and published step k.
+    Planned(u64),
+    /// A broadcast was ignored (malformed, not newer, or skipped because a
+    /// newer one came while waiting for the members' plans).
+    Skipped,
+    /// No broadcast within the wait.
+    Idle,
+    /// The coordinator said stop.
+    Stopped,
+}
+
+/// One UAV over transport `T` (iceoryx2, Zenoh or in memory).
+///
+/// **Lifecycle** (driven by [`run`], or by a test on a thread):
+/// [`Agent::new`] (configuration and transport; the transport said hello
+/// when it was opened) → [`Agent::start`] (scheduling policy, log) →
+/// [`Agent::step`] for every broadcast: decode and validate it, form the
+/// cluster (eq. 12), wait for the plans of the members that solve earlier
+/// (each validated, [`swarm_ipc::validate::check_plan`]), solve the local
+/// problem (eq. 16) with the same code as `swarm sim`, publish, wake the
+/// members the schedule names, keep the subscriptions → [`Agent::stop`]
+/// on the coordinator's stop command (exit 0), a signal or a vanished
+/// coordinator (exit 1).
+pub struct Agent<T: AgentTransport> {
+    t: T,
+    ctl: Controller,
+    params: AgentParams,
+    n: usize,
+    last_step: Option<u64>,
+    newer: Option<T::State>,
+    times: StepTimes,
+    view: Decoded,
+    scratch: Scratch,
+    previous_within: Option<f64>,
+}
+
+impl<T: AgentTransport> Agent<T> {
+    /// Agent `params.agent` of the run `cfg` over `t`.
+    pub fn new(cfg: &Config, params: AgentParams, t: T) -> Result<Self, AgentError> {
+        cfg.validate()
+            .map_err(|e| AgentError::Invalid(e.to_string()))?;
+        if params.agent >= cfg.agents {
+            return Err(AgentError::Invalid(format!(
+                "invalid --agent {}: the swarm has agents 0..{}",
+                params.agent,
+                cfg.agents - 1
+            )));
+        }
+        if t.n() != cfg.agents || t.agent() != params.agent {
+            return Err(AgentError::Invalid(format!(
+                "the transport is agent {} of {}, the configuration agent {} of {}",
+                t.agent(),
+                t.n(),
+                params.agent,
+                cfg.agents
+            )));
+        }
+        let ctl = Controller::new(cfg);
+        let previous_within = (ctl.lower_index == LowerIndex::ShiftedPlan).then_some(ctl.r_cl);
+        Ok(Agent {
+            t,
+            ctl,
+            n: cfg.agents,
+            params,
+            last_step: None,
+            newer: None,
+            times: StepTimes::default(),
+            view: Decoded::default(),
+            scratch: Scratch::default(),
+            previous_within,
+        })
+    }
+
+    /// Switches to the scheduling policy (slower, never wrong, if refused).
+    pub fn start(&mut self, scheduling: Scheduling) {
+        if let Err(e) = scheduling.apply() {
+            tracing::warn!(
+                "cannot switch to --scheduling {}: {e}; running under the inherited policy",
+                scheduling.as_str()
+            );
+        }
+        tracing::info!("joined run {}", self.params.run_id);
+    }
+
+    /// The transport.
+    pub fn transport(&self) -> &T {
+        &self.t
+    }
+
+    /// Where the agent's time went so far.
+    pub fn times(&self) -> StepTimes {
+        self.times
+    }
+
+    /// Handles the next broadcast (waiting at most `wait` for one).
+    pub fn step(&mut self, wait: Duration) -> Result<Progress, AgentError> {
+        let me = self.params.agent;
+        let n = self.n;
+        let next = match self.newer.take() {
+            Some(s) => Ok(Some(s)),
+            None => self.t.wait_state(wait),
+        };
+        let sample = match next {
+            Ok(Some(s)) => s,
+            Ok(None) => {
+                if !coordinator_alive(&mut self.t, &self.params) {
+                    return Err(AgentError::Failed(format!(
+                        "agent {me}: the coordinator is gone; exiting"
+                    )));
+                }
+                return Ok(Progress::Idle);
+            }
+            Err(e) if e.is_termination() => return Err(AgentError::Terminated),
+            Err(e) => return Err(AgentError::Failed(format!("agent {me}: {e}"))),
+        };
+        if sample.command == COMMAND_STOP {
+            tracing::info!("stop received");
+            return Ok(Progress::Stopped);
+        }
+        if self.last_step.is_some_and(|s| sample.step <= s) {
+            return Ok(Progress::Skipped);
+        }
+        let t_decode = Instant::now();
+        if let Err(why) = swarm_ipc::validate::check_state(&sample, n, self.ctl.horizon) {
+            tracing::warn!(step = sample.step, "state broadcast rejected: {why}");
+            return Ok(Progress::Skipped);
+        }
+        decode_state_into(
+            &sample,
+            self.ctl.horizon,
+            me,
+            self.previous_within,
+            &mut self.view,
+        );
+        drop(sample);
+        if self.view.states.len() != n {
+            tracing::warn!(
+                n = self.view.states.len(),
+                "broadcast with the wrong swarm size ignored"
+            );
+            return Ok(Progress::Skipped);
+        }
+        let k = self.view.step;
+        self.last_step = Some(k);
+        let step_span = tracing::debug_span!("step", agent = me, step = k);
+        let _s = step_span.enter();
+        self.times.decode += t_decode.elapsed();
+        let planned = self.times.steps;
+        self.newer = plan_step(
+            &mut self.t,
+            &self.ctl,
+            &self.params,
+            &self.view,
+            &mut self.times,
+            &mut self.scratch,
+        )?;
+        Ok(if self.times.steps > planned {
+            Progress::Planned(k)
+        } else {
+            Progress::Skipped
+        })
+    }
+
+    /// Steps until the coordinator says stop.
+    pub fn run_to_stop(&mut self) -> Result<(), AgentError> {
+        loop {
+            if self.step(Duration::from_millis(200))? == Progress::Stopped {
+                return Ok(());
+            }
+        }
+    }
+
+    /// Ends the agent: logs where its time went.
+    pub fn stop(self) {
+        self.times.log();
+    }
+}
+
 /// Run one agent until the coordinator says stop.
 pub fn run(args: &AgentArgs) -> Result<(), AgentError> {
     let cfg =
@@ -327,102 +540,96 @@ pub fn run(args: &AgentArgs) -> Result<(), AgentError> {
             cfg.agents - 1
         )));
     }
-    let base = args
-        .ipc_base
-        .clone()
-        .unwrap_or_else(|| swarm_ipc::namespace::FAST_ROOT_BASE.to_string());
-    let ns = RunNamespace::with_base(&args.run_id, &base)
-        .map_err(|e| AgentError::Invalid(e.to_string()))?;
-    let ctl = Controller::new(&cfg);
+    args.transport.check().map_err(AgentError::Invalid)?;
+    let ns = RunNamespace::with_base(
+        &args.run_id,
+        args.ipc_base
+            .as_deref()
+            .unwrap_or(swarm_ipc::namespace::FAST_ROOT_BASE),
+    )
+    .map_err(|e| AgentError::Invalid(e.to_string()))?;
     let me = args.agent;
     let n = cfg.agents;
     let span = tracing::info_span!("agent", agent = me);
     let _g = span.enter();
-    if let Err(e) = args.scheduling.apply() {
-        // Slower, never wrong: go on under the inherited policy.
-        tracing::warn!(
-            "cannot switch to --scheduling {}: {e}; running under the inherited policy",
-            args.scheduling.as_str()
-        );
-    }
-    let mut ports =
-        AgentPorts::open_timeout(&ns, me, n, Duration::from_secs_f64(args.open_timeout_s))
-            .map_err(|e| {
+    let params = AgentParams {
+        agent: me,
+        run_id: args.run_id.clone(),
+        coordinator_pid: args.coordinator_pid,
+        dump_step: args.dump_step,
+        dump_dir: args.dump_dir.clone(),
+    };
+    let open_timeout = Duration::from_secs_f64(args.open_timeout_s);
+    match args.transport.transport {
+        TransportKind::Iceoryx2 => {
+            let ports = AgentPorts::open_timeout(&ns, me, n, open_timeout).map_err(|e| {
                 AgentError::Failed(format!("agent {me}: cannot join run {}: {e}", args.run_id))
             })?;
-    tracing::info!("joined run {}", args.run_id);
-    let coordinator_alive = || args.coordinator_pid.is_none_or(process_alive);
-    let mut last_step: Option<u64> = None;
-    let mut newer: Option<swarm_ipc::StateSample> = None;
-    let mut times = StepTimes::default();
-    let mut view = Decoded::default();
-    let mut scratch = Scratch::default();
-    let previous_within = (ctl.lower_index == LowerIndex::ShiftedPlan).then_some(ctl.r_cl);
-    loop {
-        let next = match newer.take() {
-            Some(s) => Ok(Some(s)),
-            None => ports.wait_state(Duration::from_millis(200)),
-        };
-        let sample = match next {
-            Ok(Some(s)) => s,
-            Ok(None) => {
-                if !coordinator_alive() {
-                    return Err(AgentError::Failed(format!(
-                        "agent {me}: the coordinator is gone; exiting"
-                    )));
-                }
-                continue;
-            }
-            Err(e) if e.is_termination() => return Err(AgentError::Terminated),
-            Err(e) => return Err(AgentError::Failed(format!("agent {me}: {e}"))),
-        };
-        if sample.command == COMMAND_STOP {
-            tracing::info!("stop received");
-            times.log();
-            return Ok(());
+            drive(&cfg, params, ports, args.scheduling)
         }
-        if last_step.is_some_and(|s| sample.step <= s) {
-            continue;
-        }
-        let t_decode = Instant::now();
-        if let Err(why) = swarm_ipc::validate::check_state(&sample, n, ctl.horizon) {
-            tracing::warn!(step = sample.step, "state broadcast rejected: {why}");
-            continue;
-        }
-        decode_state_into(&sample, ctl.horizon, me, previous_within, &mut view);
-        drop(sample);
-        if view.states.len() != n {
-            tracing::warn!(
-                n = view.states.len(),
-                "broadcast with the wrong swarm size ignored"
-            );
-            continue;
-        }
-        last_step = Some(view.step);
-        let step_span = tracing::debug_span!("step", agent = me, step = view.step);
-        let _s = step_span.enter();
-        times.decode += t_decode.elapsed();
-        newer = step(
-            &mut ports,
-            &ctl,
-            args,
-            &view,
-            &coordinator_alive,
-            &mut times,
-            &mut scratch,
-        )?;
+        TransportKind::Zenoh => run_zenoh(&cfg, params, args, open_timeout),
     }
 }
 
-fn step(
-    ports: &mut AgentPorts,
-    ctl: &Controller,
+#[cfg(feature = "zenoh")]
+fn run_zenoh(
+    cfg: &Config,
+    params: AgentParams,
     args: &AgentArgs,
+    open_timeout: Duration,
+) -> Result<(), AgentError> {
+    let settings = swarm_zenoh::Settings::from_args(&args.transport, swarm_ipc::ZenohMode::Client)
+        .map_err(|e| AgentError::Invalid(e.to_string()))?;
+    let me = params.agent;
+    let t = swarm_zenoh::ZenohAgent::open(&args.run_id, me, cfg.agents, &settings, open_timeout)
+        .map_err(|e| {
+            if e.is_invalid_input() {
+                AgentError::Invalid(e.to_string())
+            } else {
+                AgentError::Failed(format!("agent {me}: cannot join run {}: {e}", args.run_id))
+            }
+        })?;
+    drive(cfg, params, t, args.scheduling)
+}
+
+#[cfg(not(feature = "zenoh"))]
+fn run_zenoh(
+    _cfg: &Config,
+    _params: AgentParams,
+    _args: &AgentArgs,
+    _open_timeout: Duration,
+) -> Result<(), AgentError> {
+    Err(AgentError::Invalid(
+        "invalid --transport zenoh: this build has no Zenoh transport (built without the `zenoh` feature)"
+            .into(),
+    ))
+}
+
+/// The lifecycle of [`Agent`] over transport `t`.
+fn drive<T: AgentTransport>(
+    cfg: &Config,
+    params: AgentParams,
+    t: T,
+    scheduling: Scheduling,
+) -> Result<(), AgentError> {
+    let mut agent = Agent::new(cfg, params, t)?;
+    agent.start(scheduling);
+    let outcome = agent.run_to_stop();
+    agent.stop();
+    outcome
+}
+
+/// Plans step `d.step` (see [`Agent::step`]): waits for the members that
+/// solve earlier, solves, publishes, wakes, keeps the subscriptions.
+/// Returns a newer broadcast when the coordinator moved on meanwhile.
+fn plan_step<T: AgentTransport>(
+    ports: &mut T,
+    ctl: &Controller,
+    args: &AgentParams,
     d: &Decoded,
-    coordinator_alive: &dyn Fn() -> bool,
     times: &mut StepTimes,
     scratch: &mut Scratch,
-) -> Result<Option<swarm_ipc::StateSample>, AgentError> {
+) -> Result<Option<T::State>, AgentError> {
     let Scratch {
         deps,
         missing,
@@ -511,7 +718,7 @@ fn step(
             Err(e) if e.is_termination() => return Err(AgentError::Terminated),
             Err(e) => return Err(AgentError::Failed(format!("agent {me}: {e}"))),
         }
-        if started.elapsed() > Duration::from_millis(500) && !coordinator_alive() {
+        if started.elapsed() > Duration::from_millis(500) && !coordinator_alive(ports, args) {
             return Err(AgentError::Failed(format!(
                 "agent {me}: the coordinator is gone; exiting"
             )));
@@ -627,8 +834,8 @@ fn step(
 
 /// Subscribes to the plans of agent `j` (wake-ups need no connection: the
 /// run's wake board reaches every agent).
-fn connect(
-    ports: &mut AgentPorts,
+fn connect<T: AgentTransport>(
+    ports: &mut T,
     me: usize,
     j: usize,
     times: &mut StepTimes,
@@ -645,8 +852,8 @@ fn connect(
 /// Keeps subscriptions to everyone within `r_cl + SUBSCRIBE_MARGIN` (they
 /// may join the cluster soon) and drops those beyond `r_cl +
 /// UNSUBSCRIBE_MARGIN`.
-fn keep_subscriptions(
-    ports: &mut AgentPorts,
+fn keep_subscriptions<T: AgentTransport>(
+    ports: &mut T,
     r_cl: f64,
     d: &Decoded,
     me: usize,

@@ -1,7 +1,8 @@
 //! Finding dead agent processes beside the realtime clock.
 //!
-//! Whether an agent's process died is read from its iceoryx2 node
-//! ([`RunNamespace::dead_agents`]), and that walks every node of the run:
+//! Whether an agent's process died is asked of the transport
+//! ([`swarm_ipc::CoordinatorTransport::death_probe`]). Over iceoryx2 that
+//! is its node ([`swarm_ipc::RunNamespace::dead_agents`]), and that walks every node of the run:
 //! ~14 ms for 100 agents on an idle 2-core machine (`cargo run --release
 //! -p swarm-ipc --example port-costs -- 100`), more under load. Done at
 //! every realtime deadline with a late plan, as it was, one late plan
@@ -15,7 +16,7 @@
 use std::sync::mpsc::{self, Receiver, Sender, TryRecvError};
 use std::time::{Duration, Instant};
 
-use swarm_ipc::RunNamespace;
+use swarm_ipc::DeathProbe;
 
 /// Least time between two scans: a scan costs a core for milliseconds (an
 /// overloaded swarm fails agents every step), and a dead agent is failed
@@ -32,8 +33,8 @@ pub struct DeathWatch {
 }
 
 impl DeathWatch {
-    /// Starts the helper thread for the run in `ns`.
-    pub fn start(ns: RunNamespace) -> std::io::Result<DeathWatch> {
+    /// Starts the helper thread, which answers each request with `probe`.
+    pub fn start(mut probe: DeathProbe) -> std::io::Result<DeathWatch> {
         let (request, requests) = mpsc::channel::<()>();
         let (answers, answer) = mpsc::channel();
         std::thread::Builder::new()
@@ -47,7 +48,7 @@ impl DeathWatch {
                 }
                 // Ends when the watch (its request sender) is dropped.
                 while requests.recv().is_ok() {
-                    if answers.send(ns.dead_agents()).is_err() {
+                    if answers.send(probe()).is_err() {
                         break;
                     }
                 }
@@ -101,7 +102,7 @@ impl Drop for DeathWatch {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use swarm_ipc::{AgentPorts, CoordinatorPorts};
+    use swarm_ipc::{AgentPorts, CoordinatorPorts, CoordinatorTransport, RunNamespace};
 
     fn wait_answer(w: &mut DeathWatch) -> Vec<usize> {
         let until = Instant::now() + Duration::from_secs(10);
@@ -119,7 +120,7 @@ mod tests {
         let ns = RunNamespace::unique("death-watch");
         let coord = CoordinatorPorts::create(&ns, 2).expect("create");
         let agent = AgentPorts::open(&ns, 1, 2).expect("open");
-        let mut w = DeathWatch::start(ns.clone()).expect("thread");
+        let mut w = DeathWatch::start(coord.death_probe()).expect("thread");
         assert_eq!(w.poll(), None, "an answer without a request");
         w.request();
         assert_eq!(

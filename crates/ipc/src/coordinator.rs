@@ -32,6 +32,8 @@ pub struct CoordinatorPorts {
     woken_flags: Vec<bool>,
     woken_list: Vec<usize>,
     last_refresh: Instant,
+    /// The run's namespace (dead agents, clean-up).
+    ns: RunNamespace,
     // Keep the services themselves alive for the whole run.
     _state_service: PubSubFactory<SwarmStateMsg>,
     _plan_services: Vec<BoardFactory>,
@@ -203,6 +205,7 @@ impl CoordinatorPorts {
             woken_flags: vec![false; n],
             woken_list: Vec::new(),
             last_refresh: Instant::now(),
+            ns: ns.clone(),
             _state_service: state_service,
             _plan_services: plan_services,
             _node: node,
@@ -212,6 +215,11 @@ impl CoordinatorPorts {
     /// Number of agents the run was created for.
     pub fn n(&self) -> usize {
         self.n
+    }
+
+    /// The run's namespace.
+    pub fn namespace(&self) -> &RunNamespace {
+        &self.ns
     }
 
     /// The limits the services were created with.

@@ -140,6 +140,7 @@ mod fd;
 /// (Until the [`WakeBoard`] replaced the run's event services it was a
 /// variant with a futex event wake-up.)
 pub type SwarmService = iceoryx2::service::ipc::Service;
+pub mod memory;
 pub mod msg;
 pub mod namespace;
 pub mod services;
@@ -160,7 +161,9 @@ pub use fd::{fd_limit, raise_fd_limit};
 pub use msg::*;
 pub use namespace::{CleanupReport, NamespaceError, RemoveError, RunNamespace};
 pub use services::{plan_service, Sizing, PLAN_SLOTS, STATE_SERVICE, WAKE_BOARD};
-pub use transport::{AgentTransport, CoordinatorTransport};
+pub use transport::{
+    AgentTransport, CoordinatorTransport, DeathProbe, TransportArgs, TransportKind, ZenohMode,
+};
 pub use wake_board::WakeBoard;
 
 #[cfg(test)]

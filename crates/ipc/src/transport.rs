@@ -1,8 +1,29 @@
-//! The transport boundary. Controller and clock code should depend on these
-//! two traits only; [`crate::CoordinatorPorts`] and [`crate::AgentPorts`]
-//! are the iceoryx2 implementations, and another transport (e.g. Zenoh for
-//! multi-host runs) can implement them beside it. Every method has the same
-//! contract as the inherent method of the same name on the iceoryx2 types.
+//! The transport boundary: everything the coordinator's and the agents'
+//! state machines (`swarm_coordinator::Coordinator`, `swarm_agent::Agent`)
+//! need from the wire, and nothing else. Three implementations:
+//!
+//! * iceoryx2 shared memory on one host: [`crate::CoordinatorPorts`] and
+//!   [`crate::AgentPorts`] (the default; wake-ups through the run's
+//!   [`crate::WakeBoard`]);
+//! * Zenoh across hosts: the `swarm-zenoh` crate (the arrival of a message
+//!   is its wake-up, so the wake-up methods do nothing there);
+//! * in memory, one process: [`crate::memory`] (the state machines' unit
+//!   tests, and a whole swarm on threads).
+//!
+//! Every implementation carries the same `#[repr(C)]` messages of
+//! [`crate::msg`], and the state machines validate what they receive with
+//! the same code ([`crate::validate`]), whatever carried it.
+//!
+//! **Contract of a step** (what the state machines rely on): a state
+//! broadcast published after an agent said hello reaches that agent (the
+//! newest one at least); an agent's plan reaches the coordinator, and every
+//! agent subscribed to it, at least as its newest plan; a wake-up may be
+//! spurious or lost without harm, because every wait is bounded and every
+//! waiter re-checks its data; messages may come from anyone who can reach
+//! the transport, which is why they are validated.
+//!
+//! Which [`TransportKind`] a run uses is chosen on the command line
+//! (`--transport`, see [`TransportKind`] and [`ZenohMode`]).
 
 use core::ops::Deref;
 use core::time::Duration;
@@ -10,6 +31,11 @@ use core::time::Duration;
 use crate::error::*;
 use crate::msg::{AgentStateMsg, Command, PlanMsg, SwarmStateMsg};
 use crate::Wake;
+
+/// Finds the agents whose process died, on a thread beside the clock
+/// (`swarm_coordinator::death_watch`): a probe may be slow (iceoryx2's
+/// node scan walks every node of the run).
+pub type DeathProbe = Box<dyn FnMut() -> Vec<usize> + Send>;
 
 /// The coordinator's side of the transport.
 pub trait CoordinatorTransport {
@@ -29,6 +55,12 @@ pub trait CoordinatorTransport {
     fn wake_agents(&mut self, agents: &[usize]) -> Result<(), NotifyError>;
     /// Announces how many sinks will report their plans of `step`.
     fn expect_sinks(&mut self, step: u64, sinks: usize);
+    /// Announces how many plans of `step` the coordinator waits for (a
+    /// transport whose every plan arrival wakes the coordinator may wake it
+    /// only once that many are in). Default: nothing to do.
+    fn expect_plans(&mut self, step: u64, plans: usize) {
+        let _ = (step, plans);
+    }
     /// Blocks until woken or `timeout`.
     fn wait_woken(&mut self, timeout: Duration) -> Result<Wake, WaitError>;
     /// Appends every plan received since the last call to `out`.
@@ -43,8 +75,33 @@ pub trait CoordinatorTransport {
     ) -> Result<usize, ReceiveError>;
     /// Number of agents that said hello.
     fn attached_agents(&self) -> usize;
+    /// How many hellos agent `agent` sent (a restarted agent process says
+    /// hello again).
+    fn hello_count(&self, agent: usize) -> u32;
     /// Blocks until every agent said hello or `timeout`.
     fn wait_for_agents(&mut self, timeout: Duration) -> Result<(), HelloError>;
+    /// The agents whose process is known to have died, now. May be slow
+    /// (iceoryx2: a scan of every node of the run), so the coordinator asks
+    /// only at its liveness checks or through [`Self::death_probe`].
+    fn dead_agents(&mut self) -> Vec<usize>;
+    /// After a death: frees what the dead process held (iceoryx2: its
+    /// stale resources). Default: nothing to do.
+    fn clean_dead(&mut self) {}
+    /// A probe for [`Self::dead_agents`] that can run on another thread.
+    fn death_probe(&self) -> DeathProbe;
+    /// True when a death was noticed since the last call, so the
+    /// coordinator should look now rather than at its next liveness check
+    /// (Zenoh: a liveliness token went away). Default: never.
+    fn deaths_noticed(&mut self) -> bool {
+        false
+    }
+    /// How many cores the spin-wait decision of the wake schedule may
+    /// count on (`swarm_control::Schedule::new`); 0 turns spin-waiting off
+    /// (across hosts a member's plan takes a network hop, far longer than
+    /// a spin).
+    fn spin_cores(&self) -> usize {
+        std::thread::available_parallelism().map_or(1, |c| c.get())
+    }
 }
 
 /// An agent's side of the transport.
@@ -57,10 +114,14 @@ pub trait AgentTransport {
     fn n(&self) -> usize;
     /// Waits for the next broadcast, returning the newest queued one.
     fn wait_state(&mut self, timeout: Duration) -> Result<Option<Self::State>, WaitError>;
+    /// The newest queued broadcast, if any, without blocking.
+    fn try_state(&mut self) -> Result<Option<Self::State>, ReceiveError>;
     /// Subscribes to agent `j`'s plans (idempotent, cached).
     fn subscribe_plans_of(&mut self, j: usize) -> Result<(), SubscribeError>;
     /// Drops the subscription to agent `j`'s plans.
     fn unsubscribe(&mut self, j: usize) -> bool;
+    /// Whether this agent is subscribed to agent `j`'s plans.
+    fn is_subscribed(&self, j: usize) -> bool;
     /// The newest plan received from agent `j`.
     fn latest_plan(&mut self, j: usize) -> Result<Option<PlanMsg>, ReceiveError>;
     /// Publishes this agent's plan.
@@ -73,6 +134,90 @@ pub trait AgentTransport {
     fn wake_coordinator_after(&mut self, step: u64) -> Result<(), NotifyError>;
     /// Blocks until woken or `timeout`.
     fn wait_woken(&mut self, timeout: Duration) -> Result<Wake, WaitError>;
+    /// False once the transport knows the coordinator is gone (Zenoh: its
+    /// liveliness token went away). Default: the transport cannot tell
+    /// (iceoryx2: the agent checks the coordinator's pid itself).
+    fn coordinator_alive(&mut self) -> bool {
+        true
+    }
+}
+
+/// Which transport a run's processes talk over (`--transport`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum TransportKind {
+    /// iceoryx2 shared memory: every process on one host (the default).
+    #[default]
+    Iceoryx2,
+    /// Zenoh over TCP: processes on one or several hosts.
+    Zenoh,
+}
+
+impl TransportKind {
+    /// The command-line spelling.
+    pub const fn as_str(self) -> &'static str {
+        match self {
+            TransportKind::Iceoryx2 => "iceoryx2",
+            TransportKind::Zenoh => "zenoh",
+        }
+    }
+}
+
+impl core::fmt::Display for TransportKind {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+impl core::str::FromStr for TransportKind {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "iceoryx2" => Ok(TransportKind::Iceoryx2),
+            "zenoh" => Ok(TransportKind::Zenoh),
+            _ => Err(format!(
+                "invalid transport {s:?}: expected iceoryx2 or zenoh"
+            )),
+        }
+    }
+}
+
+/// How a process joins the Zenoh network (`--zenoh-mode`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ZenohMode {
+    /// A Zenoh peer: connects to its `--zenoh-connect` endpoints and to
+    /// the peers it learns of from them (agents in peer mode form a mesh
+    /// and send plans to each other directly).
+    Peer,
+    /// A Zenoh client: talks only through the peer or router it connects
+    /// to (agents in client mode reach each other through the coordinator).
+    Client,
+}
+
+impl ZenohMode {
+    /// The command-line spelling.
+    pub const fn as_str(self) -> &'static str {
+        match self {
+            ZenohMode::Peer => "peer",
+            ZenohMode::Client => "client",
+        }
+    }
+}
+
+impl core::fmt::Display for ZenohMode {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+impl core::str::FromStr for ZenohMode {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "peer" => Ok(ZenohMode::Peer),
+            "client" => Ok(ZenohMode::Client),
+            _ => Err(format!("invalid Zenoh mode {s:?}: expected peer or client")),
+        }
+    }
 }
 
 impl CoordinatorTransport for crate::CoordinatorPorts {
@@ -116,8 +261,21 @@ impl CoordinatorTransport for crate::CoordinatorPorts {
     fn attached_agents(&self) -> usize {
         crate::CoordinatorPorts::attached_agents(self)
     }
+    fn hello_count(&self, agent: usize) -> u32 {
+        crate::CoordinatorPorts::hello_count(self, agent)
+    }
     fn wait_for_agents(&mut self, timeout: Duration) -> Result<(), HelloError> {
         crate::CoordinatorPorts::wait_for_agents(self, timeout)
+    }
+    fn dead_agents(&mut self) -> Vec<usize> {
+        self.namespace().dead_agents()
+    }
+    fn clean_dead(&mut self) {
+        self.namespace().cleanup();
+    }
+    fn death_probe(&self) -> DeathProbe {
+        let ns = self.namespace().clone();
+        Box::new(move || ns.dead_agents())
     }
 }
 
@@ -132,11 +290,17 @@ impl AgentTransport for crate::AgentPorts {
     fn wait_state(&mut self, timeout: Duration) -> Result<Option<Self::State>, WaitError> {
         crate::AgentPorts::wait_state(self, timeout)
     }
+    fn try_state(&mut self) -> Result<Option<Self::State>, ReceiveError> {
+        crate::AgentPorts::try_state(self)
+    }
     fn subscribe_plans_of(&mut self, j: usize) -> Result<(), SubscribeError> {
         crate::AgentPorts::subscribe_plans_of(self, j)
     }
     fn unsubscribe(&mut self, j: usize) -> bool {
         crate::AgentPorts::unsubscribe(self, j)
+    }
+    fn is_subscribed(&self, j: usize) -> bool {
+        crate::AgentPorts::is_subscribed(self, j)
     }
     fn latest_plan(&mut self, j: usize) -> Result<Option<PlanMsg>, ReceiveError> {
         crate::AgentPorts::latest_plan(self, j)
@@ -155,5 +319,78 @@ impl AgentTransport for crate::AgentPorts {
     }
     fn wait_woken(&mut self, timeout: Duration) -> Result<Wake, WaitError> {
         crate::AgentPorts::wait_woken(self, timeout)
+    }
+}
+
+/// The transport flags every process of a run takes (`swarm run`,
+/// `swarm-coordinator`, `swarm-agent`): the same spelling everywhere, so
+/// that a process started by hand on another host is given what `swarm
+/// run` would have given it.
+#[derive(clap::Args, Debug, Clone, Default, PartialEq, Eq)]
+pub struct TransportArgs {
+    /// The transport: iceoryx2 (shared memory, every process on this host;
+    /// the default) or zenoh (TCP, one or several hosts).
+    #[arg(long, default_value_t = TransportKind::Iceoryx2)]
+    pub transport: TransportKind,
+    /// Zenoh: an endpoint to listen on, e.g. `tcp/0.0.0.0:7447`
+    /// (repeatable).
+    #[arg(long = "zenoh-listen", value_name = "ENDPOINT")]
+    pub zenoh_listen: Vec<String>,
+    /// Zenoh: an endpoint to connect to, e.g. `tcp/192.168.1.10:7447`
+    /// (repeatable).
+    #[arg(long = "zenoh-connect", value_name = "ENDPOINT")]
+    pub zenoh_connect: Vec<String>,
+    /// Zenoh: peer or client (the coordinator's default: peer; an agent's:
+    /// client, reaching the others through the coordinator).
+    #[arg(long = "zenoh-mode", value_name = "MODE")]
+    pub zenoh_mode: Option<ZenohMode>,
+    /// Zenoh: the run's key file (64 hex digits; the same file on every
+    /// host). Every message is authenticated with it; a message without a
+    /// valid tag is dropped.
+    #[arg(long = "zenoh-key-file", value_name = "FILE")]
+    pub zenoh_key_file: Option<std::path::PathBuf>,
+}
+
+impl TransportArgs {
+    /// Zenoh flags with another transport are refused (naming the flag).
+    pub fn check(&self) -> Result<(), String> {
+        if self.transport == TransportKind::Zenoh {
+            return Ok(());
+        }
+        let given = [
+            ("--zenoh-listen", !self.zenoh_listen.is_empty()),
+            ("--zenoh-connect", !self.zenoh_connect.is_empty()),
+            ("--zenoh-mode", self.zenoh_mode.is_some()),
+            ("--zenoh-key-file", self.zenoh_key_file.is_some()),
+        ];
+        match given.iter().find(|(_, g)| *g) {
+            Some((flag, _)) => Err(format!(
+                "invalid {flag}: it needs --transport zenoh (the transport is {})",
+                self.transport
+            )),
+            None => Ok(()),
+        }
+    }
+
+    /// The flags as command-line arguments (what a launcher passes on).
+    pub fn to_args(&self) -> Vec<String> {
+        let mut a = vec!["--transport".to_string(), self.transport.to_string()];
+        for e in &self.zenoh_listen {
+            a.push("--zenoh-listen".into());
+            a.push(e.clone());
+        }
+        for e in &self.zenoh_connect {
+            a.push("--zenoh-connect".into());
+            a.push(e.clone());
+        }
+        if let Some(m) = self.zenoh_mode {
+            a.push("--zenoh-mode".into());
+            a.push(m.to_string());
+        }
+        if let Some(f) = &self.zenoh_key_file {
+            a.push("--zenoh-key-file".into());
+            a.push(f.display().to_string());
+        }
+        a
     }
 }

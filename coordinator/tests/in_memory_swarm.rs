@@ -1,0 +1,91 @@
+//! A whole swarm in one process: the coordinator's and n agents' state
+//! machines, each on its own thread, over the in-memory transport. The
+//! lockstep trajectory must be bit-identical to the single-process
+//! simulation (`swarm_sim::Simulation`), as it is over iceoryx2 and Zenoh:
+//! the state machines, not the transport, make the run what it is.
+
+use std::time::{Duration, Instant};
+
+use swarm_agent::{Agent, AgentParams, Scheduling};
+use swarm_config::{Config, Strategy};
+use swarm_coordinator::{Coordinator, Rules};
+use swarm_ipc::memory::MemoryBus;
+use swarm_sim::Simulation;
+
+fn simulate(cfg: &Config) -> Vec<[f64; 6]> {
+    let mut sim = Simulation::new(cfg);
+    for _ in 0..cfg.steps() {
+        let outcome = sim.plan(&mut |_, _| {}).expect("plan");
+        sim.apply(&outcome);
+    }
+    sim.states().to_vec()
+}
+
+fn fly_in_memory(cfg: &Config) -> (Vec<[f64; 6]>, swarm_output::Summary) {
+    let n = cfg.agents;
+    let bus = MemoryBus::new(n);
+    let agents: Vec<_> = (0..n)
+        .map(|i| {
+            let t = bus.agent(i).expect("agent side");
+            let cfg = cfg.clone();
+            std::thread::spawn(move || {
+                let params = AgentParams {
+                    agent: i,
+                    run_id: "in-memory".into(),
+                    ..AgentParams::default()
+                };
+                let mut a = Agent::new(&cfg, params, t).expect("agent");
+                a.start(Scheduling::Normal);
+                let r = a.run_to_stop();
+                a.stop();
+                r
+            })
+        })
+        .collect();
+    let mut c = Coordinator::new(cfg, Rules::default(), bus.coordinator()).expect("coordinator");
+    c.start(Duration::from_secs(10), None).expect("start");
+    let outcome = c.run_to_end();
+    let states = c.states().to_vec();
+    let summary = c.stop(outcome, Instant::now()).expect("run");
+    for a in agents {
+        a.join()
+            .expect("agent thread")
+            .expect("agent stopped cleanly");
+    }
+    (states, summary)
+}
+
+#[test]
+fn an_in_memory_swarm_is_bit_identical_to_the_simulation() {
+    for (n, seed, strategy) in [
+        (2, 1, Strategy::Dsmpc),
+        (5, 3, Strategy::Dsmpc),
+        (6, 2, Strategy::Dclf),
+    ] {
+        let mut cfg = Config {
+            agents: n,
+            seed,
+            strategy,
+            // A tight start: the agents wait for each other's plans.
+            init_pitch: 0.5,
+            init_half_width: 1.0,
+            ..Config::default()
+        };
+        cfg.duration_s = 1.5;
+        cfg.validate().expect("configuration");
+        let expected = simulate(&cfg);
+        let (got, summary) = fly_in_memory(&cfg);
+        let bits =
+            |s: &[[f64; 6]]| -> Vec<[u64; 6]> { s.iter().map(|x| x.map(f64::to_bits)).collect() };
+        assert_eq!(
+            bits(&got),
+            bits(&expected),
+            "n = {n}, seed {seed}, {strategy:?}"
+        );
+        let start = swarm_sim::initial_states(&cfg);
+        assert_ne!(bits(&got), bits(&start), "nobody moved");
+        assert!(summary.faults.is_empty(), "{:?}", summary.faults);
+        assert!(summary.rejected_messages.is_empty());
+        assert_eq!(summary.steps, cfg.steps());
+    }
+}

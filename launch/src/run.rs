@@ -1,9 +1,18 @@
 //! `swarm run`: the multi-process swarm — one coordinator and n agent
-//! processes over iceoryx2, supervised.
+//! processes over iceoryx2 (the default) or Zenoh (`--transport zenoh`),
+//! supervised.
 //!
 //! The launcher writes the resolved configuration, starts the coordinator and
-//! waits for its `READY` line (every service then exists, sized for n), then
-//! starts the agents (all but `--manual-agent I`, whose command it prints).
+//! waits for its `READY` line (every service then exists, sized for n; over
+//! Zenoh, its session listens), then starts the agents (all but
+//! `--manual-agent I`, whose command it prints).
+//!
+//! Over Zenoh on this host the coordinator listens on `--zenoh-listen`
+//! (default: `tcp/127.0.0.1:PORT`, a port free when the run starts), the
+//! agents connect to `--zenoh-connect` (default: the coordinator's
+//! endpoint) in `--zenoh-mode` (default: client), and every process gets
+//! the run's key file (`--zenoh-key-file`, default: a fresh random key in
+//! the run's scratch directory, readable by this user only).
 //! It supervises them: an agent that dies is reported by id and cause (the
 //! coordinator declares it failed and the run goes on); a coordinator
 //! failure, Ctrl-C or SIGTERM stops every process it started (SIGTERM, then
@@ -68,6 +77,122 @@ pub struct RunArgs {
     /// Print nothing but errors.
     #[arg(long, short)]
     pub quiet: bool,
+    /// The transport. For Zenoh: `--zenoh-listen` is the coordinator's
+    /// endpoint, `--zenoh-connect` what the agents connect to (default: the
+    /// coordinator's), `--zenoh-mode` the agents' mode (default: client).
+    #[command(flatten)]
+    pub transport: swarm_ipc::TransportArgs,
+}
+
+/// The transport flags of the coordinator and of the agents of one run.
+#[derive(Debug, Clone)]
+struct ProcessTransports {
+    coordinator: Vec<String>,
+    agent: Vec<String>,
+    /// What `swarm run` prints for observers.
+    describe: String,
+}
+
+/// A TCP port on `host` that is free now (bound and released: the race
+/// with another process taking it before the coordinator binds it is
+/// possible but harmless, the coordinator then fails to listen and the run
+/// fails cleanly).
+pub(crate) fn free_port(host: &str) -> Result<u16, CliError> {
+    std::net::TcpListener::bind((host, 0))
+        .and_then(|l| l.local_addr())
+        .map(|a| a.port())
+        .map_err(|e| CliError::Failed(format!("cannot find a free TCP port on {host}: {e}")))
+}
+
+/// `tcp/0.0.0.0:P` (any address) is reached from this host as `tcp/127.0.0.1:P`.
+fn reachable_here(endpoint: &str) -> String {
+    for any in ["tcp/0.0.0.0:", "tcp/[::]:"] {
+        if let Some(port) = endpoint.strip_prefix(any) {
+            return format!("tcp/127.0.0.1:{port}");
+        }
+    }
+    endpoint.to_string()
+}
+
+/// Writes a fresh random run key (64 hex digits) readable by this user only.
+fn write_run_key(path: &Path) -> Result<(), CliError> {
+    use std::io::{Read, Write};
+    use std::os::unix::fs::OpenOptionsExt;
+    let mut key = [0u8; 32];
+    std::fs::File::open("/dev/urandom")
+        .and_then(|mut f| f.read_exact(&mut key))
+        .map_err(|e| CliError::Failed(format!("cannot read /dev/urandom: {e}")))?;
+    let hex: String = key.iter().map(|b| format!("{b:02x}")).collect();
+    std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .mode(0o600)
+        .open(path)
+        .and_then(|mut f| f.write_all(format!("{hex}\n").as_bytes()))
+        .map_err(|e| CliError::Failed(format!("cannot write {}: {e}", path.display())))
+}
+
+fn process_transports(
+    t: &swarm_ipc::TransportArgs,
+    run_id: &str,
+    scratch: &Path,
+) -> Result<ProcessTransports, CliError> {
+    use swarm_ipc::{TransportKind, ZenohMode};
+    if t.transport == TransportKind::Iceoryx2 {
+        let a = t.to_args();
+        return Ok(ProcessTransports {
+            coordinator: a.clone(),
+            agent: a,
+            describe: String::new(),
+        });
+    }
+    let listen = if t.zenoh_listen.is_empty() {
+        vec![format!("tcp/127.0.0.1:{}", free_port("127.0.0.1")?)]
+    } else {
+        t.zenoh_listen.clone()
+    };
+    let connect = if t.zenoh_connect.is_empty() {
+        listen.iter().map(|e| reachable_here(e)).collect()
+    } else {
+        t.zenoh_connect.clone()
+    };
+    let key = match &t.zenoh_key_file {
+        Some(k) => k.clone(),
+        None => {
+            let k = scratch.join("zenoh.key");
+            write_run_key(&k)?;
+            k
+        }
+    };
+    let mode = t.zenoh_mode.unwrap_or(ZenohMode::Client);
+    let coordinator = swarm_ipc::TransportArgs {
+        transport: TransportKind::Zenoh,
+        zenoh_listen: listen.clone(),
+        zenoh_connect: Vec::new(),
+        zenoh_mode: Some(ZenohMode::Peer),
+        zenoh_key_file: Some(key.clone()),
+    };
+    let agent = swarm_ipc::TransportArgs {
+        transport: TransportKind::Zenoh,
+        // A peer agent listens too (the others connect to it); on loopback,
+        // on a port the kernel picks.
+        zenoh_listen: match mode {
+            ZenohMode::Peer => vec!["tcp/127.0.0.1:0".into()],
+            ZenohMode::Client => Vec::new(),
+        },
+        zenoh_connect: connect,
+        zenoh_mode: Some(mode),
+        zenoh_key_file: Some(key.clone()),
+    };
+    Ok(ProcessTransports {
+        coordinator: coordinator.to_args(),
+        agent: agent.to_args(),
+        describe: format!(
+            "run {run_id}: Zenoh, coordinator on {}, agents in {mode} mode; key expressions swarm/{run_id}/..., key file {}",
+            listen.join(" "),
+            key.display()
+        ),
+    })
 }
 
 fn bin_dir() -> PathBuf {
@@ -172,6 +297,22 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
         }
     }
     check_scheduling(args.agent_scheduling)?;
+    args.transport.check().map_err(CliError::Invalid)?;
+    let zenoh = args.transport.transport == swarm_ipc::TransportKind::Zenoh;
+    if zenoh && !cfg!(feature = "zenoh") {
+        return Err(CliError::Invalid(
+            "invalid --transport zenoh: this build has no Zenoh transport (built without the `zenoh` feature)"
+                .into(),
+        ));
+    }
+    if let Some(k) = &args.transport.zenoh_key_file {
+        if !k.is_file() {
+            return Err(CliError::Invalid(format!(
+                "invalid --zenoh-key-file {}: no such file",
+                k.display()
+            )));
+        }
+    }
     if let Some(k) = args.dump_step {
         if k >= cfg.steps() {
             return Err(CliError::Invalid(format!(
@@ -201,21 +342,34 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
     let cfg_path = scratch.join("config.toml");
     std::fs::write(&cfg_path, cfg.to_toml_string())
         .map_err(|e| CliError::Failed(format!("cannot write {}: {e}", cfg_path.display())))?;
-    let observer_cfg = scratch.join("iceoryx2.toml");
-    // Also as config/iceoryx2.toml: the iox2 CLI reads that path relative to its working directory.
-    let _ = std::fs::create_dir_all(scratch.join("config"));
-    for p in [
-        observer_cfg.clone(),
-        scratch.join("config").join("iceoryx2.toml"),
-    ] {
-        std::fs::write(&p, ns.iox2_config_toml())
-            .map_err(|e| CliError::Failed(format!("cannot write {}: {e}", p.display())))?;
-    }
-    if !args.quiet {
-        eprintln!(
-            "run {run_id}: iceoryx2 config for observers (iox2, Python bindings): {}",
-            observer_cfg.display()
-        );
+    let transports = match process_transports(&args.transport, &run_id, &scratch) {
+        Ok(t) => t,
+        Err(e) => {
+            let _ = std::fs::remove_dir_all(&scratch);
+            return Err(e);
+        }
+    };
+    if zenoh {
+        if !args.quiet {
+            eprintln!("{}", transports.describe);
+        }
+    } else {
+        let observer_cfg = scratch.join("iceoryx2.toml");
+        // Also as config/iceoryx2.toml: the iox2 CLI reads that path relative to its working directory.
+        let _ = std::fs::create_dir_all(scratch.join("config"));
+        for p in [
+            observer_cfg.clone(),
+            scratch.join("config").join("iceoryx2.toml"),
+        ] {
+            std::fs::write(&p, ns.iox2_config_toml())
+                .map_err(|e| CliError::Failed(format!("cannot write {}: {e}", p.display())))?;
+        }
+        if !args.quiet {
+            eprintln!(
+                "run {run_id}: iceoryx2 config for observers (iox2, Python bindings): {}",
+                observer_cfg.display()
+            );
+        }
     }
     let _ = swarm_ipc::raise_fd_limit();
     let stop = Arc::new(AtomicBool::new(false));
@@ -223,10 +377,12 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
         let stop = stop.clone();
         let _ = ctrlc::set_handler(move || stop.store(true, Ordering::SeqCst));
     }
-    let result = supervise(args, &cfg, &run_id, &cfg_path, &out, &stop);
+    let result = supervise(args, &cfg, &run_id, &cfg_path, &out, &stop, &transports);
     // Whatever happened: no stale shared memory of this run survives.
-    ns.cleanup();
-    let _ = ns.remove_files();
+    if !zenoh {
+        ns.cleanup();
+        let _ = ns.remove_files();
+    }
     let _ = std::fs::remove_dir_all(&scratch);
     let summary = result?;
     if !args.no_plots {
@@ -261,6 +417,7 @@ fn supervise(
     cfg_path: &Path,
     out: &Path,
     stop: &AtomicBool,
+    transports: &ProcessTransports,
 ) -> Result<swarm_output::Summary, CliError> {
     let bins = bin_dir();
     let coord_bin = bins.join("swarm-coordinator");
@@ -280,6 +437,7 @@ fn supervise(
         .arg(&args.process_log_level)
         .arg("--agent-scheduling")
         .arg(args.agent_scheduling.as_str())
+        .args(&transports.coordinator)
         .arg("--hello-timeout-s")
         .arg(if args.manual_agent.is_some() {
             "3600"
@@ -339,6 +497,7 @@ fn supervise(
         c.arg("--coordinator-pid").arg(coord_pid.to_string());
         c.arg("--log-level").arg(&args.process_log_level);
         c.arg("--scheduling").arg(args.agent_scheduling.as_str());
+        c.args(&transports.agent);
         if args.dump_agent == Some(i) {
             if let Some(k) = args.dump_step {
                 c.arg("--dump-step")

@@ -594,6 +594,18 @@ impl<T: CoordinatorTransport> Coordinator<T> {
             }
         }
         self.buf = buf;
+        let mut dropped = Vec::new();
+        self.t.take_rejected(&mut dropped);
+        if !dropped.is_empty() {
+            tracing::warn!(
+                step = k,
+                count = dropped.len(),
+                "messages dropped by the transport (e.g. failed authentication)"
+            );
+        }
+        for source in dropped {
+            self.recorder()?.add_rejected(&source);
+        }
         if low_collect {
             coordinator_priority(swarm_sched::COORDINATOR_PRIORITY);
         }

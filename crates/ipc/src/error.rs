@@ -265,6 +265,13 @@ impl WaitError {
         matches!(self, WaitError::Interrupt | WaitError::TerminationRequest)
     }
 
+    /// The termination request recorded by the signal handler
+    /// ([`crate::signal`]), as a wait's error; `None` without one. For
+    /// transports outside this crate, whose waits must end the same way.
+    pub fn termination() -> Option<WaitError> {
+        crate::signal::termination_requested().map(WaitError::from_signal)
+    }
+
     pub(crate) fn from_signal(s: TerminationSignal) -> Self {
         match s {
             TerminationSignal::Interrupt => WaitError::Interrupt,

@@ -95,6 +95,13 @@ pub trait CoordinatorTransport {
     fn deaths_noticed(&mut self) -> bool {
         false
     }
+    /// Moves into `out` a label (the `rejected_messages` key) for each
+    /// message the transport dropped before it reached the coordinator
+    /// since the last call (Zenoh: one that failed authentication).
+    /// Default: it drops none.
+    fn take_rejected(&mut self, out: &mut Vec<String>) {
+        let _ = out;
+    }
     /// How many cores the spin-wait decision of the wake schedule may
     /// count on (`swarm_control::Schedule::new`); 0 turns spin-waiting off
     /// (across hosts a member's plan takes a network hop, far longer than
@@ -344,17 +351,50 @@ pub struct TransportArgs {
     /// client, reaching the others through the coordinator).
     #[arg(long = "zenoh-mode", value_name = "MODE")]
     pub zenoh_mode: Option<ZenohMode>,
-    /// Zenoh: the run's key file (64 hex digits; the same file on every
+    /// Zenoh: the run's key file (32 hex digits; the same file on every
     /// host). Every message is authenticated with it; a message without a
     /// valid tag is dropped.
     #[arg(long = "zenoh-key-file", value_name = "FILE")]
     pub zenoh_key_file: Option<std::path::PathBuf>,
 }
 
+/// Whether `e` is a TCP endpoint `tcp/HOST:PORT` (HOST a name, an IPv4
+/// address or a bracketed IPv6 address; the only transport built in).
+pub fn is_tcp_endpoint(e: &str) -> bool {
+    let Some(rest) = e.strip_prefix("tcp/") else {
+        return false;
+    };
+    let Some((host, port)) = rest.rsplit_once(':') else {
+        return false;
+    };
+    let host_ok = if let Some(inner) = host.strip_prefix('[') {
+        inner
+            .strip_suffix(']')
+            .is_some_and(|h| h.parse::<std::net::Ipv6Addr>().is_ok())
+    } else {
+        !host.is_empty()
+            && host
+                .bytes()
+                .all(|b| b.is_ascii_alphanumeric() || b == b'.' || b == b'-')
+    };
+    host_ok && port.parse::<u16>().is_ok()
+}
+
 impl TransportArgs {
-    /// Zenoh flags with another transport are refused (naming the flag).
+    /// Zenoh flags with another transport are refused, and endpoints that
+    /// are not `tcp/HOST:PORT` (naming the flag and the value).
     pub fn check(&self) -> Result<(), String> {
         if self.transport == TransportKind::Zenoh {
+            for (flag, list) in [
+                ("--zenoh-listen", &self.zenoh_listen),
+                ("--zenoh-connect", &self.zenoh_connect),
+            ] {
+                if let Some(bad) = list.iter().find(|e| !is_tcp_endpoint(e)) {
+                    return Err(format!(
+                        "invalid {flag} {bad:?}: expected a TCP endpoint tcp/HOST:PORT, e.g. tcp/192.168.1.10:7447"
+                    ));
+                }
+            }
             return Ok(());
         }
         let given = [
@@ -392,5 +432,42 @@ impl TransportArgs {
             a.push(f.display().to_string());
         }
         a
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn endpoints_and_misplaced_flags_are_refused_by_name() {
+        for good in ["tcp/127.0.0.1:7447", "tcp/host-b.lan:0", "tcp/[::1]:7447"] {
+            assert!(is_tcp_endpoint(good), "{good}");
+        }
+        for bad in [
+            "127.0.0.1:7447",
+            "udp/1.2.3.4:5",
+            "tcp/:5",
+            "tcp/a:99999",
+            "tcp/[x]:1",
+            "tcp/a b:1",
+        ] {
+            assert!(!is_tcp_endpoint(bad), "{bad}");
+        }
+        let mut a = TransportArgs {
+            zenoh_listen: vec!["tcp/127.0.0.1:1".into()],
+            ..TransportArgs::default()
+        };
+        assert!(a.check().unwrap_err().contains("--zenoh-listen"));
+        a.transport = TransportKind::Zenoh;
+        a.check().unwrap();
+        a.zenoh_connect = vec!["nonsense".into()];
+        let e = a.check().unwrap_err();
+        assert!(
+            e.contains("--zenoh-connect") && e.contains("nonsense"),
+            "{e}"
+        );
+        let round: Vec<String> = a.to_args();
+        assert_eq!(round[..2], ["--transport".to_string(), "zenoh".to_string()]);
     }
 }

@@ -1,0 +1,489 @@
+//! The coordinator's side over Zenoh.
+//!
+//! A subscriber on `swarm/<run>/plan/*` takes every authenticated plan on
+//! Zenoh's receiving thread, keeps each agent's newest one until the
+//! coordinator drains it, and wakes the coordinator — once the step's
+//! expected number of plans is in ([`CoordinatorTransport::expect_plans`]),
+//! or for anything unexpected (a hello, a plan of another step): a plan's
+//! arrival is the wake-up. A liveliness subscriber on
+//! `swarm/<run>/alive/agent/*` knows which agents' sessions are alive: an
+//! agent whose token went away (its process died, its host or link went
+//! down) is dead, and the coordinator is woken to find out at once.
+
+use core::time::Duration;
+use std::sync::{Arc, Condvar, Mutex, MutexGuard};
+use std::time::Instant;
+
+use swarm_ipc::{
+    AgentStateMsg, Command, CoordinatorTransport, DeathProbe, HelloError, NotifyError, PlanMsg,
+    PublishError, ReceiveError, WaitError, Wake, MAX_AGENTS,
+};
+use zenoh::liveliness::LivelinessToken;
+use zenoh::pubsub::{Publisher, Subscriber};
+use zenoh::qos::CongestionControl;
+use zenoh::query::Queryable;
+use zenoh::sample::{Sample, SampleKind};
+use zenoh::{Session, Wait};
+
+use crate::{wire, Keys, RunKey, Settings, ZenohError, WAIT_SLICE};
+
+#[derive(Debug)]
+struct Board {
+    n: usize,
+    /// Per agent: its newest plan not yet drained.
+    plans: Vec<Option<PlanMsg>>,
+    woken_list: Vec<usize>,
+    woken_flag: Vec<bool>,
+    pending: bool,
+    seen_pid: Vec<u32>,
+    hellos: Vec<u32>,
+    /// Liveliness: token present now, and ever.
+    alive: Vec<bool>,
+    ever: Vec<bool>,
+    deaths_noticed: bool,
+    expect_step: u64,
+    expect: usize,
+    arrived: usize,
+    /// Labels of dropped messages, for `rejected_messages`.
+    rejected: Vec<String>,
+}
+
+#[derive(Debug)]
+struct Shared {
+    board: Mutex<Board>,
+    cv: Condvar,
+}
+
+impl Shared {
+    fn lock(&self) -> MutexGuard<'_, Board> {
+        self.board.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    fn wake(&self, mut b: MutexGuard<'_, Board>) {
+        b.pending = true;
+        drop(b);
+        self.cv.notify_all();
+    }
+
+    fn on_plan(&self, i: usize, p: PlanMsg) {
+        let mut b = self.lock();
+        if p.pid != b.seen_pid[i] {
+            b.seen_pid[i] = p.pid;
+            b.hellos[i] = b.hellos[i].saturating_add(1);
+        }
+        if !b.woken_flag[i] {
+            b.woken_flag[i] = true;
+            b.woken_list.push(i);
+        }
+        if p.is_hello() {
+            return self.wake(b);
+        }
+        b.plans[i] = Some(p);
+        let due = if p.step == b.expect_step {
+            b.arrived += 1;
+            b.arrived >= b.expect
+        } else {
+            true
+        };
+        if due {
+            self.wake(b);
+        }
+    }
+
+    fn on_token(&self, i: usize, kind: SampleKind) {
+        let mut b = self.lock();
+        match kind {
+            SampleKind::Put => {
+                b.alive[i] = true;
+                b.ever[i] = true;
+            }
+            SampleKind::Delete => {
+                b.alive[i] = false;
+                if b.ever[i] {
+                    b.deaths_noticed = true;
+                    tracing::debug!(agent = i, "liveliness token of the agent went away");
+                    self.wake(b);
+                }
+            }
+        }
+    }
+
+    fn reject(&self, label: String) {
+        let mut b = self.lock();
+        // Bounded: a flood of forgeries must not grow the memory.
+        if b.rejected.len() < 100_000 {
+            b.rejected.push(label);
+        }
+    }
+
+    fn dead(&self) -> Vec<usize> {
+        let b = self.lock();
+        (0..b.n).filter(|&i| b.ever[i] && !b.alive[i]).collect()
+    }
+}
+
+/// The coordinator's side of a run over Zenoh.
+pub struct ZenohCoordinator {
+    n: usize,
+    keys: Keys,
+    key: RunKey,
+    shared: Arc<Shared>,
+    /// The newest broadcast (payload, tag), for the state queryable.
+    newest: Arc<Mutex<Option<(Vec<u8>, [u8; crate::TAG_LEN])>>>,
+    state_key: String,
+    state_pub: Publisher<'static>,
+    // Declarations live as long as the transport (dropped before the session).
+    _token: LivelinessToken,
+    _plans: Subscriber<()>,
+    _alive: Subscriber<()>,
+    _state_query: Queryable<()>,
+    session: Session,
+}
+
+impl core::fmt::Debug for ZenohCoordinator {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("ZenohCoordinator")
+            .field("n", &self.n)
+            .field("keys", &self.keys)
+            .finish_non_exhaustive()
+    }
+}
+
+fn declare_err<'a>(
+    what: &'static str,
+    key: &'a str,
+) -> impl FnOnce(zenoh::Error) -> ZenohError + 'a {
+    move |e| ZenohError::Declare {
+        what,
+        key: key.to_string(),
+        why: e.to_string(),
+    }
+}
+
+/// Whether a liveliness token matching `key` is alive on the network (a
+/// liveliness query, answered by every session that holds one).
+pub(crate) fn token_alive(session: &Session, key: &str) -> Result<bool, ZenohError> {
+    let replies = session
+        .liveliness()
+        .get(key)
+        .timeout(Duration::from_millis(800))
+        .wait()
+        .map_err(declare_err("a liveliness query", key))?;
+    while let Ok(r) = replies.recv() {
+        if r.result().is_ok() {
+            return Ok(true);
+        }
+    }
+    Ok(false)
+}
+
+impl ZenohCoordinator {
+    /// Opens the coordinator's session for a run of `n` agents: refuses if
+    /// a coordinator of `run_id` is alive on the network, then subscribes
+    /// to every plan and agent token, answers queries for the newest
+    /// broadcast, and declares its own liveliness token.
+    pub fn open(run_id: &str, n: usize, s: &Settings) -> Result<Self, ZenohError> {
+        if n == 0 || n > MAX_AGENTS {
+            return Err(ZenohError::InvalidAgent { agent: n, n });
+        }
+        let keys = Keys::new(run_id)?;
+        s.check()?;
+        let session = zenoh::open(s.zenoh_config()?)
+            .wait()
+            .map_err(|e| ZenohError::Open(e.to_string()))?;
+        let me = keys.coordinator_alive();
+        if token_alive(&session, &me)? {
+            return Err(ZenohError::CoordinatorAlive {
+                run_id: run_id.to_string(),
+                key: me,
+            });
+        }
+        let shared = Arc::new(Shared {
+            board: Mutex::new(Board {
+                n,
+                plans: vec![None; n],
+                woken_list: Vec::new(),
+                woken_flag: vec![false; n],
+                pending: false,
+                seen_pid: vec![0; n],
+                hellos: vec![0; n],
+                alive: vec![false; n],
+                ever: vec![false; n],
+                deaths_noticed: false,
+                expect_step: u64::MAX,
+                expect: usize::MAX,
+                arrived: 0,
+                rejected: Vec::new(),
+            }),
+            cv: Condvar::new(),
+        });
+        let plans_key = keys.plans();
+        let plans = {
+            let (shared, keys, key) = (shared.clone(), keys.clone(), s.key.clone());
+            session
+                .declare_subscriber(&plans_key)
+                .callback(move |sample: Sample| {
+                    let k = sample.key_expr().as_str();
+                    let Some(i) = keys.agent_of(k, n) else {
+                        return;
+                    };
+                    let payload = sample.payload().to_bytes();
+                    let tag = sample.attachment().map(|a| a.to_bytes());
+                    if !key.verify(k, &payload, tag.as_deref()) {
+                        shared.reject(format!("agent{i} (unauthenticated)"));
+                        return;
+                    }
+                    match wire::plan_from_bytes(&payload) {
+                        Some(p) => shared.on_plan(i, p),
+                        None => shared.reject(format!("agent{i} (not a plan)")),
+                    }
+                })
+                .wait()
+                .map_err(declare_err("a subscriber", &plans_key))?
+        };
+        let alive_key = keys.agents_alive();
+        let alive = {
+            let (shared, keys) = (shared.clone(), keys.clone());
+            session
+                .liveliness()
+                .declare_subscriber(&alive_key)
+                .history(true)
+                .callback(move |sample: Sample| {
+                    if let Some(i) = keys.agent_of(sample.key_expr().as_str(), n) {
+                        shared.on_token(i, sample.kind());
+                    }
+                })
+                .wait()
+                .map_err(declare_err("a liveliness subscriber", &alive_key))?
+        };
+        let state_key = keys.state();
+        let newest: Arc<Mutex<Option<(Vec<u8>, [u8; crate::TAG_LEN])>>> =
+            Arc::new(Mutex::new(None));
+        let state_query = {
+            let (newest, sk) = (newest.clone(), state_key.clone());
+            session
+                .declare_queryable(&state_key)
+                .callback(move |q| {
+                    let held = newest.lock().map(|g| g.clone()).unwrap_or(None);
+                    if let Some((payload, tag)) = held {
+                        let _ = q.reply(&sk, payload).attachment(tag.to_vec()).wait();
+                    }
+                })
+                .wait()
+                .map_err(declare_err("a queryable", &state_key))?
+        };
+        let state_pub = session
+            .declare_publisher(state_key.clone())
+            .congestion_control(CongestionControl::Block)
+            .express(true)
+            .wait()
+            .map_err(declare_err("a publisher", &state_key))?;
+        let token = session
+            .liveliness()
+            .declare_token(&me)
+            .wait()
+            .map_err(declare_err("a liveliness token", &me))?;
+        swarm_ipc::signal::install_handler();
+        Ok(ZenohCoordinator {
+            n,
+            keys,
+            key: s.key.clone(),
+            shared,
+            newest,
+            state_key,
+            state_pub,
+            _token: token,
+            _plans: plans,
+            _alive: alive,
+            _state_query: state_query,
+            session,
+        })
+    }
+
+    /// The run's key expressions.
+    pub fn keys(&self) -> &Keys {
+        &self.keys
+    }
+
+    /// The session (diagnostics).
+    pub fn session(&self) -> &Session {
+        &self.session
+    }
+
+    fn take(&self, agents: Option<&[usize]>, out: &mut Vec<PlanMsg>) -> usize {
+        let before = out.len();
+        let mut b = self.shared.lock();
+        match agents {
+            Some(list) => {
+                for &i in list {
+                    if let Some(p) = b.plans.get_mut(i).and_then(Option::take) {
+                        out.push(p);
+                    }
+                }
+            }
+            None => out.extend(b.plans.iter_mut().filter_map(Option::take)),
+        }
+        out.len() - before
+    }
+}
+
+impl CoordinatorTransport for ZenohCoordinator {
+    fn n(&self) -> usize {
+        self.n
+    }
+
+    fn publish_state(
+        &mut self,
+        step: u64,
+        horizon: u32,
+        command: Command,
+        agents: &[AgentStateMsg],
+    ) -> Result<(), PublishError> {
+        if agents.len() > MAX_AGENTS {
+            return Err(PublishError::TooManyAgents { len: agents.len() });
+        }
+        let payload = wire::state_payload(step, horizon, command, agents);
+        let tag = self.key.tag(&self.state_key, &payload);
+        if let Ok(mut g) = self.newest.lock() {
+            *g = Some((payload.clone(), tag));
+        }
+        self.state_pub
+            .put(payload)
+            .attachment(tag.to_vec())
+            .wait()
+            .map_err(|e| PublishError::Send {
+                service: self.state_key.clone(),
+                cause: e.to_string(),
+            })
+    }
+
+    fn wake_all(&mut self) -> Result<usize, NotifyError> {
+        // Nothing to wake: the broadcast is every agent's wake-up.
+        Ok(self.shared.lock().alive.iter().filter(|a| **a).count())
+    }
+
+    fn wake_agents(&mut self, agents: &[usize]) -> Result<(), NotifyError> {
+        match agents.iter().find(|&&a| a >= self.n) {
+            Some(&agent) => Err(NotifyError::InvalidAgent { agent }),
+            None => Ok(()),
+        }
+    }
+
+    fn expect_sinks(&mut self, _step: u64, _sinks: usize) {}
+
+    fn expect_plans(&mut self, step: u64, plans: usize) {
+        let mut b = self.shared.lock();
+        b.expect_step = step;
+        b.expect = plans;
+        b.arrived = b.plans.iter().flatten().filter(|p| p.step == step).count();
+    }
+
+    fn wait_woken(&mut self, timeout: Duration) -> Result<Wake, WaitError> {
+        let deadline = Instant::now().checked_add(timeout);
+        let mut b = self.shared.lock();
+        loop {
+            if let Some(e) = WaitError::termination() {
+                return Err(e);
+            }
+            if b.pending {
+                b.pending = false;
+                return Ok(Wake::Notified);
+            }
+            let left = match deadline {
+                Some(d) => d.saturating_duration_since(Instant::now()),
+                None => WAIT_SLICE,
+            };
+            if left.is_zero() {
+                return Ok(Wake::TimedOut);
+            }
+            b = self
+                .shared
+                .cv
+                .wait_timeout(b, left.min(WAIT_SLICE))
+                .map(|(g, _)| g)
+                .unwrap_or_else(|e| e.into_inner().0);
+        }
+    }
+
+    fn drain_plans(&mut self, out: &mut Vec<PlanMsg>) -> Result<usize, ReceiveError> {
+        {
+            let mut b = self.shared.lock();
+            b.woken_list.clear();
+            b.woken_flag.iter_mut().for_each(|f| *f = false);
+        }
+        Ok(self.take(None, out))
+    }
+
+    fn take_woken(&mut self, out: &mut Vec<usize>) {
+        let mut b = self.shared.lock();
+        let list = std::mem::take(&mut b.woken_list);
+        for &i in &list {
+            b.woken_flag[i] = false;
+        }
+        out.extend(list);
+    }
+
+    fn drain_plans_of(
+        &mut self,
+        agents: &[usize],
+        out: &mut Vec<PlanMsg>,
+    ) -> Result<usize, ReceiveError> {
+        Ok(self.take(Some(agents), out))
+    }
+
+    fn attached_agents(&self) -> usize {
+        self.shared.lock().hellos.iter().filter(|&&h| h > 0).count()
+    }
+
+    fn hello_count(&self, agent: usize) -> u32 {
+        self.shared.lock().hellos.get(agent).copied().unwrap_or(0)
+    }
+
+    fn wait_for_agents(&mut self, timeout: Duration) -> Result<(), HelloError> {
+        let deadline = Instant::now() + timeout;
+        loop {
+            if self.attached_agents() == self.n {
+                // Plans that came with the hellos stay for the first drain.
+                self.shared.lock().woken_list.clear();
+                self.shared
+                    .lock()
+                    .woken_flag
+                    .iter_mut()
+                    .for_each(|f| *f = false);
+                return Ok(());
+            }
+            let now = Instant::now();
+            if now >= deadline {
+                let b = self.shared.lock();
+                return Err(HelloError::Timeout {
+                    attached: b.hellos.iter().filter(|&&h| h > 0).count(),
+                    expected: self.n,
+                    missing: (0..self.n).filter(|&i| b.hellos[i] == 0).take(8).collect(),
+                });
+            }
+            self.wait_woken(deadline - now).map_err(HelloError::Wait)?;
+        }
+    }
+
+    fn dead_agents(&mut self) -> Vec<usize> {
+        self.shared.dead()
+    }
+
+    fn death_probe(&self) -> DeathProbe {
+        let shared = self.shared.clone();
+        Box::new(move || shared.dead())
+    }
+
+    fn deaths_noticed(&mut self) -> bool {
+        std::mem::take(&mut self.shared.lock().deaths_noticed)
+    }
+
+    fn take_rejected(&mut self, out: &mut Vec<String>) {
+        out.append(&mut self.shared.lock().rejected);
+    }
+
+    fn spin_cores(&self) -> usize {
+        // A member's plan takes a network hop: never worth a spin.
+        0
+    }
+}

@@ -12,6 +12,10 @@
 //! * `swarm bench realtime --sizes 50,100,150 --duration 60`: realtime runs;
 //!   prints deadline misses and faults per n (the capacity is the largest n
 //!   with zero misses).
+//! * `--transport zenoh` (with `--zenoh-mode peer|client`): realtime runs go
+//!   over Zenoh; lockstep runs a `swarm sim` / iceoryx2 / Zenoh triple per
+//!   repeat and reports the Zenoh/iceoryx2 wall-time ratio (the median
+//!   triple by that ratio, and its range).
 
 use crate::common::{CliError, RunFlags};
 use clap::{Args, Subcommand};
@@ -187,6 +191,34 @@ pub struct BenchFlags {
     /// --agent-scheduling`; default: its default, batch).
     #[arg(long, value_enum)]
     pub agent_scheduling: Option<swarm_agent::Scheduling>,
+    /// The transport of the runs: iceoryx2, or zenoh (lockstep: measured
+    /// against iceoryx2 in the same invocation).
+    #[arg(long, default_value_t = swarm_ipc::TransportKind::Iceoryx2)]
+    pub transport: swarm_ipc::TransportKind,
+    /// The agents' Zenoh mode (with --transport zenoh; default: client).
+    #[arg(long = "zenoh-mode")]
+    pub zenoh_mode: Option<swarm_ipc::ZenohMode>,
+}
+
+impl BenchFlags {
+    /// The `swarm run` flags of the chosen transport.
+    fn transport_args(&self) -> Vec<String> {
+        let mut a = vec!["--transport".to_string(), self.transport.to_string()];
+        if let Some(m) = self.zenoh_mode {
+            a.push("--zenoh-mode".into());
+            a.push(m.to_string());
+        }
+        a
+    }
+
+    fn check(&self) -> Result<(), CliError> {
+        if self.zenoh_mode.is_some() && self.transport != swarm_ipc::TransportKind::Zenoh {
+            return Err(CliError::Invalid(
+                "invalid --zenoh-mode: it needs --transport zenoh".into(),
+            ));
+        }
+        Ok(())
+    }
 }
 
 /// CPU time (user + system) of every waited-for descendant so far.
@@ -198,11 +230,19 @@ fn children_cpu_s() -> f64 {
     tv(u.ru_utime) + tv(u.ru_stime)
 }
 
-/// The `--agent-scheduling` part of the printed command line.
+/// The `--agent-scheduling` and transport part of the printed command line.
 fn scheduling_flag(f: &BenchFlags) -> String {
-    f.agent_scheduling
+    let mut s = f
+        .agent_scheduling
         .map(|s| format!(" --agent-scheduling {}", s.as_str()))
-        .unwrap_or_default()
+        .unwrap_or_default();
+    if f.transport != swarm_ipc::TransportKind::Iceoryx2 {
+        s.push_str(&format!(" --transport {}", f.transport));
+    }
+    if let Some(m) = f.zenoh_mode {
+        s.push_str(&format!(" --zenoh-mode {m}"));
+    }
+    s
 }
 
 /// One sim/run pair of the lockstep bench.
@@ -240,12 +280,18 @@ fn one(
     kind: &str,
     n: usize,
     flags: &BenchFlags,
-    extra: &[&str],
+    extra: &[String],
 ) -> Result<swarm_output::Summary, CliError> {
     let mut cfg = flags.run.resolve()?;
     cfg.agents = n;
     cfg.validate()?;
-    let dir = flags.out.join(format!("{kind}-n{n}"));
+    let label = extra
+        .iter()
+        .position(|a| a == "--transport")
+        .and_then(|i| extra.get(i + 1))
+        .map(|t| format!("-{t}"))
+        .unwrap_or_default();
+    let dir = flags.out.join(format!("{kind}{label}-n{n}"));
     let _ = std::fs::remove_dir_all(&dir);
     let mut cmd = Command::new(swarm_exe()?);
     cmd.arg(kind)
@@ -291,6 +337,85 @@ fn one(
     Ok(s)
 }
 
+fn strings(a: &[&str]) -> Vec<String> {
+    a.iter().map(|s| s.to_string()).collect()
+}
+
+/// One sim / iceoryx2 / Zenoh triple of the lockstep bench.
+struct Triple {
+    sim: swarm_output::Summary,
+    iox: swarm_output::Summary,
+    zenoh: swarm_output::Summary,
+    iox_cpu_s: f64,
+    zenoh_cpu_s: f64,
+}
+
+impl Triple {
+    fn ratio(&self) -> f64 {
+        self.zenoh.wall_time_per_step_s / self.iox.wall_time_per_step_s
+    }
+}
+
+/// `swarm bench lockstep --transport zenoh`: per n, `--repeats` triples
+/// run back to back; the median triple by the Zenoh/iceoryx2 wall ratio.
+fn lockstep_transports(f: &BenchFlags, cpu: &str, cores: usize) -> Result<(), CliError> {
+    let ns = sizes(&f.sizes)?;
+    if f.repeats == 0 {
+        return Err(CliError::Invalid(
+            "invalid --repeats 0: need at least one triple".into(),
+        ));
+    }
+    println!(
+        "machine: {cpu}, {cores} cores; command: swarm bench lockstep --sizes {} --repeats {}{}",
+        f.sizes,
+        f.repeats,
+        scheduling_flag(f)
+    );
+    println!("| n | steps | swarm sim us/step | iceoryx2 us/step | Zenoh us/step | Zenoh/iceoryx2 wall (range) | Zenoh/sim wall | CPU us/step iceoryx2 / Zenoh |");
+    println!("|---|---|---|---|---|---|---|---|");
+    let mut zenoh_args = strings(&["--clock", "lockstep"]);
+    zenoh_args.extend(f.transport_args());
+    for n in ns {
+        let mut triples = Vec::with_capacity(f.repeats);
+        for _ in 0..f.repeats {
+            let sim = one("sim", n, f, &[])?;
+            let c0 = children_cpu_s();
+            let iox = one(
+                "run",
+                n,
+                f,
+                &strings(&["--clock", "lockstep", "--transport", "iceoryx2"]),
+            )?;
+            let c1 = children_cpu_s();
+            let zenoh = one("run", n, f, &zenoh_args)?;
+            let c2 = children_cpu_s();
+            triples.push(Triple {
+                sim,
+                iox,
+                zenoh,
+                iox_cpu_s: c1 - c0,
+                zenoh_cpu_s: c2 - c1,
+            });
+        }
+        triples.sort_by(|a, b| a.ratio().total_cmp(&b.ratio()));
+        let (lo, hi) = (triples[0].ratio(), triples[triples.len() - 1].ratio());
+        let t = &triples[triples.len() / 2];
+        let steps = t.sim.steps.max(1) as f64;
+        println!(
+            "| {n} | {} | {:.1} | {:.1} | {:.1} | {:.2} ({lo:.2}-{hi:.2}) | {:.2} | {:.1} / {:.1} |",
+            t.sim.steps,
+            t.sim.wall_time_per_step_s * 1e6,
+            t.iox.wall_time_per_step_s * 1e6,
+            t.zenoh.wall_time_per_step_s * 1e6,
+            t.ratio(),
+            t.zenoh.wall_time_per_step_s / t.sim.wall_time_per_step_s,
+            t.iox_cpu_s / steps * 1e6,
+            t.zenoh_cpu_s / steps * 1e6,
+        );
+    }
+    Ok(())
+}
+
 /// Run `swarm bench`.
 pub fn run(args: &BenchArgs) -> Result<(), CliError> {
     let cpu = std::fs::read_to_string("/proc/cpuinfo")
@@ -309,7 +434,15 @@ pub fn run(args: &BenchArgs) -> Result<(), CliError> {
             println!("machine: {cpu}, {cores} cores");
             soak(f)?;
         }
+        BenchKind::Lockstep(f) if f.transport == swarm_ipc::TransportKind::Zenoh => {
+            f.check()?;
+            if let Some(s) = f.agent_scheduling {
+                crate::run::check_scheduling(s)?;
+            }
+            lockstep_transports(f, &cpu, cores)?;
+        }
         BenchKind::Lockstep(f) => {
+            f.check()?;
             if let Some(s) = f.agent_scheduling {
                 crate::run::check_scheduling(s)?;
             }
@@ -333,7 +466,7 @@ pub fn run(args: &BenchArgs) -> Result<(), CliError> {
                     let c0 = children_cpu_s();
                     let sim = one("sim", n, f, &[])?;
                     let c1 = children_cpu_s();
-                    let run = one("run", n, f, &["--clock", "lockstep"])?;
+                    let run = one("run", n, f, &strings(&["--clock", "lockstep"]))?;
                     let c2 = children_cpu_s();
                     pairs.push(Pair {
                         sim,
@@ -359,6 +492,7 @@ pub fn run(args: &BenchArgs) -> Result<(), CliError> {
             }
         }
         BenchKind::Realtime(f) => {
+            f.check()?;
             if let Some(s) = f.agent_scheduling {
                 crate::run::check_scheduling(s)?;
             }
@@ -373,7 +507,9 @@ pub fn run(args: &BenchArgs) -> Result<(), CliError> {
             println!("|---|---|---|---|---|---|");
             for n in ns {
                 for _ in 0..f.repeats.max(1) {
-                    let r = one("run", n, f, &["--clock", "realtime"])?;
+                    let mut extra = strings(&["--clock", "realtime"]);
+                    extra.extend(f.transport_args());
+                    let r = one("run", n, f, &extra)?;
                     println!(
                         "| {n} | {} | {} | {} | {:.1} | {:.1} |",
                         r.steps,

@@ -114,11 +114,26 @@ fn reachable_here(endpoint: &str) -> String {
     endpoint.to_string()
 }
 
-/// Writes a fresh random run key (64 hex digits) readable by this user only.
+/// A key file holds 32 hex digits (see `swarm_zenoh::key`).
+fn check_key_file(path: &Path) -> Result<(), CliError> {
+    let text = std::fs::read_to_string(path).map_err(|e| {
+        CliError::Invalid(format!("invalid --zenoh-key-file {}: {e}", path.display()))
+    })?;
+    let t = text.trim();
+    if t.len() != 32 || !t.bytes().all(|b| b.is_ascii_hexdigit()) {
+        return Err(CliError::Invalid(format!(
+            "invalid --zenoh-key-file {}: expected 32 hex digits (a 128-bit key)",
+            path.display()
+        )));
+    }
+    Ok(())
+}
+
+/// Writes a fresh random run key (32 hex digits, 128 bits) readable by this user only.
 fn write_run_key(path: &Path) -> Result<(), CliError> {
     use std::io::{Read, Write};
     use std::os::unix::fs::OpenOptionsExt;
-    let mut key = [0u8; 32];
+    let mut key = [0u8; 16];
     std::fs::File::open("/dev/urandom")
         .and_then(|mut f| f.read_exact(&mut key))
         .map_err(|e| CliError::Failed(format!("cannot read /dev/urandom: {e}")))?;
@@ -306,12 +321,7 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
         ));
     }
     if let Some(k) = &args.transport.zenoh_key_file {
-        if !k.is_file() {
-            return Err(CliError::Invalid(format!(
-                "invalid --zenoh-key-file {}: no such file",
-                k.display()
-            )));
-        }
+        check_key_file(k)?;
     }
     if let Some(k) = args.dump_step {
         if k >= cfg.steps() {

@@ -837,3 +837,106 @@ fn a_swarm_across_a_veth_pair_is_byte_identical_to_sim() {
     sim(&sm, &["--config", &s(&cfg)]);
     assert_same_as_sim(&out, &sm);
 }
+
+/// Whether `python3` imports the Zenoh bindings of the crate's version
+/// (`pip install -r tools/requirements.txt`).
+fn python_zenoh() -> Result<(), String> {
+    let o = Command::new("python3")
+        .args([
+            "-c",
+            "import zenoh, importlib.metadata as m; print(m.version('eclipse-zenoh'))",
+        ])
+        .output()
+        .map_err(|e| format!("no python3: {e}"))?;
+    let v = String::from_utf8_lossy(&o.stdout).trim().to_string();
+    if !o.status.success() {
+        return Err(format!(
+            "python3 cannot import zenoh: {}",
+            String::from_utf8_lossy(&o.stderr).trim()
+        ));
+    }
+    if v != "1.10.2" {
+        return Err(format!("eclipse-zenoh {v} installed, the crate is 1.10.2"));
+    }
+    Ok(())
+}
+
+#[test]
+fn the_python_reader_reads_a_live_run_and_tells_forged_from_authentic() {
+    if let Err(why) = python_zenoh() {
+        // CI installs the bindings (.ci/run); there the test must run.
+        assert!(
+            std::env::var_os("CI").is_none(),
+            "{why} (.ci/run installs tools/requirements.txt)"
+        );
+        eprintln!(
+            "skipped: the_python_reader_reads_a_live_run_and_tells_forged_from_authentic: {why}; \
+             pip install -r tools/requirements.txt"
+        );
+        return;
+    }
+    let base = scratch("zpython");
+    let id = run_id("py");
+    let key = key_file(&base, 9);
+    let wrong = base.join("wrong.key");
+    std::fs::write(&wrong, "ffeeddccbbaa99887766554433221100").unwrap();
+    let port = free_port();
+    let ep = format!("tcp/127.0.0.1:{port}");
+    let mut run = Command::new(swarm_bin())
+        .args(["run", "--transport", "zenoh", "--run-id", &id])
+        .args(["--zenoh-listen", &ep, "--zenoh-key-file", &s(&key)])
+        .args(["-n", "3", "--duration", "60", "--clock", "realtime"])
+        .args(["--out", &s(&base.join("r")), "--no-plots", "--quiet"])
+        .stdout(Stdio::null())
+        .spawn()
+        .expect("start swarm run");
+    let partial = base.join("r.partial").join("metrics.csv");
+    let t = Instant::now();
+    while !partial.is_file() {
+        if t.elapsed() > Duration::from_secs(30) {
+            let _ = run.kill();
+            let _ = run.wait();
+            panic!("the run never started");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let reader = concat!(env!("CARGO_MANIFEST_DIR"), "/../tools/read_zenoh.py");
+    let read = |k: &Path| {
+        Command::new("python3")
+            .arg(reader)
+            .args(["--connect", &ep, "--run-id", &id, "--count", "3"])
+            .args(["--key-file", &s(k)])
+            .output()
+            .expect("run tools/read_zenoh.py")
+    };
+    let good = read(&key);
+    let bad = read(&wrong);
+    // SAFETY: SIGTERM to the launcher this test started.
+    unsafe { libc::kill(run.id() as i32, libc::SIGTERM) };
+    let _ = run.wait();
+    let out = String::from_utf8_lossy(&good.stdout);
+    assert!(
+        good.status.success(),
+        "{out}{}",
+        String::from_utf8_lossy(&good.stderr)
+    );
+    assert!(out.contains("alive: 4 tokens"), "{out}");
+    assert!(
+        out.contains("swarm/") && out.contains("/alive/coordinator"),
+        "{out}"
+    );
+    let steps: Vec<u64> = out
+        .lines()
+        .filter(|l| l.starts_with("step ") && l.contains("n 3 command 0 [authentic]"))
+        .filter_map(|l| l.split_whitespace().nth(1)?.parse().ok())
+        .collect();
+    assert_eq!(steps.len(), 3, "{out}");
+    assert!(steps.windows(2).all(|w| w[0] < w[1]), "{out}");
+    let bad_out = String::from_utf8_lossy(&bad.stdout);
+    assert!(bad.status.success(), "{bad_out}");
+    assert!(
+        bad_out.lines().filter(|l| l.contains("[FORGED]")).count() >= 3
+            && !bad_out.contains("[authentic]"),
+        "{bad_out}"
+    );
+}

@@ -14,9 +14,14 @@
 //!   collision constraint only needs the cluster members (SPEC §3);
 //! * `vbar, wbar > 0`, angle bounds `0 < phi_max, theta_max < pi/2`,
 //!   `psi_max > 0`, `0 < far_field_weight <= 1`, `0 < far_field_gain <=`
-//!   [`MAX_FAR_FIELD_GAIN`]; every number finite.
+//!   [`MAX_FAR_FIELD_GAIN`]; every number finite;
+//! * `seed <=` [`MAX_SEED`] (the largest integer TOML holds, so that every
+//!   written `config.toml` reads back as the same configuration);
+//! * `steps x n <=` [`MAX_AGENT_STEPS`] (what a run's record may hold).
 //!
-//! A failed check is a [`ConfigError`] naming the key and the bad value.
+//! A failed check is a [`ConfigError`] naming the key and the bad value
+//! (long values shortened, see [`shorten`]). A configuration file longer
+//! than [`MAX_CONFIG_BYTES`] is refused before it is parsed.
 
 use serde::{Deserialize, Serialize};
 use std::fmt;
@@ -32,6 +37,20 @@ pub const MAX_FAR_FIELD_GAIN: f64 = 1000.0;
 /// Longest horizon the message contract carries; the exhaustive solver
 /// enumerates 13^N sequences, so N = 6 (4.8 M) is the practical top.
 pub const MAX_HORIZON: usize = 6;
+/// Largest seed: TOML integers are signed 64-bit, so a larger `u64` could
+/// not be written to `config.toml` (and read back) at all.
+pub const MAX_SEED: u64 = i64::MAX as u64;
+/// Largest record of a run, in agent-steps (`steps x n`): the recorder
+/// keeps every solve time in memory for the exact p50/p99 of
+/// `summary.json` (8 B each, reserved up front: 2 GiB at this bound) and
+/// streams ~60 B each into `trajectory.bin` (16 GiB at this bound). E.g.
+/// n = 256 for 10 485 s at T = 0.01 s; the paper's runs are 2 * 10^5.
+pub const MAX_AGENT_STEPS: u64 = 1 << 28;
+/// Longest configuration file read (a full configuration is ~700 bytes):
+/// a larger file is refused before it is parsed.
+pub const MAX_CONFIG_BYTES: u64 = 64 * 1024;
+/// Values longer than this (in characters) are shortened in messages.
+pub const MAX_QUOTED_CHARS: usize = 64;
 
 macro_rules! named_enum {
     ($(#[$m:meta])* $name:ident { $($(#[$vm:meta])* $variant:ident => $text:literal),+ $(,)? }) => {
@@ -302,6 +321,13 @@ pub enum ConfigError {
         /// The condition it breaks.
         reason: String,
     },
+    /// The configuration file is longer than [`MAX_CONFIG_BYTES`].
+    TooLarge {
+        /// The path.
+        path: String,
+        /// Its size in bytes (at least; a stream is read only that far).
+        bytes: u64,
+    },
     /// The configuration file could not be read.
     Io {
         /// The path.
@@ -315,15 +341,24 @@ impl fmt::Display for ConfigError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             ConfigError::Toml { origin, message } => {
-                write!(
-                    f,
-                    "invalid configuration in {origin}: {}",
-                    message.trim_end()
-                )
+                // The parser quotes the offending line: shortened, so a huge
+                // value is not echoed whole.
+                let lines: Vec<String> = message.trim_end().lines().map(shorten_line).collect();
+                write!(f, "invalid configuration in {origin}: {}", lines.join("\n"))
             }
             ConfigError::Invalid { key, value, reason } => {
-                write!(f, "invalid value for `{key}`: {value} ({reason})")
+                write!(
+                    f,
+                    "invalid value for `{}`: {} ({})",
+                    shorten(key),
+                    shorten(value),
+                    shorten_line(reason)
+                )
             }
+            ConfigError::TooLarge { path, bytes } => write!(
+                f,
+                "configuration file {path} is too large: {bytes} bytes or more, at most {MAX_CONFIG_BYTES} allowed"
+            ),
             ConfigError::Io { path, message } => {
                 write!(f, "cannot read configuration file {path}: {message}")
             }
@@ -333,12 +368,84 @@ impl fmt::Display for ConfigError {
 
 impl std::error::Error for ConfigError {}
 
+/// `value` for a message: as it is if at most [`MAX_QUOTED_CHARS`]
+/// characters long, else its start, `...` and its length in bytes (a 50 MB
+/// value is not echoed whole).
+pub fn shorten(value: &str) -> String {
+    if value.chars().count() <= MAX_QUOTED_CHARS {
+        return value.to_string();
+    }
+    let head: String = value.chars().take(MAX_QUOTED_CHARS - 16).collect();
+    format!("{head}... ({} bytes)", value.len())
+}
+
+/// A line of a message (the parser's quoted source line, a reason):
+/// shortened like [`shorten`], with a longer allowance.
+fn shorten_line(line: &str) -> String {
+    const MAX: usize = 4 * MAX_QUOTED_CHARS;
+    if line.chars().count() <= MAX {
+        return line.to_string();
+    }
+    let head: String = line.chars().take(MAX - 16).collect();
+    format!("{head}... ({} bytes)", line.len())
+}
+
+/// A number for a message: plain where that is short, in exponent form
+/// where the plain form would be long (1e-300 is not printed as 300
+/// digits).
+#[derive(Clone, Copy, Debug)]
+pub struct Num(pub f64);
+
+impl fmt::Display for Num {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let plain = self.0.to_string();
+        if plain.len() > 24 {
+            write!(f, "{:e}", self.0)
+        } else {
+            f.write_str(&plain)
+        }
+    }
+}
+
 fn invalid(key: &str, value: impl fmt::Display, reason: impl Into<String>) -> ConfigError {
     ConfigError::Invalid {
         key: key.to_string(),
         value: value.to_string(),
         reason: reason.into(),
     }
+}
+
+/// Reads at most [`MAX_CONFIG_BYTES`] of a configuration file (a stream
+/// such as a FIFO is read only that far).
+fn read_bounded(path: &std::path::Path) -> Result<String, ConfigError> {
+    use std::io::Read;
+    let io = |e: std::io::Error| ConfigError::Io {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    };
+    let file = std::fs::File::open(path).map_err(io)?;
+    let too_large = |bytes| ConfigError::TooLarge {
+        path: path.display().to_string(),
+        bytes,
+    };
+    if let Ok(m) = file.metadata() {
+        if m.is_file() && m.len() > MAX_CONFIG_BYTES {
+            return Err(too_large(m.len()));
+        }
+    }
+    let mut bytes = Vec::new();
+    file.take(MAX_CONFIG_BYTES + 1)
+        .read_to_end(&mut bytes)
+        .map_err(io)?;
+    if bytes.len() as u64 > MAX_CONFIG_BYTES {
+        return Err(too_large(bytes.len() as u64));
+    }
+    String::from_utf8(bytes).map_err(|e| {
+        io(std::io::Error::new(
+            std::io::ErrorKind::InvalidData,
+            format!("not UTF-8 text ({e})"),
+        ))
+    })
 }
 
 impl Config {
@@ -351,16 +458,16 @@ impl Config {
         })
     }
 
-    /// Read and parse a TOML file (not yet validated).
+    /// Read and parse a TOML file of at most [`MAX_CONFIG_BYTES`] (not yet
+    /// validated).
     pub fn from_toml_file(path: &std::path::Path) -> Result<Config, ConfigError> {
-        let text = std::fs::read_to_string(path).map_err(|e| ConfigError::Io {
-            path: path.display().to_string(),
-            message: e.to_string(),
-        })?;
+        let text = read_bounded(path)?;
         Config::from_toml_str(&text, &path.display().to_string())
     }
 
-    /// The configuration as TOML (round-trips through [`Config::from_toml_str`]).
+    /// The configuration as TOML (round-trips through [`Config::from_toml_str`]
+    /// for every configuration [`Config::validate`] accepts: its seed fits a
+    /// TOML integer).
     pub fn to_toml_string(&self) -> String {
         toml::to_string(self).unwrap_or_else(|e| format!("# could not render configuration: {e}\n"))
     }
@@ -381,10 +488,16 @@ impl Config {
             .get(key)
             .ok_or_else(|| invalid(key, value, "no such parameter"))?;
         let new = match old {
-            toml::Value::Integer(_) => value
-                .parse::<i64>()
-                .map(toml::Value::Integer)
-                .map_err(|_| invalid(key, value, "expected a whole number"))?,
+            toml::Value::Integer(_) => match value.parse::<i128>() {
+                Ok(v) => i64::try_from(v).map(toml::Value::Integer).map_err(|_| {
+                    invalid(
+                        key,
+                        value,
+                        format!("out of range: at most {} (a TOML integer)", i64::MAX),
+                    )
+                })?,
+                Err(_) => return Err(invalid(key, value, "expected a whole number")),
+            },
             toml::Value::Float(_) => value
                 .parse::<f64>()
                 .map(toml::Value::Float)
@@ -429,13 +542,13 @@ impl Config {
         ];
         for (k, v) in floats {
             if !v.is_finite() {
-                return Err(invalid(k, v, "must be a finite number"));
+                return Err(invalid(k, Num(v), "must be a finite number"));
             }
         }
         if !self.init_half_width.is_finite() || self.init_half_width <= 0.0 {
             return Err(invalid(
                 "init_half_width",
-                self.init_half_width,
+                Num(self.init_half_width),
                 "must be > 0",
             ));
         }
@@ -450,7 +563,11 @@ impl Config {
             ));
         }
         if self.dt <= 0.0 {
-            return Err(invalid("dt", self.dt, "the sampling time T must be > 0"));
+            return Err(invalid(
+                "dt",
+                Num(self.dt),
+                "the sampling time T must be > 0",
+            ));
         }
         if self.horizon < 1 {
             return Err(invalid(
@@ -467,74 +584,110 @@ impl Config {
             ));
         }
         if self.duration_s <= 0.0 {
-            return Err(invalid("duration_s", self.duration_s, "must be > 0"));
+            return Err(invalid("duration_s", Num(self.duration_s), "must be > 0"));
         }
         if self.steps() < 1 {
             return Err(invalid(
                 "duration_s",
-                self.duration_s,
+                Num(self.duration_s),
                 "shorter than one sampling time",
             ));
         }
+        // In floating point: steps() saturates for an absurd duration.
+        let agent_steps = (self.duration_s / self.dt).round() * self.agents as f64;
+        if agent_steps > MAX_AGENT_STEPS as f64 {
+            return Err(invalid(
+                "duration_s",
+                Num(self.duration_s),
+                format!(
+                    "a run of {} steps of {} agents records {} agent-steps, at most {MAX_AGENT_STEPS} \
+                     are supported (8 B each in memory, ~60 B each on disk): at most {} s at this n and T = {}",
+                    Num((self.duration_s / self.dt).round()),
+                    self.agents,
+                    Num(agent_steps),
+                    Num((MAX_AGENT_STEPS / self.agents as u64) as f64 * self.dt),
+                    Num(self.dt)
+                ),
+            ));
+        }
+        if self.seed > MAX_SEED {
+            return Err(invalid(
+                "seed",
+                self.seed,
+                format!(
+                    "must be in 0..={MAX_SEED} (a TOML integer, so that config.toml can hold it)"
+                ),
+            ));
+        }
         if self.frame_length <= 0.0 {
-            return Err(invalid("frame_length", self.frame_length, "must be > 0"));
+            return Err(invalid(
+                "frame_length",
+                Num(self.frame_length),
+                "must be > 0",
+            ));
         }
         if self.vbar <= 0.0 {
-            return Err(invalid("vbar", self.vbar, "must be > 0"));
+            return Err(invalid("vbar", Num(self.vbar), "must be > 0"));
         }
         if self.wbar <= 0.0 {
-            return Err(invalid("wbar", self.wbar, "must be > 0"));
+            return Err(invalid("wbar", Num(self.wbar), "must be > 0"));
         }
         if self.dbar <= 0.0 {
-            return Err(invalid("dbar", self.dbar, "must be > 0"));
+            return Err(invalid("dbar", Num(self.dbar), "must be > 0"));
         }
         let upper = self.dbar - 2.0 * self.vbar * self.dt;
         if !(self.dlow > self.frame_length && self.dlow < upper) {
             return Err(invalid(
                 "dlow",
-                self.dlow,
+                Num(self.dlow),
                 format!(
-                    "must satisfy l < dlow < dbar - 2 vbar T, i.e. {} < dlow < {upper}",
-                    self.frame_length
+                    "must satisfy l < dlow < dbar - 2 vbar T, i.e. {} < dlow < {}",
+                    Num(self.frame_length),
+                    Num(upper)
                 ),
             ));
         }
         if self.r_cl <= self.dbar {
             return Err(invalid(
                 "r_cl",
-                self.r_cl,
-                format!("the cluster radius must exceed dbar = {}", self.dbar),
+                Num(self.r_cl),
+                format!("the cluster radius must exceed dbar = {}", Num(self.dbar)),
             ));
         }
         let reach = self.r_cl - 2.0 * self.horizon as f64 * self.vbar * self.dt;
         if reach <= self.dlow {
             return Err(invalid(
                 "r_cl",
-                self.r_cl,
+                Num(self.r_cl),
                 format!(
-                    "r_cl - 2 N vbar T = {reach} must exceed dlow = {}",
-                    self.dlow
+                    "r_cl - 2 N vbar T = {} must exceed dlow = {}",
+                    Num(reach),
+                    Num(self.dlow)
                 ),
             ));
         }
         let half_pi = std::f64::consts::FRAC_PI_2;
         if !(self.phi_max > 0.0 && self.phi_max < half_pi) {
-            return Err(invalid("phi_max", self.phi_max, "must be in (0, pi/2)"));
+            return Err(invalid(
+                "phi_max",
+                Num(self.phi_max),
+                "must be in (0, pi/2)",
+            ));
         }
         if !(self.theta_max > 0.0 && self.theta_max < half_pi) {
             return Err(invalid(
                 "theta_max",
-                self.theta_max,
+                Num(self.theta_max),
                 "must be in (0, pi/2) (R_w is singular at pi/2)",
             ));
         }
         if self.psi_max <= 0.0 {
-            return Err(invalid("psi_max", self.psi_max, "must be > 0"));
+            return Err(invalid("psi_max", Num(self.psi_max), "must be > 0"));
         }
         if !(self.far_field_weight > 0.0 && self.far_field_weight <= 1.0) {
             return Err(invalid(
                 "far_field_weight",
-                self.far_field_weight,
+                Num(self.far_field_weight),
                 "must be in (0, 1]",
             ));
         }
@@ -553,15 +706,15 @@ impl Config {
             ));
         }
         if self.init_pitch <= 0.0 {
-            return Err(invalid("init_pitch", self.init_pitch, "must be > 0"));
+            return Err(invalid("init_pitch", Num(self.init_pitch), "must be > 0"));
         }
         if self.init_pitch <= self.dlow {
             return Err(invalid(
                 "init_pitch",
-                self.init_pitch,
+                Num(self.init_pitch),
                 format!(
                     "start points must be farther apart than dlow = {}",
-                    self.dlow
+                    Num(self.dlow)
                 ),
             ));
         }
@@ -572,7 +725,8 @@ impl Config {
                 self.agents,
                 format!(
                     "the start grid has only {points} points (init_pitch {}, init_half_width {})",
-                    self.init_pitch, self.init_half_width
+                    Num(self.init_pitch),
+                    Num(self.init_half_width)
                 ),
             ));
         }
@@ -667,5 +821,93 @@ mod tests {
             .contains("zigzag"));
         c.set("policy", "constant").unwrap();
         assert_eq!(c.policy, Policy::Constant);
+    }
+
+    #[test]
+    fn one_seed_range_everywhere_and_written_configs_round_trip() {
+        // The largest seed is accepted and its config.toml reads back equal.
+        let c = Config {
+            seed: MAX_SEED,
+            ..Config::default()
+        };
+        c.validate().unwrap();
+        let text = c.to_toml_string();
+        assert!(!text.starts_with('#'), "{text}");
+        assert_eq!(Config::from_toml_str(&text, "t").unwrap(), c);
+        // One more is refused by validation (the flag's path), by --set and
+        // by TOML, each naming the value.
+        let big = MAX_SEED + 1;
+        let c = Config {
+            seed: big,
+            ..Config::default()
+        };
+        let e = c.validate().unwrap_err().to_string();
+        assert!(e.contains("seed") && e.contains(&big.to_string()), "{e}");
+        let e = Config::default()
+            .set("seed", &big.to_string())
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("seed") && e.contains(&big.to_string()), "{e}");
+        let e = Config::from_toml_str(&format!("seed = {big}\n"), "f.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("f.toml"), "{e}");
+        assert!(Config::default().set("seed", "-1").is_err());
+    }
+
+    #[test]
+    fn long_values_and_tiny_numbers_are_shortened_in_messages() {
+        let long = "x".repeat(100_000);
+        let e = Config::default()
+            .set("policy", &long)
+            .unwrap_err()
+            .to_string();
+        assert!(e.len() < 400, "{} bytes: {}", e.len(), &e[..200]);
+        assert!(e.contains("100000 bytes") && e.contains("policy"), "{e}");
+        let e = Config::from_toml_str(&format!("policy = \"{long}\"\n"), "f.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(e.len() < 2000, "{} bytes", e.len());
+        let mut c = Config::default();
+        c.set("dlow", "1e-300").unwrap();
+        let e = c.validate().unwrap_err().to_string();
+        assert!(e.contains("`dlow`: 1e-300 ") && e.len() < 300, "{e}");
+        assert_eq!(Num(0.01).to_string(), "0.01");
+        assert_eq!(Num(1e-300).to_string(), "1e-300");
+    }
+
+    #[test]
+    fn oversized_files_are_refused_before_parsing() {
+        let d = std::env::temp_dir().join(format!("swarm-config-big-{}", std::process::id()));
+        std::fs::create_dir_all(&d).unwrap();
+        let p = d.join("big.toml");
+        let mut text = String::from("agents = [");
+        while text.len() as u64 <= MAX_CONFIG_BYTES {
+            text.push_str("1, ");
+        }
+        text.push_str("1]\n");
+        std::fs::write(&p, &text).unwrap();
+        let e = Config::from_toml_file(&p).unwrap_err();
+        assert!(matches!(e, ConfigError::TooLarge { .. }), "{e}");
+        assert!(e.to_string().contains(&MAX_CONFIG_BYTES.to_string()), "{e}");
+        std::fs::write(&p, "agents = 5\n").unwrap();
+        assert_eq!(Config::from_toml_file(&p).unwrap().agents, 5);
+        std::fs::remove_dir_all(&d).unwrap();
+    }
+
+    #[test]
+    fn records_too_large_to_hold_are_refused_naming_the_limit() {
+        let mut c = Config::default();
+        c.set("duration_s", "1e12").unwrap();
+        let e = c.validate().unwrap_err().to_string();
+        assert!(
+            e.contains("duration_s") && e.contains(&MAX_AGENT_STEPS.to_string()),
+            "{e}"
+        );
+        c.set("duration_s", "1e300").unwrap();
+        assert!(c.validate().is_err());
+        // A long run that fits is fine.
+        c.set("duration_s", "3600").unwrap();
+        c.validate().unwrap();
     }
 }

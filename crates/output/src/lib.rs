@@ -13,14 +13,76 @@
 //! leaves a directory that looks finished. The trajectory is streamed to
 //! disk as the run goes ([`RunDir::trajectory_states`],
 //! [`RunDir::trajectory_step`]), not held in memory: a recorder's memory no
-//! longer grows with the length of the run. An existing `DIR` is replaced
-//! only if it is itself a run directory (it holds `summary.json`).
+//! longer grows with the length of the run.
+//!
+//! Nothing is deleted that a run did not write:
+//!
+//! * an existing `DIR` is replaced only if it is recognisably a previous
+//!   run: a directory holding nothing but regular files of the names a run
+//!   writes ([`is_run_file`]; an empty directory too), checked again right
+//!   before it is replaced;
+//! * `DIR.partial` carries a marker file ([`PARTIAL_MARKER`]) naming the
+//!   process writing it ([`ProcessStamp`]). One left behind by a killed
+//!   run (its writer is gone) is removed by the next run, which says so;
+//!   one whose writer is alive, or one without the marker that holds
+//!   anything but a run's files, is refused;
+//! * a [`RunDir`] dropped unfinished (a panic unwinding) removes its
+//!   partial directory, like [`RunDir::abandon`].
 
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::fs;
 use std::io::{self, BufWriter, Write};
 use std::path::{Path, PathBuf};
+
+/// A process, told apart from a later one with the same pid: its pid and
+/// its start time (clock ticks since boot, `/proc/PID/stat` field 22).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ProcessStamp {
+    /// Process id.
+    pub pid: u32,
+    /// Start time in clock ticks since boot.
+    pub start: u64,
+}
+
+impl ProcessStamp {
+    /// The stamp of process `pid` if it exists and is not a zombie.
+    pub fn of(pid: u32) -> Option<ProcessStamp> {
+        let stat = fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+        // After the command name (which may hold spaces and parentheses).
+        let rest = stat.rsplit_once(')')?.1;
+        let fields: Vec<&str> = rest.split_whitespace().collect();
+        // fields[0] is field 3 (state); field 22 (starttime) is fields[19].
+        if fields.first() == Some(&"Z") || fields.first() == Some(&"X") {
+            return None;
+        }
+        let start = fields.get(19)?.parse().ok()?;
+        Some(ProcessStamp { pid, start })
+    }
+
+    /// This process's stamp.
+    pub fn current() -> Option<ProcessStamp> {
+        ProcessStamp::of(std::process::id())
+    }
+
+    /// Whether this very process is still running.
+    pub fn is_alive(&self) -> bool {
+        ProcessStamp::of(self.pid) == Some(*self)
+    }
+
+    /// `PID START`, as [`ProcessStamp::parse`] reads it.
+    pub fn to_text(&self) -> String {
+        format!("{} {}", self.pid, self.start)
+    }
+
+    /// Reads `PID START`.
+    pub fn parse(text: &str) -> Option<ProcessStamp> {
+        let mut it = text.split_whitespace();
+        let pid = it.next()?.parse().ok()?;
+        let start = it.next()?.parse().ok()?;
+        Some(ProcessStamp { pid, start })
+    }
+}
 
 /// One agent fault (SPEC issue 5): which agent, when, why.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -66,6 +128,11 @@ pub struct Summary {
     pub collisions: u64,
     pub infeasible_solves: u64,
     pub deadline_misses: u64,
+    /// Plans an agent made without the plan of a cluster member it could
+    /// not read (no reader left for it), that member held still instead
+    /// (`swarm run`; absent from summaries written before it existed).
+    #[serde(default)]
+    pub degraded_plans: u64,
     pub faults: Vec<Fault>,
     pub rejected_messages: BTreeMap<String, u64>,
     pub wall_time_s: f64,
@@ -182,16 +249,22 @@ impl Trajectory {
         self.states.get(k * self.n_agents + i)
     }
 
-    /// Read `trajectory.bin`.
+    /// Read `trajectory.bin`. A file that is truncated, or whose lengths
+    /// do not match its size, is refused with a message that says so
+    /// (checked before anything is allocated: a corrupt length cannot
+    /// make the reader reserve terabytes).
     pub fn read(path: &Path) -> io::Result<Trajectory> {
-        let f = io::BufReader::new(fs::File::open(path)?);
-        let mut f = f;
-        bincode::serde::decode_from_std_read(&mut f, bincode::config::standard()).map_err(|e| {
+        let bad = |m: String| {
             io::Error::new(
                 io::ErrorKind::InvalidData,
-                format!("{}: {e}", path.display()),
+                format!("{}: {m}", path.display()),
             )
-        })
+        };
+        let bytes = fs::read(path)?;
+        check_trajectory_lengths(&bytes).map_err(bad)?;
+        bincode::serde::decode_from_slice(&bytes, bincode::config::standard())
+            .map(|(t, _)| t)
+            .map_err(|e| bad(decode_error_text(&e)))
     }
 
     /// Write it as `trajectory.bin` (a run streams its trajectory instead:
@@ -200,6 +273,78 @@ impl Trajectory {
         let mut f = BufWriter::new(fs::File::create(path)?);
         encode_into(self, &mut f)?;
         f.flush()
+    }
+}
+
+/// Reads one bincode (standard configuration) varint at `*at`.
+fn read_varint(bytes: &[u8], at: &mut usize) -> Option<u64> {
+    let first = *bytes.get(*at)?;
+    *at += 1;
+    let width = match first {
+        0..=250 => return Some(u64::from(first)),
+        251 => 2,
+        252 => 4,
+        253 => 8,
+        _ => return None,
+    };
+    let raw = bytes.get(*at..*at + width)?;
+    *at += width;
+    let mut v = [0u8; 8];
+    v[..width].copy_from_slice(raw);
+    Some(u64::from_le_bytes(v))
+}
+
+/// Checks the framing of an encoded [`Trajectory`] (`n_agents`, `dt`, then
+/// three vectors: a varint length and fixed-size elements of 48, 1 and 4
+/// bytes): every announced vector fits in what the file holds, and nothing
+/// is left over.
+fn check_trajectory_lengths(bytes: &[u8]) -> Result<(), String> {
+    let truncated = || {
+        format!(
+            "truncated or not a trajectory: {} bytes, shorter than its own header says",
+            bytes.len()
+        )
+    };
+    let mut at = 0;
+    read_varint(bytes, &mut at).ok_or_else(truncated)?;
+    at += 8;
+    for (field, size) in [("states", 48u64), ("modes", 1), ("solve_times", 4)] {
+        let len = read_varint(bytes, &mut at).ok_or_else(truncated)?;
+        let need = len.checked_mul(size).ok_or_else(truncated)?;
+        let left = bytes.len().saturating_sub(at) as u64;
+        if need > left {
+            return Err(format!(
+                "truncated: {field} needs {need} bytes, the file has {left} left ({} bytes in all)",
+                bytes.len()
+            ));
+        }
+        at += need as usize;
+    }
+    if at != bytes.len() {
+        return Err(format!(
+            "not a trajectory: {} bytes after its last field",
+            bytes.len() - at
+        ));
+    }
+    Ok(())
+}
+
+/// A decoding error in words (bincode's own text is its Debug form).
+fn decode_error_text(e: &bincode::error::DecodeError) -> String {
+    use bincode::error::DecodeError as D;
+    match e {
+        D::UnexpectedEnd { additional } => {
+            format!("truncated: {additional} more bytes expected")
+        }
+        D::Io { inner, additional } if inner.kind() == io::ErrorKind::UnexpectedEof => {
+            format!("truncated: {additional} more bytes expected")
+        }
+        D::Io { inner, .. } => inner.to_string(),
+        D::OutsideUsizeRange(v) => format!("a length of {v} does not fit this machine"),
+        D::LimitExceeded => "a length exceeds the size limit".into(),
+        D::Other(m) => format!("malformed: {m}"),
+        D::OtherString(m) => format!("malformed: {m}"),
+        _ => "malformed: not a trajectory written by this version".into(),
     }
 }
 
@@ -301,13 +446,28 @@ pub struct RunDir {
     partial: PathBuf,
     metrics: BufWriter<fs::File>,
     trajectory: Option<TrajectoryWriter>,
+    /// Finished or abandoned: nothing left for `Drop` to remove.
+    done: bool,
 }
 
 /// Why a run directory cannot be used.
 #[derive(Debug)]
 pub enum RunDirError {
-    /// `DIR` exists and is not a previous run's directory.
-    NotARunDirectory(PathBuf),
+    /// `DIR` exists and is not recognisably a previous run's directory.
+    NotARunDirectory {
+        /// `DIR`.
+        path: PathBuf,
+        /// What in it no run writes, in words.
+        why: String,
+    },
+    /// `DIR.partial` is being written by a live process (another run with
+    /// the same output directory).
+    PartialInUse {
+        /// `DIR.partial`.
+        path: PathBuf,
+        /// Its writer.
+        pid: u32,
+    },
     /// The file system refused.
     Io(PathBuf, io::Error),
 }
@@ -315,10 +475,15 @@ pub enum RunDirError {
 impl std::fmt::Display for RunDirError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
-            RunDirError::NotARunDirectory(p) => write!(
+            RunDirError::NotARunDirectory { path, why } => write!(
                 f,
-                "refusing to overwrite {}: it exists and is not a run directory (no summary.json)",
-                p.display()
+                "refusing to overwrite {}: it is not a run directory ({why}); remove it or choose another --out",
+                path.display()
+            ),
+            RunDirError::PartialInUse { path, pid } => write!(
+                f,
+                "{} is being written by process {pid} (another run with this output directory?)",
+                path.display()
             ),
             RunDirError::Io(p, e) => write!(f, "{}: {e}", p.display()),
         }
@@ -327,20 +492,173 @@ impl std::fmt::Display for RunDirError {
 
 impl std::error::Error for RunDirError {}
 
-/// Check that `dir` may be (over)written by a run, without touching it.
-pub fn check_target(dir: &Path) -> Result<(), RunDirError> {
-    if dir.exists() {
-        let empty = fs::read_dir(dir)
-            .map(|mut d| d.next().is_none())
-            .unwrap_or(false);
-        if !(dir.is_dir() && (empty || dir.join("summary.json").is_file())) {
-            return Err(RunDirError::NotARunDirectory(dir.to_path_buf()));
-        }
-    }
-    Ok(())
+/// Name of the marker file in `DIR.partial`: `swarm partial run directory`
+/// and the writer's [`ProcessStamp`].
+pub const PARTIAL_MARKER: &str = ".swarm-partial";
+
+/// Whether `name` is a file a run directory holds: what [`RunDir::finish`]
+/// writes, the figures (`swarm plot`; `NAME.tmp.png` while they are
+/// drawn) and problem dumps.
+pub fn is_run_file(name: &str) -> bool {
+    // Figures being drawn: `metrics.tmp.png` for `metrics.png`.
+    let name = name.replacen(".tmp.", ".", 1);
+    let name = name.as_str();
+    matches!(
+        name,
+        "summary.json"
+            | "metrics.csv"
+            | "final_state.csv"
+            | "trajectory.bin"
+            | "config.toml"
+            | "metrics.png"
+            | "metrics.svg"
+            | "trajectories.png"
+            | "trajectories.svg"
+    ) || (name.starts_with("problem-agent") && name.ends_with(".json"))
 }
 
-fn partial_path(dir: &Path) -> PathBuf {
+/// Whether `name` is a file a partial run directory holds: a run's files,
+/// the trajectory's part files and the marker.
+fn is_partial_file(name: &str) -> bool {
+    is_run_file(name)
+        || name == PARTIAL_MARKER
+        || (name.starts_with("trajectory.") && name.ends_with(".part"))
+}
+
+/// The first entry of `dir` that `allowed` refuses (or that is not a
+/// regular file), in words; `None` when every entry is allowed.
+fn foreign_entry(dir: &Path, allowed: fn(&str) -> bool) -> Result<Option<String>, io::Error> {
+    for e in fs::read_dir(dir)? {
+        let e = e?;
+        let name = e.file_name().to_string_lossy().into_owned();
+        let ft = e.file_type()?;
+        if !ft.is_file() {
+            let kind = if ft.is_dir() {
+                "directory"
+            } else if ft.is_symlink() {
+                "symbolic link"
+            } else {
+                "special file"
+            };
+            return Ok(Some(format!("it holds the {kind} {name:?}")));
+        }
+        if !allowed(&name) {
+            return Ok(Some(format!("it holds {name:?}, which no run writes")));
+        }
+    }
+    Ok(None)
+}
+
+/// Check that `dir` may be (over)written by a run, without touching it:
+/// it does not exist, or it is recognisably a previous run's directory
+/// (see the crate doc), and `DIR.partial` is not being written by a live
+/// process nor foreign ([`check_partial`]).
+pub fn check_target(dir: &Path) -> Result<(), RunDirError> {
+    check_replaceable(dir)?;
+    check_partial(dir).map(|_| ())
+}
+
+fn check_replaceable(dir: &Path) -> Result<(), RunDirError> {
+    let meta = match fs::symlink_metadata(dir) {
+        Ok(m) => m,
+        Err(e) if e.kind() == io::ErrorKind::NotFound => return Ok(()),
+        Err(e) => return Err(RunDirError::Io(dir.to_path_buf(), e)),
+    };
+    let not_run = |why: String| RunDirError::NotARunDirectory {
+        path: dir.to_path_buf(),
+        why,
+    };
+    if meta.file_type().is_symlink() {
+        return Err(not_run("it is a symbolic link".into()));
+    }
+    if !meta.is_dir() {
+        return Err(not_run("it is not a directory".into()));
+    }
+    match foreign_entry(dir, is_run_file) {
+        Ok(None) => Ok(()),
+        Ok(Some(why)) => Err(not_run(why)),
+        Err(e) => Err(RunDirError::Io(dir.to_path_buf(), e)),
+    }
+}
+
+/// A partial directory left by a run that is gone.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct StalePartial {
+    /// `DIR.partial`.
+    pub path: PathBuf,
+    /// Its writer, if its marker names one.
+    pub writer: Option<ProcessStamp>,
+}
+
+/// The state of `DIR.partial`: `Ok(None)` absent, `Ok(Some(..))` left by a
+/// run that is gone (safe to remove: its marker names a writer that is not
+/// running, or it holds nothing but a run's files); an error when its
+/// writer is alive or it holds anything else.
+pub fn check_partial(dir: &Path) -> Result<Option<StalePartial>, RunDirError> {
+    let partial = partial_path(dir);
+    let meta = match fs::symlink_metadata(&partial) {
+        Ok(m) => m,
+        Err(e) if e.kind() == io::ErrorKind::NotFound => return Ok(None),
+        Err(e) => return Err(RunDirError::Io(partial, e)),
+    };
+    let not_run = |why: String| RunDirError::NotARunDirectory {
+        path: partial.clone(),
+        why,
+    };
+    if meta.file_type().is_symlink() || !meta.is_dir() {
+        return Err(not_run(
+            "it is a symbolic link or not a directory".to_string(),
+        ));
+    }
+    let writer = fs::read_to_string(partial.join(PARTIAL_MARKER))
+        .ok()
+        .and_then(|t| {
+            t.lines()
+                .find_map(|l| l.strip_prefix("writer ").and_then(ProcessStamp::parse))
+        });
+    if let Some(w) = writer {
+        if w.is_alive() {
+            return Err(RunDirError::PartialInUse {
+                path: partial,
+                pid: w.pid,
+            });
+        }
+    }
+    match foreign_entry(&partial, is_partial_file) {
+        Ok(None) => Ok(Some(StalePartial {
+            path: partial,
+            writer,
+        })),
+        Ok(Some(why)) => Err(not_run(why)),
+        Err(e) => Err(RunDirError::Io(partial, e)),
+    }
+}
+
+/// Removes `DIR.partial` if it was left by a run that is gone and holds
+/// nothing but a run's files ([`check_partial`]); returns what was removed.
+pub fn remove_stale_partial(dir: &Path) -> Result<Option<StalePartial>, RunDirError> {
+    let stale = check_partial(dir)?;
+    if let Some(s) = &stale {
+        fs::remove_dir_all(&s.path).map_err(|e| RunDirError::Io(s.path.clone(), e))?;
+    }
+    Ok(stale)
+}
+
+/// Removes `DIR.partial` if its marker names `writer` (a process the
+/// caller started, now gone) and it holds nothing but a run's files: how
+/// `swarm run` cleans up after a coordinator that was killed or aborted.
+/// Returns whether it removed it.
+pub fn remove_partial_of(dir: &Path, writer: u32) -> bool {
+    match check_partial(dir) {
+        Ok(Some(s)) if s.writer.is_some_and(|w| w.pid == writer) => {
+            fs::remove_dir_all(&s.path).is_ok()
+        }
+        _ => false,
+    }
+}
+
+/// `DIR.partial` for a run directory `DIR`.
+pub fn partial_path(dir: &Path) -> PathBuf {
     let mut name = dir
         .file_name()
         .map(|s| s.to_os_string())
@@ -350,24 +668,44 @@ fn partial_path(dir: &Path) -> PathBuf {
 }
 
 impl RunDir {
-    /// Start writing a run that will end up in `dir`.
+    /// Start writing a run that will end up in `dir`. A `DIR.partial` left
+    /// by a run that is gone is removed first, with a warning on stderr.
     pub fn create(dir: &Path) -> Result<RunDir, RunDirError> {
-        check_target(dir)?;
+        check_replaceable(dir)?;
         let partial = partial_path(dir);
         let io = |e| RunDirError::Io(partial.clone(), e);
-        if partial.exists() {
-            fs::remove_dir_all(&partial).map_err(io)?;
+        if let Some(stale) = remove_stale_partial(dir)? {
+            let by = stale
+                .writer
+                .map(|w| format!(" (its writer, process {}, is gone)", w.pid))
+                .unwrap_or_default();
+            eprintln!(
+                "warning: removed {}: the partial output of an interrupted run{by}",
+                stale.path.display()
+            );
         }
-        fs::create_dir_all(&partial).map_err(io)?;
-        let mut metrics =
-            BufWriter::new(fs::File::create(partial.join("metrics.csv")).map_err(io)?);
-        writeln!(metrics, "{METRICS_HEADER}").map_err(io)?;
-        Ok(RunDir {
+        if let Some(parent) = partial.parent().filter(|p| !p.as_os_str().is_empty()) {
+            fs::create_dir_all(parent).map_err(io)?;
+        }
+        // Exclusive: a concurrent run creating the same one fails here.
+        fs::create_dir(&partial).map_err(io)?;
+        let mut dir_guard = RunDir {
             target: dir.to_path_buf(),
-            partial,
-            metrics,
+            partial: partial.clone(),
+            metrics: BufWriter::new(fs::File::create(partial.join("metrics.csv")).map_err(io)?),
             trajectory: None,
-        })
+            done: false,
+        };
+        let stamp = ProcessStamp::current()
+            .map(|s| s.to_text())
+            .unwrap_or_else(|| format!("{} 0", std::process::id()));
+        fs::write(
+            partial.join(PARTIAL_MARKER),
+            format!("swarm partial run directory\nwriter {stamp}\n"),
+        )
+        .map_err(io)?;
+        writeln!(dir_guard.metrics, "{METRICS_HEADER}").map_err(io)?;
+        Ok(dir_guard)
     }
 
     /// Start streaming `trajectory.bin` for `n_agents` agents sampled every
@@ -412,7 +750,9 @@ impl RunDir {
         writeln!(self.metrics, "{}", row.csv())
     }
 
-    /// Write the remaining files and move the directory into place.
+    /// Write the remaining files and move the directory into place. An
+    /// existing `DIR` is checked again first (it must still be a previous
+    /// run's, see the crate doc).
     pub fn finish(
         mut self,
         summary: &Summary,
@@ -437,17 +777,35 @@ impl RunDir {
             t.finish(&p.join("trajectory.bin")).map_err(io)?;
         }
         fs::write(p.join("config.toml"), config_toml).map_err(io)?;
+        fs::remove_file(p.join(PARTIAL_MARKER)).map_err(io)?;
+        check_replaceable(&self.target)?;
         if self.target.exists() {
             fs::remove_dir_all(&self.target)
                 .map_err(|e| RunDirError::Io(self.target.clone(), e))?;
         }
         fs::rename(&p, &self.target).map_err(|e| RunDirError::Io(self.target.clone(), e))?;
+        self.done = true;
         Ok(self.target.clone())
     }
 
     /// Give up: remove the partial directory.
-    pub fn abandon(self) {
-        let _ = fs::remove_dir_all(&self.partial);
+    pub fn abandon(mut self) {
+        self.remove_partial();
+    }
+
+    fn remove_partial(&mut self) {
+        if !self.done {
+            self.done = true;
+            let _ = fs::remove_dir_all(&self.partial);
+        }
+    }
+}
+
+impl Drop for RunDir {
+    /// An unfinished run directory (a panic unwinding, an early return)
+    /// leaves no partial output behind.
+    fn drop(&mut self) {
+        self.remove_partial();
     }
 }
 
@@ -539,15 +897,139 @@ mod tests {
     }
 
     #[test]
+    fn truncated_or_corrupt_trajectories_are_refused_in_words() {
+        let d = scratch("truncated");
+        let t = sample_trajectory(7, 40);
+        let p = d.join("trajectory.bin");
+        t.write(&p).unwrap();
+        let whole = fs::read(&p).unwrap();
+        for cut in [0, 1, 5, 12, whole.len() / 2, whole.len() - 1] {
+            fs::write(&p, &whole[..cut]).unwrap();
+            let e = Trajectory::read(&p).unwrap_err().to_string();
+            assert!(
+                e.contains("truncated") && !e.contains('{'),
+                "cut {cut}: {e}"
+            );
+        }
+        // A length field claiming 2^60 states is refused before any allocation.
+        let mut forged = vec![7u8];
+        forged.extend_from_slice(&0.01f64.to_le_bytes());
+        forged.push(253);
+        forged.extend_from_slice(&(1u64 << 60).to_le_bytes());
+        fs::write(&p, &forged).unwrap();
+        assert!(Trajectory::read(&p)
+            .unwrap_err()
+            .to_string()
+            .contains("truncated"));
+        fs::write(&p, [whole.as_slice(), b"xx"].concat()).unwrap();
+        assert!(Trajectory::read(&p).is_err());
+        fs::write(&p, &whole).unwrap();
+        assert_eq!(Trajectory::read(&p).unwrap().states, t.states);
+        fs::remove_dir_all(&d).unwrap();
+    }
+
+    #[test]
     fn refuses_to_overwrite_foreign_directory() {
         let d = std::env::temp_dir().join(format!("swarm-output-test-{}", std::process::id()));
         fs::create_dir_all(&d).unwrap();
         fs::write(d.join("precious.txt"), "x").unwrap();
         assert!(matches!(
             check_target(&d),
-            Err(RunDirError::NotARunDirectory(_))
+            Err(RunDirError::NotARunDirectory { .. })
         ));
         fs::remove_dir_all(&d).unwrap();
         assert!(check_target(&d).is_ok());
+    }
+
+    fn scratch(tag: &str) -> PathBuf {
+        let d = std::env::temp_dir().join(format!("swarm-output-{tag}-{}", std::process::id()));
+        let _ = fs::remove_dir_all(&d);
+        fs::create_dir_all(&d).unwrap();
+        d
+    }
+
+    #[test]
+    fn only_a_previous_runs_own_files_may_be_replaced() {
+        let base = scratch("own-files");
+        let d = base.join("out");
+        fs::create_dir(&d).unwrap();
+        // A summary.json does not make a directory a run's.
+        fs::write(d.join("summary.json"), "{}").unwrap();
+        fs::create_dir(d.join("src")).unwrap();
+        fs::write(d.join("src").join("main.rs"), "fn main() {}").unwrap();
+        let e = check_target(&d).unwrap_err().to_string();
+        assert!(e.contains("src"), "{e}");
+        assert!(RunDir::create(&d).is_err());
+        assert!(d.join("src/main.rs").is_file(), "foreign files touched");
+        fs::remove_dir_all(d.join("src")).unwrap();
+        // A run's files only (figures, dumps included): replaceable.
+        for f in [
+            "metrics.csv",
+            "trajectory.bin",
+            "metrics.png",
+            "problem-agent1-step2.json",
+        ] {
+            fs::write(d.join(f), "x").unwrap();
+        }
+        check_target(&d).unwrap();
+        // A symbolic link in place of a run file: refused.
+        std::os::unix::fs::symlink("/etc/hostname", d.join("config.toml")).unwrap();
+        assert!(check_target(&d).is_err());
+        fs::remove_dir_all(&base).unwrap();
+    }
+
+    #[test]
+    fn a_stale_partial_is_removed_a_live_or_foreign_one_refused() {
+        let base = scratch("partials");
+        let d = base.join("out");
+        let partial = partial_path(&d);
+        // Live writer (this process): refused, untouched.
+        {
+            let run = RunDir::create(&d).unwrap();
+            assert!(matches!(
+                check_target(&d),
+                Err(RunDirError::PartialInUse { pid, .. }) if pid == std::process::id()
+            ));
+            assert!(RunDir::create(&d).is_err());
+            assert!(run.partial_dir().join("metrics.csv").is_file());
+            // Dropped unfinished: the partial directory goes with it.
+        }
+        assert!(!partial.exists(), "drop left the partial directory");
+        // A marker naming a process that is gone: stale, removed by the next run.
+        fs::create_dir(&partial).unwrap();
+        fs::write(partial.join("metrics.csv"), "x").unwrap();
+        fs::write(
+            partial.join(PARTIAL_MARKER),
+            "swarm partial run directory\nwriter 4194304 1\n",
+        )
+        .unwrap();
+        let stale = check_partial(&d).unwrap().expect("stale");
+        assert_eq!(stale.writer.map(|w| w.pid), Some(4194304));
+        let run = RunDir::create(&d).unwrap();
+        let header = fs::read_to_string(run.partial_dir().join("metrics.csv")).unwrap();
+        assert_ne!(header, "x", "the stale file was kept");
+        run.abandon();
+        assert!(!partial.exists());
+        // A foreign directory of that name: refused and untouched.
+        fs::create_dir(&partial).unwrap();
+        fs::write(partial.join("notes.txt"), "mine").unwrap();
+        assert!(RunDir::create(&d).is_err());
+        assert_eq!(
+            fs::read_to_string(partial.join("notes.txt")).unwrap(),
+            "mine"
+        );
+        fs::remove_dir_all(&base).unwrap();
+    }
+
+    #[test]
+    fn process_stamps_tell_a_live_process_from_a_gone_one() {
+        let me = ProcessStamp::current().unwrap();
+        assert!(me.is_alive());
+        assert_eq!(ProcessStamp::parse(&me.to_text()), Some(me));
+        let older = ProcessStamp {
+            start: me.start.wrapping_sub(1),
+            ..me
+        };
+        assert!(!older.is_alive(), "a reused pid is not the same process");
     }
 }

@@ -1325,8 +1325,19 @@ pub fn plot_solve_time_boxes(
 /// optional (titles and μp* come from it); the trajectory figure is skipped
 /// when there is no `trajectory.bin`. Returns the paths written.
 pub fn plot_run(dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
+    // Every input is read before anything is drawn, and the figures are
+    // drawn under temporary names (`metrics.tmp.png`) and renamed only
+    // once all of them are done: a bad input or a failed drawing leaves the
+    // directory as it was (it once wrote metrics.png/.svg, then failed on a
+    // truncated trajectory.bin).
     let series = series_from_run(dir)?;
     let summary = optional_summary(dir)?;
+    let tpath = dir.join("trajectory.bin");
+    let traj = if tpath.exists() {
+        Some(Trajectory::read(&tpath).map_err(|e| PlotError::from_read(&tpath, e))?)
+    } else {
+        None
+    };
     let what = match &summary {
         Some(s) => format!(
             "{}, n = {}, seed {}",
@@ -1337,29 +1348,55 @@ pub fn plot_run(dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
         None => series.label.clone(),
     };
     let mu_p_opt = summary.as_ref().and_then(|s| s.mu_p_opt);
-    let mut out = plot_metric_bands(
-        std::slice::from_ref(&series),
-        None,
-        mu_p_opt,
-        &format!("Performance metrics ({what})"),
-        &dir.join("metrics"),
-    )?;
-    let tpath = dir.join("trajectory.bin");
-    if tpath.exists() {
-        let traj = Trajectory::read(&tpath).map_err(|e| PlotError::from_read(&tpath, e))?;
-        let title = format!("Swarm trajectories ({what})");
-        out.extend(
-            plot_trajectories(&traj, &dir.join("trajectories"), &title).map_err(|e| match e {
-                // In-memory data errors concern the file it came from.
-                PlotError::Data { message, .. } => PlotError::Data {
-                    path: tpath.clone(),
-                    message,
-                },
-                other => other,
-            })?,
-        );
+    let stems = [dir.join("metrics.tmp"), dir.join("trajectories.tmp")];
+    let drawn = (|| -> Result<Vec<PathBuf>, PlotError> {
+        let mut out = plot_metric_bands(
+            std::slice::from_ref(&series),
+            None,
+            mu_p_opt,
+            &format!("Performance metrics ({what})"),
+            &stems[0],
+        )?;
+        if let Some(traj) = &traj {
+            let title = format!("Swarm trajectories ({what})");
+            out.extend(
+                plot_trajectories(traj, &stems[1], &title).map_err(|e| match e {
+                    // In-memory data errors concern the file it came from.
+                    PlotError::Data { message, .. } => PlotError::Data {
+                        path: tpath.clone(),
+                        message,
+                    },
+                    other => other,
+                })?,
+            );
+        }
+        Ok(out)
+    })();
+    let staged = match drawn {
+        Ok(p) => p,
+        Err(e) => {
+            for stem in &stems {
+                for ext in ["png", "svg"] {
+                    let _ = std::fs::remove_file(with_suffix(stem, ext));
+                }
+            }
+            return Err(e);
+        }
+    };
+    let mut done = Vec::with_capacity(staged.len());
+    for p in staged {
+        let name = p
+            .file_name()
+            .map(|n| n.to_string_lossy().replacen(".tmp.", ".", 1))
+            .unwrap_or_default();
+        let to = dir.join(name);
+        std::fs::rename(&p, &to).map_err(|source| PlotError::Io {
+            path: to.clone(),
+            source,
+        })?;
+        done.push(to);
     }
-    Ok(out)
+    Ok(done)
 }
 
 #[cfg(test)]

@@ -62,6 +62,7 @@ fn summary(n: usize, seed: u64, strategy: &str, mu_p_opt: Option<f64>) -> Summar
         collisions: 0,
         infeasible_solves: 0,
         deadline_misses: 0,
+        degraded_plans: 0,
         faults: vec![],
         rejected_messages: BTreeMap::new(),
         wall_time_s: 1.0,
@@ -211,6 +212,39 @@ fn plot_run_writes_png_and_svg() {
     // The trajectory figure has one line per agent in each view (plus the mesh).
     let svg = fs::read_to_string(&paths[3]).unwrap();
     assert!(svg.matches("<polyline").count() >= 40);
+}
+
+/// All or nothing: a run whose trajectory.bin is truncated gets no figure
+/// at all (it once got metrics.png/.svg and then exit 1), and figures drawn
+/// before stay as they were.
+#[test]
+fn a_truncated_trajectory_leaves_no_figure_written() {
+    let dir = out_dir("plot_truncated").join("run");
+    write_run(&dir, 6, 1, "dsmpc");
+    let t = dir.join("trajectory.bin");
+    let whole = fs::read(&t).unwrap();
+    fs::write(&t, &whole[..whole.len() / 2]).unwrap();
+    let e = plot_run(&dir).unwrap_err();
+    assert!(
+        matches!(&e, PlotError::Data { path, .. } if path == &t),
+        "{e:?}"
+    );
+    assert!(!e.to_string().contains('{'), "a Debug struct in: {e}");
+    let mut left: Vec<String> = fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|f| f.ends_with(".png") || f.ends_with(".svg"))
+        .collect();
+    left.sort();
+    assert!(left.is_empty(), "figures written: {left:?}");
+    // With the whole file back: all four, and nothing temporary left.
+    fs::write(&t, &whole).unwrap();
+    assert_eq!(plot_run(&dir).unwrap().len(), 4);
+    assert!(fs::read_dir(&dir).unwrap().all(|e| !e
+        .unwrap()
+        .file_name()
+        .to_string_lossy()
+        .contains(".tmp")));
 }
 
 #[test]

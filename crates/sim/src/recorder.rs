@@ -59,6 +59,7 @@ pub struct Recorder {
     collisions: u64,
     infeasible: u64,
     deadline_misses: u64,
+    degraded: u64,
     faults: Vec<Fault>,
     rejected: BTreeMap<String, u64>,
     time_to_aggregate: Option<f64>,
@@ -101,6 +102,7 @@ impl Recorder {
             collisions: 0,
             infeasible: 0,
             deadline_misses: 0,
+            degraded: 0,
             faults: Vec::new(),
             rejected: BTreeMap::new(),
             time_to_aggregate: None,
@@ -232,6 +234,12 @@ impl Recorder {
         self.faults.push(fault);
     }
 
+    /// Count plans made without some member's plan (the agent could not
+    /// read it: held still instead), see `PlanMsg::unread`.
+    pub fn add_degraded(&mut self, count: u64) {
+        self.degraded += count;
+    }
+
     /// Count a rejected message from `source`.
     pub fn add_rejected(&mut self, source: &str) {
         *self.rejected.entry(source.to_string()).or_default() += 1;
@@ -281,6 +289,7 @@ impl Recorder {
             collisions: self.collisions,
             infeasible_solves: self.infeasible,
             deadline_misses: self.deadline_misses,
+            degraded_plans: self.degraded,
             faults: self.faults.clone(),
             rejected_messages: self.rejected.clone(),
             wall_time_s,

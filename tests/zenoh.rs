@@ -404,8 +404,11 @@ fn forge(run: &str, endpoint: &str, cfg: &swarm_config::Config, stop: &AtomicBoo
         .unwrap();
     let session = zenoh::open(c).wait().expect("forger session");
     let keys = swarm_zenoh::Keys::new(run).unwrap();
+    // A ring, not the default FIFO: the forger's own forged broadcasts reach
+    // its own subscriber, and a full FIFO would block its put for good.
     let sub = session
         .declare_subscriber(keys.state())
+        .with(zenoh::handlers::RingChannel::new(64))
         .wait()
         .expect("forger subscriber");
     let wrong = swarm_zenoh::RunKey::from_bytes([0x5a; 16]);

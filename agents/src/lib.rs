@@ -422,14 +422,9 @@ impl<T: AgentTransport> Agent<T> {
         })
     }
 
-    /// Switches to the scheduling policy (slower, never wrong, if refused).
-    pub fn start(&mut self, scheduling: Scheduling) {
-        if let Err(e) = scheduling.apply() {
-            tracing::warn!(
-                "cannot switch to --scheduling {}: {e}; running under the inherited policy",
-                scheduling.as_str()
-            );
-        }
+    /// Joins the run (the process's scheduling policy was switched before
+    /// its transport opened: [`switch_scheduling`]).
+    pub fn start(&mut self) {
         tracing::info!("joined run {}", self.params.run_id);
     }
 
@@ -527,6 +522,18 @@ impl<T: AgentTransport> Agent<T> {
     }
 }
 
+/// Switches this process to `scheduling` (slower, never wrong, if refused).
+/// Called before the transport opens, so that the agent is under its policy
+/// from its first step on.
+pub fn switch_scheduling(scheduling: Scheduling) {
+    if let Err(e) = scheduling.apply() {
+        tracing::warn!(
+            "cannot switch to --scheduling {}: {e}; running under the inherited policy",
+            scheduling.as_str()
+        );
+    }
+}
+
 /// Run one agent until the coordinator says stop.
 pub fn run(args: &AgentArgs) -> Result<(), AgentError> {
     let cfg =
@@ -560,12 +567,13 @@ pub fn run(args: &AgentArgs) -> Result<(), AgentError> {
         dump_dir: args.dump_dir.clone(),
     };
     let open_timeout = Duration::from_secs_f64(args.open_timeout_s);
+    switch_scheduling(args.scheduling);
     match args.transport.transport {
         TransportKind::Iceoryx2 => {
             let ports = AgentPorts::open_timeout(&ns, me, n, open_timeout).map_err(|e| {
                 AgentError::Failed(format!("agent {me}: cannot join run {}: {e}", args.run_id))
             })?;
-            drive(&cfg, params, ports, args.scheduling)
+            drive(&cfg, params, ports)
         }
         TransportKind::Zenoh => run_zenoh(&cfg, params, args, open_timeout),
     }
@@ -589,7 +597,7 @@ fn run_zenoh(
                 AgentError::Failed(format!("agent {me}: cannot join run {}: {e}", args.run_id))
             }
         })?;
-    drive(cfg, params, t, args.scheduling)
+    drive(cfg, params, t)
 }
 
 #[cfg(not(feature = "zenoh"))]
@@ -606,14 +614,9 @@ fn run_zenoh(
 }
 
 /// The lifecycle of [`Agent`] over transport `t`.
-fn drive<T: AgentTransport>(
-    cfg: &Config,
-    params: AgentParams,
-    t: T,
-    scheduling: Scheduling,
-) -> Result<(), AgentError> {
+fn drive<T: AgentTransport>(cfg: &Config, params: AgentParams, t: T) -> Result<(), AgentError> {
     let mut agent = Agent::new(cfg, params, t)?;
-    agent.start(scheduling);
+    agent.start();
     let outcome = agent.run_to_stop();
     agent.stop();
     outcome

@@ -6,7 +6,7 @@
 
 use std::time::{Duration, Instant};
 
-use swarm_agent::{Agent, AgentParams, Scheduling};
+use swarm_agent::{Agent, AgentParams};
 use swarm_config::{Config, Strategy};
 use swarm_coordinator::{Coordinator, Rules};
 use swarm_ipc::memory::MemoryBus;
@@ -35,7 +35,7 @@ fn fly_in_memory(cfg: &Config) -> (Vec<[f64; 6]>, swarm_output::Summary) {
                     ..AgentParams::default()
                 };
                 let mut a = Agent::new(&cfg, params, t).expect("agent");
-                a.start(Scheduling::Normal);
+                a.start();
                 let r = a.run_to_stop();
                 a.stop();
                 r

@@ -16,6 +16,13 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
+/// The tests of this file take turns: each starts a swarm of processes over
+/// TCP, and side by side on 2 cores they starved each other into timeouts.
+fn one_at_a_time() -> std::sync::MutexGuard<'static, ()> {
+    static TURN: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    TURN.lock().unwrap_or_else(|p| p.into_inner())
+}
+
 fn run_id(tag: &str) -> String {
     static N: AtomicU64 = AtomicU64::new(0);
     format!(
@@ -113,6 +120,7 @@ fn zenoh_run_and_sim(tag: &str, flags: &[&str], run_only: &[&str]) {
 
 #[test]
 fn lockstep_over_zenoh_is_byte_identical_to_sim() {
+    let _turn = one_at_a_time();
     for (n, seed, dur) in [("2", "1", "4"), ("5", "3", "4"), ("10", "2", "3")] {
         for strategy in ["dsmpc", "dclf"] {
             zenoh_run_and_sim(
@@ -135,6 +143,7 @@ fn lockstep_over_zenoh_is_byte_identical_to_sim() {
 
 #[test]
 fn lockstep_over_zenoh_in_peer_mode_with_a_tight_swarm_is_byte_identical_to_sim() {
+    let _turn = one_at_a_time();
     // Agents as Zenoh peers (plans go agent to agent directly), packed so
     // that they wait for each other's plans.
     zenoh_run_and_sim(
@@ -240,6 +249,7 @@ fn wait_ready(c: &mut Child) {
 
 #[test]
 fn hand_started_agents_exit_within_2_s_of_the_coordinators_sigkill() {
+    let _turn = one_at_a_time();
     // As on several hosts: no launcher, no pid to watch; only the
     // coordinator's liveliness token tells the agents it is gone.
     let base = scratch("zkill-coord");
@@ -306,6 +316,7 @@ fn hand_started_agents_exit_within_2_s_of_the_coordinators_sigkill() {
 
 #[test]
 fn an_agent_sigkilled_mid_run_is_found_dead_through_liveliness() {
+    let _turn = one_at_a_time();
     let base = scratch("zkill-agent");
     let out = base.join("r");
     let id = run_id("ka");
@@ -482,6 +493,7 @@ fn forge(run: &str, endpoint: &str, cfg: &swarm_config::Config, stop: &AtomicBoo
 #[test]
 #[ignore = "fails on merged main: the forger's client session is refused (`Unable to connect`) and the second coordinator's exit status differs; under investigation (issue 18's closing note)"]
 fn a_forger_and_a_second_coordinator_change_nothing() {
+    let _turn = one_at_a_time();
     let base = scratch("zrogue");
     let out = base.join("r");
     let id = run_id("rg");
@@ -591,6 +603,7 @@ fn a_forger_and_a_second_coordinator_change_nothing() {
 
 #[test]
 fn manual_agent_over_zenoh_end_to_end() {
+    let _turn = one_at_a_time();
     let base = scratch("zmanual");
     let out = base.join("m");
     let id = run_id("man");
@@ -646,6 +659,7 @@ fn manual_agent_over_zenoh_end_to_end() {
 
 #[test]
 fn bad_zenoh_flags_are_refused_naming_the_value() {
+    let _turn = one_at_a_time();
     let base = scratch("zflags");
     let out = base.join("never");
     let o = s(&out);
@@ -728,6 +742,7 @@ fn ip(args: &[&str]) {
 
 #[test]
 fn a_swarm_across_a_veth_pair_is_byte_identical_to_sim() {
+    let _turn = one_at_a_time();
     // SAFETY: geteuid has no preconditions.
     if unsafe { libc::geteuid() } != 0 {
         eprintln!(
@@ -867,6 +882,7 @@ fn python_zenoh() -> Result<(), String> {
 
 #[test]
 fn the_python_reader_reads_a_live_run_and_tells_forged_from_authentic() {
+    let _turn = one_at_a_time();
     if let Err(why) = python_zenoh() {
         // CI installs the bindings (.ci/run); there the test must run.
         assert!(

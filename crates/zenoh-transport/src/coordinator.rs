@@ -27,6 +27,9 @@ use zenoh::{Session, Wait};
 
 use crate::{wire, Keys, RunKey, Settings, ZenohError, WAIT_SLICE};
 
+/// The newest broadcast (payload and tag), shared with the query handler.
+type NewestBroadcast = Arc<Mutex<Option<(Vec<u8>, [u8; crate::TAG_LEN])>>>;
+
 #[derive(Debug)]
 struct Board {
     n: usize,
@@ -129,7 +132,7 @@ pub struct ZenohCoordinator {
     key: RunKey,
     shared: Arc<Shared>,
     /// The newest broadcast (payload, tag), for the state queryable.
-    newest: Arc<Mutex<Option<(Vec<u8>, [u8; crate::TAG_LEN])>>>,
+    newest: NewestBroadcast,
     state_key: String,
     state_pub: Publisher<'static>,
     // Declarations live as long as the transport (dropped before the session).
@@ -257,8 +260,7 @@ impl ZenohCoordinator {
                 .map_err(declare_err("a liveliness subscriber", &alive_key))?
         };
         let state_key = keys.state();
-        let newest: Arc<Mutex<Option<(Vec<u8>, [u8; crate::TAG_LEN])>>> =
-            Arc::new(Mutex::new(None));
+        let newest: NewestBroadcast = Arc::new(Mutex::new(None));
         let state_query = {
             let (newest, sk) = (newest.clone(), state_key.clone());
             session

@@ -93,7 +93,7 @@ impl Settings {
             format!(
                 "[{}]",
                 v.iter()
-                    .map(|e| format!("\"{}\"", e.replace('\\', "").replace('"', "")))
+                    .map(|e| format!("\"{}\"", e.replace(['\\', '"'], "")))
                     .collect::<Vec<_>>()
                     .join(",")
             )

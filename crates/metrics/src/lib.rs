@@ -116,7 +116,7 @@ fn dist(a: &[f64; 3], b: &[f64; 3]) -> f64 {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Provenance {
-    /// A published best-known value (shared/data/ssp_density.csv).
+    /// A published best-known value (data/ssp_density.csv).
     Published,
     /// Computed by the project's packing optimiser (crate swarm-packing).
     Computed,

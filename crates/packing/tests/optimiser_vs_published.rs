@@ -4,7 +4,7 @@ use std::path::PathBuf;
 use swarm_packing::{load_published, pack, PackOptions};
 
 fn shared_csv() -> String {
-    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/ssp_density.csv");
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../data/ssp_density.csv");
     std::fs::read_to_string(&p).unwrap_or_else(|e| {
         panic!(
             "the shared published table {} is required by this test: {e}",

@@ -12,7 +12,7 @@ fn read(rel: &str) -> String {
 #[test]
 fn shipped_reference_table_is_complete_and_consistent() {
     let rows = parse_reference_csv(&read("../../data/ssp_reference.csv")).unwrap();
-    let published = load_published(&read("../../../shared/data/ssp_density.csv")).unwrap();
+    let published = load_published(&read("../../data/ssp_density.csv")).unwrap();
     let ns: Vec<usize> = rows.iter().map(|r| r.n).collect();
     assert_eq!(
         ns,

@@ -288,6 +288,10 @@ pub struct Scratch {
     problem: Option<swarm_control::LocalProblem>,
     /// The solve-order ranks of the swarm.
     ranker: Ranker,
+    /// Per agent j: the step at which a connection to j's plans was last
+    /// refused and the steps to wait before the next try (None: never, or
+    /// connected since). See [`connect`].
+    refused: Vec<Option<(u64, u64)>>,
 }
 
 /// Encode a plan for the wire.
@@ -536,8 +540,12 @@ pub fn switch_scheduling(scheduling: Scheduling) {
 
 /// Run one agent until the coordinator says stop.
 pub fn run(args: &AgentArgs) -> Result<(), AgentError> {
-    let cfg =
-        Config::from_toml_file(&args.config).map_err(|e| AgentError::Invalid(e.to_string()))?;
+    swarm_ipc::quiet_iceoryx2_log();
+    // Read only if no other user could have written or replaced it.
+    let text = swarm_ipc::private_file::read(&args.config, swarm_config::MAX_CONFIG_BYTES)
+        .map_err(|e| AgentError::Invalid(e.to_string()))?;
+    let cfg = Config::from_toml_str(&text, &args.config.display().to_string())
+        .map_err(|e| AgentError::Invalid(e.to_string()))?;
     cfg.validate()
         .map_err(|e| AgentError::Invalid(e.to_string()))?;
     if args.agent >= cfg.agents {
@@ -640,7 +648,9 @@ fn plan_step<T: AgentTransport>(
         early,
         problem,
         ranker,
+        refused,
     } = scratch;
+    refused.resize(d.states.len(), None);
     let me = args.agent;
     let t_prepare = Instant::now();
     let ranks = ranker.ranks(&d.states, ctl.order);
@@ -654,9 +664,14 @@ fn plan_step<T: AgentTransport>(
     ctl.dependencies_into(&view, me, deps);
     // The members waited for must be subscribed now (normally they are:
     // `keep_subscriptions` connected them steps ago, off the critical path).
+    // One that cannot be (the transport refuses: e.g. every iceoryx2 reader
+    // slot of its board taken by another process) is not waited for: it is
+    // held still at its measured position in the problem, and the plan says
+    // how many such members it had (`PlanMsg::unread`).
+    let mut unread = 0usize;
     for &j in deps.iter() {
-        if !ports.is_subscribed(j) {
-            connect(ports, me, j, times)?;
+        if !ports.is_subscribed(j) && !connect(ports, me, j, d.step, refused, times) {
+            unread += 1;
         }
     }
     times.prepare += t_prepare.elapsed();
@@ -664,7 +679,7 @@ fn plan_step<T: AgentTransport>(
     // predicted positions are extracted once, when the problem is built).
     plans.clear();
     missing.clear();
-    missing.extend_from_slice(deps);
+    missing.extend(deps.iter().copied().filter(|&j| ports.is_subscribed(j)));
     let started = Instant::now();
     let spin = d.spins.get(me).copied().unwrap_or(false);
     while !missing.is_empty() {
@@ -803,7 +818,8 @@ fn plan_step<T: AgentTransport>(
             }
         }
     }
-    let msg = encode_plan(d.step, me, &d.states[me], &plan, dt);
+    let mut msg = encode_plan(d.step, me, &d.states[me], &plan, dt);
+    msg.unread = unread.min(u8::MAX as usize) as u8;
     ports
         .publish_plan(&msg)
         .map_err(|e| AgentError::Failed(format!("agent {me}: {e}")))?;
@@ -824,7 +840,7 @@ fn plan_step<T: AgentTransport>(
     // (And after the first step planned: everyone within reach at once.)
     if times.steps == 1 || d.step % KEEP_PERIOD == me as u64 % KEEP_PERIOD {
         let t_keep = Instant::now();
-        keep_subscriptions(ports, ctl.r_cl, d, me, times)?;
+        keep_subscriptions(ports, ctl.r_cl, d, me, refused, times);
         times.keep += t_keep.elapsed();
     }
     tracing::debug!(
@@ -835,21 +851,73 @@ fn plan_step<T: AgentTransport>(
     Ok(None)
 }
 
+/// After a refused connection, how many steps an agent waits before it
+/// tries that neighbour again; the wait doubles with every refusal up to
+/// [`MAX_RECONNECT_GAP`]. (A refusal for want of a reader slot costs about
+/// as much as a connection, ~0.2 ms; opening a board whose shared memory
+/// was overwritten fails only after iceoryx2 has waited for it, tens of
+/// milliseconds, and keeps failing for the rest of the run.)
+pub const RECONNECT_PERIOD: u64 = KEEP_PERIOD;
+/// Longest wait between two connection attempts to one neighbour, in steps.
+pub const MAX_RECONNECT_GAP: u64 = 1024;
+
 /// Subscribes to the plans of agent `j` (wake-ups need no connection: the
-/// run's wake board reaches every agent).
+/// run's wake board reaches every agent). Returns whether it is subscribed.
+/// A refusal (every reader slot of j's board taken, e.g. by another
+/// process of the user; no file descriptor left) is logged once, not fatal:
+/// the agent plans with j held still until a later attempt succeeds
+/// (after [`RECONNECT_PERIOD`] steps, then twice as many each time, at
+/// most [`MAX_RECONNECT_GAP`]).
 fn connect<T: AgentTransport>(
     ports: &mut T,
     me: usize,
     j: usize,
+    step: u64,
+    refused: &mut [Option<(u64, u64)>],
     times: &mut StepTimes,
-) -> Result<(), AgentError> {
+) -> bool {
+    if let Some((at, gap)) = refused.get(j).copied().flatten() {
+        if step < at.saturating_add(gap) {
+            return false;
+        }
+    }
     let t_connect = Instant::now();
-    ports
-        .subscribe_plans_of(j)
-        .map_err(|e| AgentError::Failed(format!("agent {me}: {e}")))?;
+    let result = ports.subscribe_plans_of(j);
     times.connect += t_connect.elapsed();
-    times.connects += 1;
-    Ok(())
+    match result {
+        Ok(()) => {
+            times.connects += 1;
+            if let Some(r) = refused.get_mut(j) {
+                if r.take().is_some() {
+                    tracing::warn!(
+                        agent = me,
+                        step,
+                        neighbour = j,
+                        "connected to agent {j}'s plans at last"
+                    );
+                }
+            }
+            true
+        }
+        Err(e) => {
+            if let Some(r) = refused.get_mut(j) {
+                let gap = match *r {
+                    None => {
+                        tracing::error!(
+                            agent = me,
+                            step,
+                            neighbour = j,
+                            "cannot read agent {j}'s plans ({e}); planning with it held still until a reader is free"
+                        );
+                        RECONNECT_PERIOD
+                    }
+                    Some((_, gap)) => gap.saturating_mul(2).min(MAX_RECONNECT_GAP),
+                };
+                *r = Some((step, gap));
+            }
+            false
+        }
+    }
 }
 
 /// Keeps subscriptions to everyone within `r_cl + SUBSCRIBE_MARGIN` (they
@@ -860,8 +928,9 @@ fn keep_subscriptions<T: AgentTransport>(
     r_cl: f64,
     d: &Decoded,
     me: usize,
+    refused: &mut [Option<(u64, u64)>],
     times: &mut StepTimes,
-) -> Result<(), AgentError> {
+) {
     let pi = swarm_model::position(&d.states[me]);
     for (j, xj) in d.states.iter().enumerate() {
         if j == me {
@@ -870,12 +939,11 @@ fn keep_subscriptions<T: AgentTransport>(
         let dj = swarm_model::distance(&pi, &swarm_model::position(xj));
         let subscribed = ports.is_subscribed(j);
         if dj <= r_cl + SUBSCRIBE_MARGIN && !subscribed {
-            connect(ports, me, j, times)?;
+            connect(ports, me, j, d.step, refused, times);
         } else if dj > r_cl + UNSUBSCRIBE_MARGIN && subscribed {
             ports.unsubscribe(j);
         }
     }
-    Ok(())
 }
 
 /// Entry point of the `swarm-agent` binary.

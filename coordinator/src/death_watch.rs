@@ -2,7 +2,8 @@
 //!
 //! Whether an agent's process died is asked of the transport
 //! ([`swarm_ipc::CoordinatorTransport::death_probe`]). Over iceoryx2 that
-//! is its node ([`swarm_ipc::RunNamespace::dead_agents`]), and that walks every node of the run:
+//! is its node ([`swarm_ipc::RunNamespace::agents_without_live_node`]: a dead
+//! node, or none at all when it exited cleanly), and that walks every node of the run:
 //! ~14 ms for 100 agents on an idle 2-core machine (`cargo run --release
 //! -p swarm-ipc --example port-costs -- 100`), more under load. Done at
 //! every realtime deadline with a late plan, as it was, one late plan
@@ -119,6 +120,7 @@ mod tests {
     fn answers_requests_and_limits_their_rate() {
         let ns = RunNamespace::unique("death-watch");
         let coord = CoordinatorPorts::create(&ns, 2).expect("create");
+        let agent0 = AgentPorts::open(&ns, 0, 2).expect("open");
         let agent = AgentPorts::open(&ns, 1, 2).expect("open");
         let mut w = DeathWatch::start(coord.death_probe()).expect("thread");
         assert_eq!(w.poll(), None, "an answer without a request");
@@ -132,10 +134,13 @@ mod tests {
         w.request();
         std::thread::sleep(Duration::from_millis(50));
         assert_eq!(w.poll(), None);
+        // An agent that left cleanly (its node dropped, as on SIGTERM) is
+        // dead too, not only one whose node was left behind.
+        drop(agent);
         std::thread::sleep(MIN_SCAN_INTERVAL);
         w.request();
-        assert_eq!(wait_answer(&mut w), Vec::<usize>::new());
-        drop(agent);
+        assert_eq!(wait_answer(&mut w), vec![1]);
+        drop(agent0);
         drop(coord);
         drop(w);
         let _ = ns.remove_files();

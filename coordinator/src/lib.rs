@@ -53,7 +53,7 @@ use swarm_ipc::{
 };
 use swarm_output::Summary;
 
-pub use machine::{Coordinator, Rules, StepReport};
+pub use machine::{rejected_key, Coordinator, Rules, StepReport, MAX_PROBE_GAP, PROBE_WAIT};
 
 /// Command line of `swarm-coordinator`.
 #[derive(Parser, Debug, Clone)]
@@ -74,14 +74,15 @@ pub struct CoordinatorArgs {
     /// Root of the run's iceoryx2 files (default: /dev/shm/swarm-iox2).
     #[arg(long)]
     pub ipc_base: Option<String>,
-    /// Seconds to wait for every agent's hello.
-    #[arg(long, default_value_t = 60.0)]
+    /// Seconds to wait for every agent's hello (0.1 to 86400).
+    #[arg(long, default_value_t = 60.0, value_parser = parse_timeout_s)]
     pub hello_timeout_s: f64,
-    /// Lockstep: seconds without a plan before an agent is declared failed.
-    #[arg(long, default_value_t = 5.0)]
+    /// Lockstep: seconds without a plan before an agent is declared failed
+    /// (0.1 to 86400).
+    #[arg(long, default_value_t = 5.0, value_parser = parse_timeout_s)]
     pub agent_timeout_s: f64,
     /// Realtime: consecutive deadline misses that declare an agent failed.
-    #[arg(long, default_value_t = 3)]
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u32).range(1..))]
     pub max_misses: u32,
     /// Log level; RUST_LOG overrides.
     #[arg(long, default_value = "warn")]
@@ -96,6 +97,30 @@ pub struct CoordinatorArgs {
     /// peer).
     #[command(flatten)]
     pub transport: TransportArgs,
+}
+
+/// Shortest timeout accepted (`--agent-timeout-s`, `--hello-timeout-s`):
+/// below it a loaded machine fails every agent at its first step.
+pub const MIN_TIMEOUT_S: f64 = 0.1;
+/// Longest timeout accepted: one day.
+pub const MAX_TIMEOUT_S: f64 = 86_400.0;
+
+/// Parses a timeout in seconds: a finite number in
+/// [`MIN_TIMEOUT_S`]`..=`[`MAX_TIMEOUT_S`] (NaN, infinities, 0, negative
+/// and absurd values are refused: they once panicked the coordinator,
+/// failed in its parser, or failed every agent at once).
+pub fn parse_timeout_s(s: &str) -> Result<f64, String> {
+    let v: f64 = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("{:?} is not a number of seconds", swarm_config::shorten(s)))?;
+    if !(v.is_finite() && (MIN_TIMEOUT_S..=MAX_TIMEOUT_S).contains(&v)) {
+        return Err(format!(
+            "{} s is outside {MIN_TIMEOUT_S}..={MAX_TIMEOUT_S} s",
+            swarm_config::Num(v)
+        ));
+    }
+    Ok(v)
 }
 
 /// Why a coordinator did not complete its run.
@@ -183,7 +208,11 @@ impl ClockTimes {
 /// Run the coordinator to the end of the run.
 pub fn run(args: &CoordinatorArgs) -> Result<Summary, CoordinatorError> {
     let started = Instant::now();
-    let cfg = Config::from_toml_file(&args.config)
+    swarm_ipc::quiet_iceoryx2_log();
+    // Read only if no other user could have written or replaced it.
+    let text = swarm_ipc::private_file::read(&args.config, swarm_config::MAX_CONFIG_BYTES)
+        .map_err(|e| CoordinatorError::Invalid(e.to_string()))?;
+    let cfg = Config::from_toml_str(&text, &args.config.display().to_string())
         .map_err(|e| CoordinatorError::Invalid(e.to_string()))?;
     cfg.validate()
         .map_err(|e| CoordinatorError::Invalid(e.to_string()))?;

@@ -58,6 +58,26 @@ pub const LIVENESS_FIRST: Duration = Duration::from_millis(30);
 /// Liveness checks while a step waits.
 pub const LIVENESS_PERIOD: Duration = Duration::from_millis(100);
 
+/// Lockstep: how long a step waits, beyond its active agents, for a failed
+/// agent it probes (a healthy agent answers in well under a millisecond).
+pub const PROBE_WAIT: Duration = Duration::from_millis(20);
+/// Lockstep: a failed agent is probed at the next step, then after 2, 4,
+/// ... steps without an answer, at most this many apart (a hung agent
+/// costs [`PROBE_WAIT`] per probe: ~1 s over a 100 s run).
+pub const MAX_PROBE_GAP: u64 = 256;
+
+/// The key under which a rejected plan is counted in `rejected_messages`:
+/// its agent's (`agent3`) when the id is one of the run's, else `unknown`
+/// (bytes written into a plan board by another process carry any id: they
+/// must not mint a key each).
+pub fn rejected_key(agent: u32, n: usize) -> String {
+    if (agent as usize) < n {
+        format!("agent{agent}")
+    } else {
+        "unknown".into()
+    }
+}
+
 /// The clock's rules that are not in the configuration.
 #[derive(Debug, Clone)]
 pub struct Rules {
@@ -164,6 +184,12 @@ pub struct Coordinator<T: CoordinatorTransport> {
     /// Each agent's process, from its plans (`PlanMsg::pid`; 0: none yet).
     agent_pid: Vec<u32>,
     hellos: Vec<u32>,
+    /// Lockstep: the next step at which a failed agent is probed, and the
+    /// gap after that (see [`PROBE_WAIT`]).
+    probe_at: Vec<u64>,
+    probe_gap: Vec<u64>,
+    /// Agents whose degraded plans (`PlanMsg::unread` > 0) were logged, once each.
+    degraded_seen: Vec<bool>,
     priorities: swarm_sched::Priorities,
     rec: Option<Recorder>,
     watch: Option<DeathWatch>,
@@ -216,6 +242,9 @@ impl<T: CoordinatorTransport> Coordinator<T> {
             reported_dead: vec![false; n],
             agent_pid: vec![0; n],
             hellos: vec![0; n],
+            probe_at: vec![0; n],
+            probe_gap: vec![1; n],
+            degraded_seen: vec![false; n],
             priorities: swarm_sched::Priorities::new(n),
             rec: None,
             watch: None,
@@ -480,7 +509,21 @@ impl<T: CoordinatorTransport> Coordinator<T> {
         // Realtime with failed agents: keep draining until the deadline,
         // so an agent that plans again rejoins even if it is the only one.
         let rejoin_window = clock == Clock::Realtime && k > 0 && self.is_failed.iter().any(|&f| f);
-        while pending > 0 || (rejoin_window && Instant::now() < deadline) {
+        // Lockstep: failed agents due for a probe are waited for a little
+        // beyond the active ones (they plan from the broadcast like
+        // everyone, it woke them), so one that answers again rejoins;
+        // without it a lockstep run whose agents had all failed (e.g. while
+        // their plan boards were scribbled over) never waited again.
+        let probing: Vec<bool> = (0..n)
+            .map(|i| clock == Clock::Lockstep && self.is_failed[i] && k >= self.probe_at[i])
+            .collect();
+        let mut probing_left = probing.iter().filter(|&&p| p).count();
+        let probe_deadline = Instant::now() + PROBE_WAIT;
+        let probe_open = |left: usize| left > 0 && Instant::now() < probe_deadline;
+        while pending > 0
+            || (rejoin_window && Instant::now() < deadline)
+            || probe_open(probing_left)
+        {
             buf.clear();
             if full_drain {
                 self.t.drain_plans(&mut buf).map_err(failed)?;
@@ -522,6 +565,9 @@ impl<T: CoordinatorTransport> Coordinator<T> {
                                 self.is_failed[i] = false;
                                 self.reported_dead[i] = false;
                                 self.misses[i] = 0;
+                                if probing[i] {
+                                    probing_left -= 1;
+                                }
                                 tracing::warn!(
                                     agent = i,
                                     step = k,
@@ -541,7 +587,7 @@ impl<T: CoordinatorTransport> Coordinator<T> {
                     }
                     Err(why) => {
                         tracing::warn!(agent = p.agent, step = k, "plan rejected: {why}");
-                        self.recorder()?.add_rejected(&format!("agent{}", p.agent));
+                        self.recorder()?.add_rejected(&rejected_key(p.agent, n));
                     }
                 }
             }
@@ -553,7 +599,7 @@ impl<T: CoordinatorTransport> Coordinator<T> {
                 }
             }
             drain_list.clear();
-            if pending == 0 && !rejoin_window {
+            if pending == 0 && !rejoin_window && !probe_open(probing_left) {
                 break;
             }
             let now = Instant::now();
@@ -581,7 +627,10 @@ impl<T: CoordinatorTransport> Coordinator<T> {
                 }
                 continue;
             }
-            let until = deadline.min(next_liveness);
+            let mut until = deadline.min(next_liveness);
+            if pending == 0 && !rejoin_window {
+                until = until.min(probe_deadline);
+            }
             self.clock_times.waits += 1;
             match self
                 .t
@@ -609,6 +658,17 @@ impl<T: CoordinatorTransport> Coordinator<T> {
         if low_collect {
             coordinator_priority(swarm_sched::COORDINATOR_PRIORITY);
         }
+        // Probed and silent: probe again later (doubling the gap); active
+        // again: probed at once should it fail again.
+        for i in 0..n {
+            if !self.is_failed[i] {
+                self.probe_gap[i] = 1;
+                self.probe_at[i] = 0;
+            } else if probing[i] {
+                self.probe_at[i] = k + self.probe_gap[i];
+                self.probe_gap[i] = (self.probe_gap[i] * 2).min(MAX_PROBE_GAP);
+            }
+        }
         let now = Instant::now();
         self.clock_times.collect += now - woken;
         Ok(Collected {
@@ -634,9 +694,29 @@ impl<T: CoordinatorTransport> Coordinator<T> {
             death,
             at,
         } = c;
-        for (pid, p) in self.agent_pid.iter_mut().zip(&plans) {
+        // A valid plan from a new pid is a restarted agent whose hello was
+        // overwritten before it was drained (the hello count below covers
+        // the others); bytes scribbled into a board never pass validation,
+        // so they change no agent's identity.
+        let mut new_process = vec![false; n];
+        for (i, (pid, p)) in self.agent_pid.iter_mut().zip(&plans).enumerate() {
             if let Some(p) = p {
+                new_process[i] = *pid != 0 && *pid != p.pid;
                 *pid = p.pid;
+                if p.unread > 0 {
+                    let rec = self.rec.as_mut().ok_or_else(|| failed("no recorder"))?;
+                    rec.add_degraded(1);
+                    if !self.degraded_seen[i] {
+                        self.degraded_seen[i] = true;
+                        tracing::warn!(
+                            agent = i,
+                            step = k,
+                            unread = p.unread,
+                            "agent planned without the plans of members it cannot read \
+                             (no reader left for it: another process holds them?); they were held still"
+                        );
+                    }
+                }
             }
         }
         if tracing::enabled!(tracing::Level::INFO) {
@@ -666,8 +746,12 @@ impl<T: CoordinatorTransport> Coordinator<T> {
         // A new process for an agent (its hello count went up): it was restarted.
         for i in 0..n {
             let now = self.t.hello_count(i);
-            if now > self.hellos[i] {
+            if now > self.hellos[i] || new_process[i] {
                 self.hellos[i] = now;
+                if plans[i].is_none() {
+                    // Its next plan's pid is the new process's: not a second restart.
+                    self.agent_pid[i] = 0;
+                }
                 tracing::warn!(
                     agent = i,
                     step = k,

@@ -22,8 +22,11 @@ fn simulate(cfg: &Config) -> Vec<[f64; 6]> {
 }
 
 fn fly_in_memory(cfg: &Config) -> (Vec<[f64; 6]>, swarm_output::Summary) {
+    fly_on(cfg, MemoryBus::new(cfg.agents))
+}
+
+fn fly_on(cfg: &Config, bus: MemoryBus) -> (Vec<[f64; 6]>, swarm_output::Summary) {
     let n = cfg.agents;
-    let bus = MemoryBus::new(n);
     let agents: Vec<_> = (0..n)
         .map(|i| {
             let t = bus.agent(i).expect("agent side");
@@ -88,4 +91,33 @@ fn an_in_memory_swarm_is_bit_identical_to_the_simulation() {
         assert!(summary.rejected_messages.is_empty());
         assert_eq!(summary.steps, cfg.steps());
     }
+}
+
+/// Issue 16, item 2: an agent refused a connection to a member's plans
+/// (iceoryx2 refused it a reader: another process took every slot) once
+/// exited. Now it plans with that member held still, says so in its plan,
+/// and the coordinator counts those plans in `degraded_plans`: every agent
+/// plans every step, none fails, none collides.
+#[test]
+fn agents_refused_every_reader_plan_degraded_and_none_fails() {
+    let mut cfg = Config {
+        agents: 4,
+        seed: 3,
+        init_pitch: 0.5,
+        init_half_width: 1.0,
+        ..Config::default()
+    };
+    cfg.duration_s = 1.0;
+    cfg.validate().expect("configuration");
+    let bus = MemoryBus::new(cfg.agents);
+    for j in 0..cfg.agents {
+        bus.refuse_readers(j);
+    }
+    let (got, summary) = fly_on(&cfg, bus);
+    assert!(summary.faults.is_empty(), "{:?}", summary.faults);
+    assert!(summary.degraded_plans > 0, "no plan was degraded");
+    assert_eq!(summary.solves as u64, cfg.steps() * cfg.agents as u64);
+    assert_eq!(summary.collisions, 0);
+    let start = swarm_sim::initial_states(&cfg);
+    assert_ne!(got, start, "nobody moved");
 }

@@ -25,6 +25,13 @@ enum Act {
     /// that are not their rollout), then, while the coordinator collects,
     /// its honest plan `Plan(m)`.
     ForgedThenPlan(u8),
+    /// A valid plan `Plan(m)` that says it was made without the plans of
+    /// `u` members (`PlanMsg::unread`: no reader for them).
+    PlanUnread(u8, u8),
+    /// First bytes that are no plan (another process scribbling into the
+    /// board: a made-up agent id and pid), then, while the coordinator
+    /// collects, its honest plan `Plan(m)`.
+    GarbageThenPlan(u8),
 }
 
 /// A valid plan of agent `i` for the broadcast `msg`: modes `m, m+1, ...`
@@ -99,6 +106,21 @@ fn fly(
                     let mut forged = honest;
                     forged.predicted[0][0] += 1e-9;
                     bus.write_plan(forged);
+                    bus.hold_plan(honest);
+                }
+                Act::PlanUnread(m, u) => {
+                    let mut p = plan_for(msg, i, m, pid, &model);
+                    p.unread = u;
+                    bus.write_plan(p);
+                }
+                Act::GarbageThenPlan(m) => {
+                    let honest = plan_for(msg, i, m, pid, &model);
+                    let mut garbage = honest;
+                    garbage.agent = 1_024_823_997;
+                    garbage.pid = 0x5eed;
+                    garbage.horizon = 77;
+                    garbage.predicted[1][2] = f64::from_bits(0x7ff8_dead_beef_0001);
+                    bus.write_plan(garbage);
                     bus.hold_plan(honest);
                 }
             }
@@ -371,4 +393,140 @@ fn a_transport_for_another_swarm_size_is_refused() {
         .expect("refused");
     assert!(e.to_string().contains("4 agents"), "{e}");
     assert_eq!(bus.coordinator().n(), 4);
+}
+
+/// Issue 16, item 3: a lockstep run in which every agent failed (their plan
+/// boards were scribbled over for longer than the timeout) once never
+/// waited for anyone again: with no active agent a step ended at once, so
+/// no plan could make a failed agent rejoin. Failed agents are probed.
+#[test]
+fn lockstep_probes_failed_agents_so_they_rejoin_even_when_all_failed() {
+    let cfg = config(3, Clock::Lockstep, 10);
+    let rules = Rules {
+        agent_timeout: Duration::from_millis(100),
+        ..Rules::default()
+    };
+    let o = fly(
+        &cfg,
+        rules,
+        |k, _| {
+            if (2..4).contains(&k) {
+                Act::Silent
+            } else {
+                Act::Plan(2)
+            }
+        },
+        |_, _, _| {},
+    );
+    assert!(
+        o.reports[3].failed.iter().all(|&f| f),
+        "not every agent failed: {:?}",
+        o.reports[3].failed
+    );
+    for r in &o.reports[4..] {
+        assert!(
+            r.failed.iter().all(|&f| !f),
+            "step {}: {:?}",
+            r.step,
+            r.failed
+        );
+        assert!(r.applied.iter().all(|&m| m == mode(2)), "step {}", r.step);
+    }
+    let rejoined: Vec<(usize, u64)> = o
+        .summary
+        .faults
+        .iter()
+        .filter(|f| f.cause == "rejoined: planning again")
+        .map(|f| (f.agent, f.step))
+        .collect();
+    assert_eq!(rejoined, vec![(0, 4), (1, 4), (2, 4)]);
+}
+
+/// Issue 16, item 3: bytes scribbled into a plan board carry any agent id
+/// and pid. They once minted a `rejected_messages` key per id
+/// (`agent1024823997`) and their pid counted as a restarted process. Now
+/// they are counted under `unknown` and change no agent's identity.
+#[test]
+fn garbage_in_a_plan_board_mints_no_key_and_is_no_restart() {
+    let cfg = config(3, Clock::Lockstep, 6);
+    let o = fly(
+        &cfg,
+        Rules::default(),
+        |k, i| {
+            if i == 2 && (2..5).contains(&k) {
+                Act::GarbageThenPlan(2)
+            } else {
+                Act::Plan(2)
+            }
+        },
+        |_, _, _| {},
+    );
+    let keys: Vec<(&str, u64)> = o
+        .summary
+        .rejected_messages
+        .iter()
+        .map(|(k, v)| (k.as_str(), *v))
+        .collect();
+    assert_eq!(keys, vec![("unknown", 3)]);
+    assert!(o.summary.faults.is_empty(), "{:?}", o.summary.faults);
+    assert!(o.reports.iter().all(|r| r.applied[2] == mode(2)));
+}
+
+/// Issue 16, item 2: a plan made without the plans of members the agent
+/// could not read (an observer took every reader slot) counts in
+/// `degraded_plans`; it is applied like any other and is no fault.
+#[test]
+fn degraded_plans_are_counted_and_applied() {
+    let cfg = config(3, Clock::Lockstep, 6);
+    let o = fly(
+        &cfg,
+        Rules::default(),
+        |k, i| {
+            if i == 1 && k >= 2 {
+                Act::PlanUnread(3, 2)
+            } else {
+                Act::Plan(2)
+            }
+        },
+        |_, _, _| {},
+    );
+    assert_eq!(o.summary.degraded_plans, 4);
+    assert!(o.summary.faults.is_empty(), "{:?}", o.summary.faults);
+    assert_eq!(o.reports[3].applied[1], mode(3));
+}
+
+/// A restarted agent whose hello is drained at one step and whose first
+/// plan (with its new pid) comes at the next is one restart, not two.
+#[test]
+fn a_hello_then_a_plan_from_the_new_process_is_one_restart() {
+    let cfg = config(3, Clock::Lockstep, 6);
+    let rules = Rules {
+        agent_timeout: Duration::from_millis(100),
+        ..Rules::default()
+    };
+    let o = fly(
+        &cfg,
+        rules,
+        |k, i| {
+            if i == 0 && k == 2 {
+                Act::Silent
+            } else {
+                Act::Plan(2)
+            }
+        },
+        |k, bus, pids| {
+            if k == 2 {
+                pids[0] = 4242;
+                bus.say_hello(0, 4242);
+            }
+        },
+    );
+    let restarts: Vec<u64> = o
+        .summary
+        .faults
+        .iter()
+        .filter(|f| f.agent == 0 && f.cause.starts_with("restarted"))
+        .map(|f| f.step)
+        .collect();
+    assert_eq!(restarts, vec![2], "{:?}", o.summary.faults);
 }

@@ -10,7 +10,18 @@
 //! and wake board ([`swarm_ipc::WakeBoard`]), as a misbehaving swarm
 //! process would.
 //!
-//! `swarm-rogue --run-id ID --agents N [--ipc-base DIR] [--seconds S]`
+//! Two more attacks, each instead of the above:
+//!
+//! * `--hog-readers`: open readers on every `swarm/plan/{i}` (waiting up
+//!   to 10 s for the board to exist) until iceoryx2 refuses, and hold them
+//!   for `--seconds` (an observer starving the agents' own connections);
+//!   prints the readers taken and the refusals (one per board when every
+//!   board was filled);
+//! * `--scribble`: for `--seconds`, overwrite every plan blackboard's data
+//!   segment (`/dev/shm/<prefix>*.blackboard_data`) with random bytes, as
+//!   any process of the user can; prints the bytes written.
+//!
+//! `swarm-rogue --run-id ID --agents N [--ipc-base DIR] [--seconds S] [--hog-readers | --scribble]`
 
 use iceoryx2::prelude::*;
 use std::time::{Duration, Instant};
@@ -21,6 +32,106 @@ fn arg(name: &str) -> Option<String> {
     a.iter()
         .position(|x| x == name)
         .and_then(|k| a.get(k + 1).cloned())
+}
+
+fn flag(name: &str) -> bool {
+    std::env::args().any(|a| a == name)
+}
+
+/// `--hog-readers`: every reader slot of every plan board, held for `secs`.
+fn hog_readers(node: &Node<SwarmService>, n: usize, secs: f64) -> std::process::ExitCode {
+    let mut held = Vec::new();
+    let mut services = Vec::new();
+    let mut refused = Vec::new();
+    for i in 0..n {
+        let name = format!("swarm/plan/{i}");
+        // The coordinator may not have created the board yet: wait for it (10 s at most).
+        let until = Instant::now() + Duration::from_secs(10);
+        let svc = loop {
+            let opened = ServiceName::new(&name)
+                .ok()
+                .map(|s| node.service_builder(&s).blackboard_opener::<u64>().open());
+            match opened {
+                Some(Ok(svc)) => break Some(svc),
+                _ if Instant::now() < until => std::thread::sleep(Duration::from_millis(10)),
+                _ => break None,
+            }
+        };
+        let Some(svc) = svc else {
+            refused.push(format!("open {name}"));
+            continue;
+        };
+        for _ in 0..4096 {
+            match svc.reader_builder().create() {
+                Ok(r) => held.push(r),
+                Err(e) => {
+                    refused.push(format!("reader {name}: {e:?}"));
+                    break;
+                }
+            }
+        }
+        services.push(svc);
+    }
+    println!(
+        "{{\"readers_held\": {}, \"refused\": {}}}",
+        held.len(),
+        refused.len()
+    );
+    use std::io::Write;
+    let _ = std::io::stdout().flush();
+    std::thread::sleep(Duration::from_secs_f64(secs));
+    drop(held);
+    drop(services);
+    std::process::ExitCode::SUCCESS
+}
+
+/// `--scribble`: random bytes over every plan board's data segment for `secs`.
+fn scribble(ns: &RunNamespace, secs: f64) -> std::process::ExitCode {
+    use std::os::unix::fs::FileExt;
+    let prefix = ns.prefix();
+    let files: Vec<std::path::PathBuf> = std::fs::read_dir("/dev/shm")
+        .map(|d| {
+            d.flatten()
+                .map(|e| e.path())
+                .filter(|p| {
+                    let name = p.file_name().unwrap_or_default().to_string_lossy();
+                    name.starts_with(&prefix) && name.ends_with(".blackboard_data")
+                })
+                .collect()
+        })
+        .unwrap_or_default();
+    let mut rng: u64 = 0x9E37_79B9_7F4A_7C15 ^ u64::from(std::process::id());
+    let mut next = || {
+        rng ^= rng << 13;
+        rng ^= rng >> 7;
+        rng ^= rng << 17;
+        rng
+    };
+    let until = Instant::now() + Duration::from_secs_f64(secs);
+    let mut written = 0u64;
+    let mut buf = Vec::new();
+    while Instant::now() < until {
+        for p in &files {
+            let Ok(f) = std::fs::OpenOptions::new().write(true).open(p) else {
+                continue;
+            };
+            let len = f.metadata().map(|m| m.len()).unwrap_or(0) as usize;
+            buf.clear();
+            while buf.len() < len {
+                buf.extend_from_slice(&next().to_le_bytes());
+            }
+            buf.truncate(len);
+            if f.write_at(&buf, 0).is_ok() {
+                written += len as u64;
+            }
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    println!(
+        "{{\"files\": {}, \"bytes_written\": {written}}}",
+        files.len()
+    );
+    std::process::ExitCode::SUCCESS
 }
 
 fn main() -> std::process::ExitCode {
@@ -39,6 +150,9 @@ fn main() -> std::process::ExitCode {
             return std::process::ExitCode::from(2);
         }
     };
+    if flag("--scribble") {
+        return scribble(&ns, secs);
+    }
     let node = match NodeBuilder::new()
         .config(ns.config())
         .create::<SwarmService>()
@@ -49,6 +163,9 @@ fn main() -> std::process::ExitCode {
             return std::process::ExitCode::from(1);
         }
     };
+    if flag("--hog-readers") {
+        return hog_readers(&node, n, secs);
+    }
     let mut refused = Vec::new();
     let mut accepted = Vec::new();
     let mut sent = 0u64;

@@ -337,6 +337,13 @@ pub enum ProblemError {
     },
     /// A number that must be finite is not.
     NotFinite(&'static str),
+    /// A model parameter is not a finite number > 0.
+    ModelParameter {
+        /// Its field name in the dump (`model.dt`, ...).
+        name: &'static str,
+        /// The value given.
+        value: f64,
+    },
     /// `dlow >= dbar` or a non-positive distance.
     Distances { dbar: f64, dlow: f64 },
 }
@@ -360,6 +367,11 @@ impl std::fmt::Display for ProblemError {
                 )
             }
             ProblemError::NotFinite(what) => write!(f, "{what} is not finite"),
+            ProblemError::ModelParameter { name, value } => write!(
+                f,
+                "invalid {name} = {}: must be a finite number > 0",
+                swarm_config::Num(*value)
+            ),
             ProblemError::Distances { dbar, dlow } => {
                 write!(f, "need 0 < dlow < dbar, got dlow {dlow}, dbar {dbar}")
             }
@@ -385,11 +397,17 @@ impl LocalProblem {
             return Err(ProblemError::NotFinite("state"));
         }
         let m = &self.model;
-        if ![m.dt, m.vbar, m.wbar, m.phi_max, m.theta_max, m.psi_max]
-            .iter()
-            .all(|v| v.is_finite() && *v > 0.0)
-        {
-            return Err(ProblemError::NotFinite("model parameter"));
+        for (name, value) in [
+            ("model.dt", m.dt),
+            ("model.vbar", m.vbar),
+            ("model.wbar", m.wbar),
+            ("model.phi_max", m.phi_max),
+            ("model.theta_max", m.theta_max),
+            ("model.psi_max", m.psi_max),
+        ] {
+            if !(value.is_finite() && value > 0.0) {
+                return Err(ProblemError::ModelParameter { name, value });
+            }
         }
         for nb in &self.neighbours {
             if nb.positions.len() != self.horizon {

@@ -100,12 +100,21 @@ pub(crate) fn open_error(service: &str, e: impl core::fmt::Debug) -> crate::Open
 }
 
 /// A reader's view of one agent's plan blackboard: an entry handle per
-/// slot, the slot in use, and the generation of the slot above it, which
-/// changes when a restarted writer moves up (see [`crate::PLAN_SLOTS`]).
+/// slot, the slot followed, and the generation of every slot when last
+/// looked at (see [`crate::PLAN_SLOTS`]).
+///
+/// The reader follows the live writer: the slot it reads stays the same
+/// while that slot changes (or nothing does), and moves to another slot
+/// only when that one was written and the followed one was not since the
+/// last look — a restarted writer in the next slot, or, after a process of
+/// the user scribbled over the board's shared memory, the real writer's
+/// slot again once the scribbling stops. (It once moved up for good on any
+/// change of the slot above: one scribble there and the reader followed a
+/// slot no writer writes, for the rest of the run.)
 pub(crate) struct PlanSlots {
     // Declared before the reader they read through (fields drop in order).
     entries: Vec<PlanEntry>,
-    above: Option<iceoryx2::port::reader::BlackboardValue<crate::msg::PlanMsg>>,
+    seen: Vec<iceoryx2::port::reader::BlackboardValue<crate::msg::PlanMsg>>,
     slot: usize,
     _reader: BoardReader,
 }
@@ -119,35 +128,37 @@ impl PlanSlots {
             .map(|k| reader.entry::<crate::msg::PlanMsg>(&k))
             .collect::<Result<Vec<_>, _>>()
             .map_err(cause)?;
+        let seen: Vec<_> = entries.iter().map(|e| e.get()).collect();
         let slot = (0..entries.len())
             .rev()
-            .find(|&k| entries[k].get().pid != 0)
+            .find(|&k| seen[k].pid != 0)
             .unwrap_or(0);
-        let mut slots = PlanSlots {
+        Ok(PlanSlots {
             entries,
-            above: None,
+            seen,
             slot,
             _reader: reader,
-        };
-        slots.watch_above();
-        Ok(slots)
+        })
     }
 
-    fn watch_above(&mut self) {
-        self.above = self.entries.get(self.slot + 1).map(|e| e.get());
-    }
-
-    /// The writer's current plan (a copy; `pid` 0: nothing written yet).
-    /// One atomic load more than a plain read while no restart happens.
+    /// The followed writer's current plan (a copy; `pid` 0: nothing
+    /// written yet). One generation check per slot (the other slots'
+    /// cache lines are not written, so those are cache hits).
     pub(crate) fn current(&mut self) -> crate::msg::PlanMsg {
-        while let Some(seen) = &self.above {
-            if self.entries[self.slot + 1].is_up_to_date(seen) {
-                break;
+        let followed_changed = !self.entries[self.slot].is_up_to_date(&self.seen[self.slot]);
+        let mut moved_to = None;
+        for k in 0..self.entries.len() {
+            if k != self.slot && !self.entries[k].is_up_to_date(&self.seen[k]) {
+                self.seen[k] = self.entries[k].get();
+                moved_to = Some(k);
             }
-            // Written since we looked: a restarted writer moved up.
-            self.slot += 1;
-            self.watch_above();
         }
-        *self.entries[self.slot].get()
+        if let (false, Some(k)) = (followed_changed, moved_to) {
+            self.slot = k;
+        }
+        let value = self.entries[self.slot].get();
+        let plan = *value;
+        self.seen[self.slot] = value;
+        plan
     }
 }

@@ -360,8 +360,12 @@ impl CoordinatorPorts {
     /// before (copies, in agent order). A blackboard holds only the newest
     /// plan: one an agent overwrote before this call is never seen (only
     /// late plans of past steps can be, which the clock discards anyway).
-    /// A hello, or a new writer pid, marks the agent attached (and counts
-    /// in [`Self::hello_count`]); hellos never appear in `out`. Returns how
+    /// A hello from a new writer pid marks the agent attached (and counts
+    /// in [`Self::hello_count`]); hellos never appear in `out`. A plan from
+    /// a pid no hello announced (a restarted agent whose hello was
+    /// overwritten before this drain, or bytes written into the board by
+    /// another process) is handed out like any other: the caller validates
+    /// it and tells a restart from garbage by its validity. Returns how
     /// many plans were appended; reading a blackboard cannot fail, the
     /// `Result` is the transport contract's.
     pub fn drain_plans(&mut self, out: &mut Vec<PlanMsg>) -> Result<usize, ReceiveError> {
@@ -406,14 +410,18 @@ impl CoordinatorPorts {
             if plan.pid == 0 {
                 continue; // nothing written yet
             }
-            if plan.pid != board.pid {
-                // A new agent process: its hello (or, if it has planned
-                // already, its first plan) counts as one.
-                board.pid = plan.pid;
-                board.taken = None;
-                board.hellos = board.hellos.saturating_add(1);
+            if plan.is_hello() {
+                // A hello with a new pid is a new agent process. Only a
+                // hello addressed to this board counts: bytes scribbled
+                // into the board's shared memory are no agent's identity.
+                if plan.pid != board.pid && plan.agent as usize == i {
+                    board.pid = plan.pid;
+                    board.taken = None;
+                    board.hellos = board.hellos.saturating_add(1);
+                }
+                continue;
             }
-            if plan.is_hello() || board.taken == Some(plan.step) {
+            if board.taken == Some(plan.step) {
                 continue;
             }
             board.taken = Some(plan.step);

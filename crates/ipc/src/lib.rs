@@ -84,7 +84,8 @@
 //! | `PlanMsg` | `horizon` | `u32` | 12 | 4 | meaningful entries of `modes` / `predicted` |
 //! | `PlanMsg` | `status` | `u8` | 16 | 1 | 0 solved, 1 infeasible fallback |
 //! | `PlanMsg` | `modes` | `[u8; 8]` | 17 | 8 | planned mode sequence, 0 = none |
-//! | `PlanMsg` | `_pad` | `[u8; 3]` | 25 | 3 | zero |
+//! | `PlanMsg` | `unread` | `u8` | 25 | 1 | cluster members whose plan the agent could not read (no connection: held still instead), saturating |
+//! | `PlanMsg` | `_pad` | `[u8; 2]` | 26 | 2 | zero |
 //! | `PlanMsg` | `pid` | `u32` | 28 | 4 | process id of the writer; 0 = not written yet |
 //! | `PlanMsg` | `solve_time_s` | `f64` | 32 | 8 | wall time of the local solve, s |
 //! | `PlanMsg` | `cost` | `f64` | 40 | 8 | optimal local cost |
@@ -143,6 +144,7 @@ pub type SwarmService = iceoryx2::service::ipc::Service;
 pub mod memory;
 pub mod msg;
 pub mod namespace;
+pub mod private_file;
 pub mod services;
 pub mod signal;
 pub mod testing;
@@ -157,7 +159,7 @@ pub use error::{
     CreateError, HelloError, NotifyError, OpenError, PublishError, ReceiveError, SubscribeError,
     WaitError,
 };
-pub use fd::{fd_limit, raise_fd_limit};
+pub use fd::{check_fd_budget, coordinator_fd_need, fd_hard_limit, fd_limit, raise_fd_limit};
 pub use msg::*;
 pub use namespace::{CleanupReport, NamespaceError, RemoveError, RunNamespace};
 pub use services::{plan_service, Sizing, PLAN_SLOTS, STATE_SERVICE, WAKE_BOARD};
@@ -165,6 +167,15 @@ pub use transport::{
     AgentTransport, CoordinatorTransport, DeathProbe, TransportArgs, TransportKind, ZenohMode,
 };
 pub use wake_board::WakeBoard;
+
+/// Silences iceoryx2's own console log below `Fatal` (it prints whole
+/// internal structs: ~300 KB of them when a descriptor limit is hit),
+/// unless `IOX2_LOG_LEVEL` asks for more: every failure reaches the caller
+/// as an error value, which the process reports itself. Call it first in
+/// every process of a run.
+pub fn quiet_iceoryx2_log() {
+    iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Fatal);
+}
 
 #[cfg(test)]
 mod layout_tests {
@@ -217,6 +228,7 @@ mod layout_tests {
         field!(PlanMsg, horizon);
         field!(PlanMsg, status);
         field!(PlanMsg, modes);
+        field!(PlanMsg, unread);
         field!(PlanMsg, _pad);
         field!(PlanMsg, pid);
         field!(PlanMsg, solve_time_s);

@@ -18,8 +18,12 @@
 //! Semantics are those of the iceoryx2 ports, except that the coordinator
 //! is handed every write once (not every step's plan once), as over Zenoh,
 //! where a forged plan may come before the honest one of the same step: a
-//! plan read is a copy of the newest one; a new writer pid is a hello (a
-//! restart); wake-ups persist until consumed.
+//! plan read is a copy of the newest one; a hello from a new writer pid,
+//! addressed to the board, is a restart (a plan with a new pid is not:
+//! the coordinator tells a restart from garbage by the plan's validity);
+//! wake-ups persist until consumed; [`MemoryBus::refuse_readers`] makes
+//! subscriptions to an agent's plans fail, as iceoryx2 does once another
+//! process took every reader slot of its board.
 
 use core::time::Duration;
 use std::sync::{Arc, Condvar, Mutex, MutexGuard};
@@ -54,6 +58,8 @@ struct Bus {
     coordinator_pending: bool,
     agent_pending: Vec<bool>,
     dead: Vec<bool>,
+    /// Subscriptions to these agents' plans are refused.
+    refused: Vec<bool>,
     deaths_noticed: bool,
     coordinator_alive: bool,
 }
@@ -106,6 +112,7 @@ impl MemoryBus {
                     coordinator_pending: false,
                     agent_pending: vec![false; n],
                     dead: vec![false; n],
+                    refused: vec![false; n],
                     deaths_noticed: false,
                     coordinator_alive: true,
                 }),
@@ -220,6 +227,16 @@ impl MemoryBus {
         self.shared.agents.notify_all();
     }
 
+    /// From now on every new subscription to agent `agent`'s plans is
+    /// refused (as iceoryx2 refuses a reader once every slot of the board
+    /// is taken, e.g. by an observer); existing ones stay.
+    pub fn refuse_readers(&self, agent: usize) {
+        let mut b = self.shared.lock();
+        if agent < b.n {
+            b.refused[agent] = true;
+        }
+    }
+
     /// The newest broadcast, if any.
     pub fn last_broadcast(&self) -> Option<Arc<SwarmStateMsg>> {
         self.shared.lock().broadcast.clone()
@@ -300,11 +317,14 @@ impl MemoryCoordinator {
             if plan.pid == 0 {
                 continue;
             }
-            if plan.pid != b.seen_pid[i] {
-                b.seen_pid[i] = plan.pid;
-                b.hellos[i] = b.hellos[i].saturating_add(1);
+            if plan.is_hello() {
+                if plan.pid != b.seen_pid[i] && plan.agent as usize == i {
+                    b.seen_pid[i] = plan.pid;
+                    b.hellos[i] = b.hellos[i].saturating_add(1);
+                }
+                continue;
             }
-            if plan.is_hello() || b.taken[i] == b.written[i] {
+            if b.taken[i] == b.written[i] {
                 continue;
             }
             b.taken[i] = b.written[i];
@@ -532,6 +552,15 @@ impl AgentTransport for MemoryAgent {
     fn subscribe_plans_of(&mut self, j: usize) -> Result<(), SubscribeError> {
         if j >= self.n || j == self.agent {
             return Err(SubscribeError::InvalidAgent { agent: j });
+        }
+        if self.subscribed[j] {
+            return Ok(());
+        }
+        if self.bus.shared.lock().refused[j] {
+            return Err(SubscribeError::Port {
+                service: crate::plan_service(j),
+                cause: "ExceedsMaxSupportedReaders (in memory: refuse_readers)".into(),
+            });
         }
         self.subscribed[j] = true;
         Ok(())

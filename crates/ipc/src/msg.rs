@@ -132,8 +132,14 @@ pub struct PlanMsg {
     pub status: u8,
     /// Planned mode sequence (mode indices, `0` = none).
     pub modes: [u8; MAX_HORIZON],
+    /// Cluster members whose plan the agent waited for but could not read
+    /// (iceoryx2 refused it a reader: every slot taken, e.g. by another
+    /// process of the user, or no file descriptor left); it planned with
+    /// them held still at their measured position instead. Saturates at
+    /// 255. 0 in an undegraded plan.
+    pub unread: u8,
     /// Explicit padding, always zero.
-    pub _pad: [u8; 3],
+    pub _pad: [u8; 2],
     /// Process id of the agent process that wrote the plan (stamped by
     /// [`crate::AgentPorts::publish_plan`]); `0` in the blackboard's initial
     /// value: no agent process has written yet. A new pid for the same
@@ -268,7 +274,8 @@ impl PlanMsg {
         horizon: 0,
         status: PLAN_SOLVED,
         modes: [0; MAX_HORIZON],
-        _pad: [0; 3],
+        unread: 0,
+        _pad: [0; 2],
         pid: 0,
         solve_time_s: 0.0,
         cost: 0.0,

@@ -384,6 +384,46 @@ impl RunNamespace {
         out
     }
 
+    /// Indices `< n` of the agents that have no alive node in this
+    /// namespace: their process died (a dead node: SIGKILL, a crash) or
+    /// exited (no node at all: a SIGTERM or an error made it drop its node
+    /// cleanly). How a coordinator tells a dead agent whatever killed it;
+    /// only meaningful for agents that have attached. `None` when nothing
+    /// can be concluded now: the node list cannot be read, or some node's
+    /// state or name cannot be (a node being created, one of another user),
+    /// which might be an agent's; a later call decides.
+    pub fn agents_without_live_node(&self, n: usize) -> Option<Vec<usize>> {
+        let mut alive = vec![false; n];
+        let mut unknown = false;
+        let listed = Node::<crate::common::Svc>::list(&self.config, |state| {
+            match state {
+                NodeState::Alive(view) => match view.details() {
+                    Some(d) => {
+                        if let Some(i) = d
+                            .name()
+                            .as_str()
+                            .strip_prefix("swarm-agent-")
+                            .and_then(|s| s.parse::<usize>().ok())
+                        {
+                            if i < n {
+                                alive[i] = true;
+                            }
+                        }
+                    }
+                    None => unknown = true,
+                },
+                NodeState::Dead(_) => {}
+                NodeState::Inaccessible(_) | NodeState::Undefined(_) => unknown = true,
+            }
+            CallbackProgression::Continue
+        });
+        listed.ok()?;
+        if unknown {
+            return None;
+        }
+        Some((0..n).filter(|&i| !alive[i]).collect())
+    }
+
     /// After a run: cleans dead nodes, then removes the namespace's root
     /// directory and its `/dev/shm/<prefix>*` segments. Refuses (removing
     /// nothing) while any node of the namespace is alive — drop every port

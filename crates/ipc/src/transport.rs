@@ -274,15 +274,22 @@ impl CoordinatorTransport for crate::CoordinatorPorts {
     fn wait_for_agents(&mut self, timeout: Duration) -> Result<(), HelloError> {
         crate::CoordinatorPorts::wait_for_agents(self, timeout)
     }
+    /// Dead whatever killed it: an agent with a dead node (SIGKILL, a
+    /// crash) or with none at all (it exited cleanly, e.g. on SIGTERM,
+    /// dropping its node: it once stalled the step as "no plan").
     fn dead_agents(&mut self) -> Vec<usize> {
-        self.namespace().dead_agents()
+        let n = crate::CoordinatorPorts::n(self);
+        self.namespace()
+            .agents_without_live_node(n)
+            .unwrap_or_default()
     }
     fn clean_dead(&mut self) {
         self.namespace().cleanup();
     }
     fn death_probe(&self) -> DeathProbe {
         let ns = self.namespace().clone();
-        Box::new(move || ns.dead_agents())
+        let n = crate::CoordinatorPorts::n(self);
+        Box::new(move || ns.agents_without_live_node(n).unwrap_or_default())
     }
 }
 

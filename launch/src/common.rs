@@ -72,17 +72,41 @@ pub struct RunFlags {
 }
 
 impl RunFlags {
-    /// Defaults, then the file, then the flags; validated once.
+    /// Defaults, then the file, then the flags; validated once. Every
+    /// `--set` is checked: an empty key, an unknown key, a bad value, or a
+    /// key also given by its own flag (`--set agents=0 -n 5`) is refused.
     pub fn resolve(&self) -> Result<Config, CliError> {
+        self.resolve_for(&[])
+    }
+
+    /// [`Self::resolve`] for a command that does not use some keys
+    /// (`(key, why)`): a `--set` of one of them is accepted (a file or a
+    /// script may set it for every command) with a warning that says so.
+    pub fn resolve_for(&self, unused: &[(&str, &str)]) -> Result<Config, CliError> {
         let mut cfg = match &self.config {
             Some(p) => Config::from_toml_file(p)?,
             None => Config::default(),
         };
         for kv in &self.set {
+            let quoted = swarm_config::shorten(kv);
             let (k, v) = kv.split_once('=').ok_or_else(|| {
-                CliError::Invalid(format!("invalid --set {kv:?}: expected KEY=VALUE"))
+                CliError::Invalid(format!("invalid --set {quoted:?}: expected KEY=VALUE"))
             })?;
-            cfg.set(k.trim(), v.trim())?;
+            let k = k.trim();
+            if k.is_empty() {
+                return Err(CliError::Invalid(format!(
+                    "invalid --set {quoted:?}: the key before '=' is empty (expected KEY=VALUE, e.g. --set dt=0.01)"
+                )));
+            }
+            if let Some(flag) = self.flag_for(k) {
+                return Err(CliError::Invalid(format!(
+                    "invalid --set {quoted:?}: `{k}` is also given by {flag}; give it once"
+                )));
+            }
+            cfg.set(k, v.trim())?;
+            if let Some((_, why)) = unused.iter().find(|(key, _)| *key == k) {
+                eprintln!("warning: --set {quoted}: {why}; ignored");
+            }
         }
         if let Some(n) = self.agents {
             cfg.agents = n;
@@ -104,6 +128,26 @@ impl RunFlags {
         }
         cfg.validate()?;
         Ok(cfg)
+    }
+
+    /// The flag that also sets TOML key `key`, as given (`--agents 5`), if it was.
+    fn flag_for(&self, key: &str) -> Option<String> {
+        match key {
+            "agents" => self.agents.map(|v| format!("--agents {v}")),
+            "seed" => self.seed.map(|v| format!("--seed {v}")),
+            "duration_s" => self.duration.map(|v| format!("--duration {v}")),
+            "strategy" => self.strategy.as_ref().map(|v| format!("--strategy {v}")),
+            "policy" => self.policy.as_ref().map(|v| format!("--policy {v}")),
+            "solver" => self.solver.as_ref().map(|v| format!("--solver {v}")),
+            _ => None,
+        }
+    }
+
+    /// Whether `--set KEY=...` was given for `key`.
+    pub fn sets(&self, key: &str) -> bool {
+        self.set
+            .iter()
+            .any(|kv| kv.split_once('=').is_some_and(|(k, _)| k.trim() == key))
     }
 }
 

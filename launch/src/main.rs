@@ -6,18 +6,21 @@
 //! * `swarm plot DIR` — figures of a run or experiment directory;
 //! * `swarm view DIR` — the replay page and animation of a run (or experiment);
 //! * `swarm solve FILE` — re-solve a dumped local problem offline;
-//! * `swarm bench lockstep|realtime` — multi-process speed as ratios.
+//! * `swarm bench lockstep|realtime` — multi-process speed as ratios;
+//! * `swarm clean` — remove what killed runs left behind.
 //!
 //! Exit status: 0 on success, 2 on invalid input (nothing written), 1 on a
 //! runtime failure.
 
 mod bench;
+mod clean;
 mod common;
 mod experiment;
 mod figures;
 mod plot;
 mod report;
 mod run;
+mod scratch;
 mod sim;
 mod solve;
 mod view;
@@ -55,6 +58,8 @@ enum Command {
     Solve(solve::SolveArgs),
     /// Measure the multi-process system against the single-process simulator.
     Bench(bench::BenchArgs),
+    /// Remove what killed runs left behind (private directories, shared memory).
+    Clean(clean::CleanArgs),
 }
 
 fn main() -> ExitCode {
@@ -68,6 +73,7 @@ fn main() -> ExitCode {
         Command::View(a) => view::run(a),
         Command::Solve(a) => solve::run(a),
         Command::Bench(a) => bench::run(a),
+        Command::Clean(a) => clean::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

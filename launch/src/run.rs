@@ -12,11 +12,18 @@
 //! agents connect to `--zenoh-connect` (default: the coordinator's
 //! endpoint) in `--zenoh-mode` (default: client), and every process gets
 //! the run's key file (`--zenoh-key-file`, default: a fresh random key in
-//! the run's scratch directory, readable by this user only).
+//! the run's private directory, readable by this user only).
 //! It supervises them: an agent that dies is reported by id and cause (the
 //! coordinator declares it failed and the run goes on); a coordinator
 //! failure, Ctrl-C or SIGTERM stops every process it started (SIGTERM, then
-//! SIGKILL after 1 s) and removes the run's shared memory and partial output.
+//! SIGKILL after 1 s) and removes the run's shared memory and partial output
+//! (also `DIR.partial` of a coordinator that was killed or aborted).
+//!
+//! Everything is checked before anything starts: the configuration, every
+//! flag, the output directory, the run id (refused while a live run uses
+//! it) and the file-descriptor budget of n agents. The run's private
+//! directory ([`crate::scratch`]) is created exclusively and at the end
+//! loses exactly what the run put there.
 
 use crate::common::{default_out, CliError, RunFlags};
 use clap::Args;
@@ -58,8 +65,9 @@ pub struct RunArgs {
     /// Step at which to dump (with --dump-agent).
     #[arg(long, requires = "dump_agent")]
     pub dump_step: Option<u64>,
-    /// Lockstep: seconds without a plan before an agent is declared failed.
-    #[arg(long, default_value_t = 5.0)]
+    /// Lockstep: seconds without a plan before an agent is declared failed
+    /// (0.1 to 86400).
+    #[arg(long, default_value_t = 5.0, value_parser = swarm_coordinator::parse_timeout_s)]
     pub agent_timeout_s: f64,
     /// Linux scheduling policy of the agents: batch (SCHED_BATCH, no
     /// wake-up preemption: faster; the default) | normal (SCHED_OTHER) |
@@ -129,28 +137,29 @@ fn check_key_file(path: &Path) -> Result<(), CliError> {
     Ok(())
 }
 
-/// Writes a fresh random run key (32 hex digits, 128 bits) readable by this user only.
-fn write_run_key(path: &Path) -> Result<(), CliError> {
-    use std::io::{Read, Write};
-    use std::os::unix::fs::OpenOptionsExt;
+/// Writes a fresh random run key (32 hex digits, 128 bits) into the run's
+/// private directory, readable by this user only.
+fn write_run_key(private: &mut crate::scratch::PrivateDir) -> Result<PathBuf, CliError> {
+    use std::io::Read;
     let mut key = [0u8; 16];
     std::fs::File::open("/dev/urandom")
         .and_then(|mut f| f.read_exact(&mut key))
         .map_err(|e| CliError::Failed(format!("cannot read /dev/urandom: {e}")))?;
     let hex: String = key.iter().map(|b| format!("{b:02x}")).collect();
-    std::fs::OpenOptions::new()
-        .write(true)
-        .create_new(true)
-        .mode(0o600)
-        .open(path)
-        .and_then(|mut f| f.write_all(format!("{hex}\n").as_bytes()))
-        .map_err(|e| CliError::Failed(format!("cannot write {}: {e}", path.display())))
+    private
+        .write(crate::scratch::ZENOH_KEY_FILE, &format!("{hex}\n"))
+        .map_err(|e| {
+            CliError::Failed(format!(
+                "cannot write {}: {e}",
+                private.path().join(crate::scratch::ZENOH_KEY_FILE).display()
+            ))
+        })
 }
 
 fn process_transports(
     t: &swarm_ipc::TransportArgs,
     run_id: &str,
-    scratch: &Path,
+    private: &mut crate::scratch::PrivateDir,
 ) -> Result<ProcessTransports, CliError> {
     use swarm_ipc::{TransportKind, ZenohMode};
     if t.transport == TransportKind::Iceoryx2 {
@@ -173,11 +182,7 @@ fn process_transports(
     };
     let key = match &t.zenoh_key_file {
         Some(k) => k.clone(),
-        None => {
-            let k = scratch.join("zenoh.key");
-            write_run_key(&k)?;
-            k
-        }
+        None => write_run_key(private)?,
     };
     let mode = t.zenoh_mode.unwrap_or(ZenohMode::Client);
     let coordinator = swarm_ipc::TransportArgs {
@@ -286,6 +291,13 @@ fn describe(status: std::process::ExitStatus) -> String {
 
 /// Run `swarm run`.
 pub fn run(args: &RunArgs) -> Result<(), CliError> {
+    swarm_ipc::quiet_iceoryx2_log();
+    if let (Some(c), true) = (&args.clock, args.run.sets("clock")) {
+        return Err(CliError::Invalid(format!(
+            "invalid --set clock=...: `clock` is also given by --clock {}; give it once",
+            swarm_config::shorten(c)
+        )));
+    }
     let mut cfg = args.run.resolve()?;
     if let Some(c) = &args.clock {
         cfg.clock = c.parse()?;
@@ -295,6 +307,12 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
             "invalid --strategy csmpc for swarm run: the centralised baseline runs in `swarm sim`"
                 .into(),
         ));
+    }
+    if let Err(e) = tracing_subscriber::EnvFilter::try_new(&args.process_log_level) {
+        return Err(CliError::Invalid(format!(
+            "invalid --process-log-level {:?}: {e} (use error, warn, info, debug or trace)",
+            swarm_config::shorten(&args.process_log_level)
+        )));
     }
     let out = args.out.clone().unwrap_or_else(|| default_out("run", &cfg));
     swarm_output::check_target(&out).map_err(|e| CliError::Invalid(e.to_string()))?;
@@ -331,6 +349,11 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
             )));
         }
     }
+    if !zenoh {
+        // The children inherit the raised limit; n agents must fit in it.
+        let _ = swarm_ipc::raise_fd_limit();
+        swarm_ipc::check_fd_budget(cfg.agents).map_err(CliError::Invalid)?;
+    }
     let nanos = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .map(|d| d.subsec_nanos())
@@ -342,58 +365,72 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
     let base = swarm_ipc::namespace::FAST_ROOT_BASE;
     let ns =
         RunNamespace::with_base(&run_id, base).map_err(|e| CliError::Invalid(e.to_string()))?;
+    if !zenoh {
+        let live = ns.alive_node_pids();
+        if !live.is_empty() {
+            return Err(CliError::Invalid(format!(
+                "invalid --run-id {run_id}: a live run uses it (processes {live:?}); choose another run id"
+            )));
+        }
+    }
     if let Some(d) = &args.log_dir {
         std::fs::create_dir_all(d)
-            .map_err(|e| CliError::Failed(format!("cannot create {}: {e}", d.display())))?;
+            .map_err(|e| CliError::Invalid(format!("invalid --log-dir {}: {e}", d.display())))?;
     }
-    let scratch = std::env::temp_dir().join(format!("swarm-{run_id}"));
-    std::fs::create_dir_all(&scratch)
-        .map_err(|e| CliError::Failed(format!("cannot create {}: {e}", scratch.display())))?;
-    let cfg_path = scratch.join("config.toml");
-    std::fs::write(&cfg_path, cfg.to_toml_string())
-        .map_err(|e| CliError::Failed(format!("cannot write {}: {e}", cfg_path.display())))?;
-    let transports = match process_transports(&args.transport, &run_id, &scratch) {
-        Ok(t) => t,
-        Err(e) => {
-            let _ = std::fs::remove_dir_all(&scratch);
-            return Err(e);
-        }
-    };
-    if zenoh {
-        if !args.quiet {
-            eprintln!("{}", transports.describe);
-        }
-    } else {
-        let observer_cfg = scratch.join("iceoryx2.toml");
-        // Also as config/iceoryx2.toml: the iox2 CLI reads that path relative to its working directory.
-        let _ = std::fs::create_dir_all(scratch.join("config"));
-        for p in [
-            observer_cfg.clone(),
-            scratch.join("config").join("iceoryx2.toml"),
-        ] {
-            std::fs::write(&p, ns.iox2_config_toml())
-                .map_err(|e| CliError::Failed(format!("cannot write {}: {e}", p.display())))?;
-        }
-        if !args.quiet {
+    // Leftovers of runs whose launcher was killed (see `swarm clean`).
+    let swept = crate::scratch::sweep(&crate::scratch::sweep_bases());
+    if !args.quiet {
+        for (dir, id) in &swept.removed {
             eprintln!(
-                "run {run_id}: iceoryx2 config for observers (iox2, Python bindings): {}",
-                observer_cfg.display()
+                "removed the leftovers of run {id} (its launcher is gone): {} and its shared memory",
+                dir.display()
             );
         }
     }
-    let _ = swarm_ipc::raise_fd_limit();
+    let mut private = crate::scratch::PrivateDir::create(&crate::scratch::base(), &run_id, base)
+        .map_err(CliError::Failed)?;
+    let prepared = prepare_private(args, &cfg, &run_id, &ns, zenoh, &mut private);
+    let prepared = match prepared {
+        Ok(p) => p,
+        Err(e) => {
+            private.remove();
+            return Err(e);
+        }
+    };
     let stop = Arc::new(AtomicBool::new(false));
     {
         let stop = stop.clone();
         let _ = ctrlc::set_handler(move || stop.store(true, Ordering::SeqCst));
     }
-    let result = supervise(args, &cfg, &run_id, &cfg_path, &out, &stop, &transports);
+    let mut coord_pid = None;
+    let result = supervise(args, &cfg, &run_id, &prepared, &out, &stop, &mut coord_pid);
     // Whatever happened: no stale shared memory of this run survives.
-    if !zenoh {
+    let removed = if zenoh {
+        Ok(())
+    } else {
         ns.cleanup();
-        let _ = ns.remove_files();
+        ns.remove_files()
+    };
+    // A coordinator that was killed or aborted could not remove its partial output.
+    if let (Err(_), Some(pid)) = (&result, coord_pid) {
+        swarm_output::remove_partial_of(&out, pid);
     }
-    let _ = std::fs::remove_dir_all(&scratch);
+    match removed {
+        Ok(()) => {
+            for left in private.remove() {
+                eprintln!("warning: left in place (not written by this run): {left}");
+            }
+        }
+        Err(e) => {
+            // Keep the owner record: once the last process lets go, the
+            // next run or `swarm clean` removes the rest.
+            eprintln!(
+                "warning: the run's shared memory stays for now ({e}: an observer still attached?); \
+                 `swarm clean` or the next `swarm run` removes it and {} once they are gone",
+                private.path().display()
+            );
+        }
+    }
     let summary = result?;
     if !args.no_plots {
         crate::figures::plot_run_dir(&out);
@@ -402,6 +439,57 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
         crate::report::print_summary(&summary, &out);
     }
     Ok(())
+}
+
+/// What the processes of a run are given: the configuration file in the
+/// run's private directory and their transport flags.
+struct Prepared {
+    cfg_path: PathBuf,
+    transports: ProcessTransports,
+}
+
+/// Writes the run's files into its private directory: the configuration
+/// the processes read, and either the iceoryx2 configuration for observers
+/// or (Zenoh) the run key.
+fn prepare_private(
+    args: &RunArgs,
+    cfg: &swarm_config::Config,
+    run_id: &str,
+    ns: &RunNamespace,
+    zenoh: bool,
+    private: &mut crate::scratch::PrivateDir,
+) -> Result<Prepared, CliError> {
+    let fail = |dir: &Path, e: std::io::Error| {
+        CliError::Failed(format!("cannot write into {}: {e}", dir.display()))
+    };
+    let cfg_path = private
+        .write("config.toml", &cfg.to_toml_string())
+        .map_err(|e| fail(private.path(), e))?;
+    let transports = process_transports(&args.transport, run_id, private)?;
+    if zenoh {
+        if !args.quiet {
+            eprintln!("{}", transports.describe);
+        }
+    } else {
+        let observer_cfg = private
+            .write("iceoryx2.toml", &ns.iox2_config_toml())
+            .map_err(|e| fail(private.path(), e))?;
+        // Also as config/iceoryx2.toml: the iox2 CLI reads that path relative to its working directory.
+        private
+            .mkdir("config")
+            .and_then(|_| private.write("config/iceoryx2.toml", &ns.iox2_config_toml()))
+            .map_err(|e| fail(private.path(), e))?;
+        if !args.quiet {
+            eprintln!(
+                "run {run_id}: iceoryx2 config for observers (iox2, Python bindings): {}",
+                observer_cfg.display()
+            );
+        }
+    }
+    Ok(Prepared {
+        cfg_path,
+        transports,
+    })
 }
 
 /// `--agent-scheduling fifo` needs permission: asked before anything
@@ -424,11 +512,13 @@ fn supervise(
     args: &RunArgs,
     cfg: &swarm_config::Config,
     run_id: &str,
-    cfg_path: &Path,
+    prepared: &Prepared,
     out: &Path,
     stop: &AtomicBool,
-    transports: &ProcessTransports,
+    coord_pid_out: &mut Option<u32>,
 ) -> Result<swarm_output::Summary, CliError> {
+    let cfg_path = &prepared.cfg_path;
+    let transports = &prepared.transports;
     let bins = bin_dir();
     let coord_bin = bins.join("swarm-coordinator");
     let agent_bin = bins.join("swarm-agent");
@@ -441,8 +531,7 @@ fn supervise(
         .arg(cfg_path)
         .arg("--out")
         .arg(out)
-        .arg("--agent-timeout-s")
-        .arg(args.agent_timeout_s.to_string())
+        .arg(format!("--agent-timeout-s={}", args.agent_timeout_s))
         .arg("--log-level")
         .arg(&args.process_log_level)
         .arg("--agent-scheduling")
@@ -459,6 +548,7 @@ fn supervise(
         .spawn()
         .map_err(|e| CliError::Failed(format!("cannot start {}: {e}", coord_bin.display())))?;
     let coord_pid = coord.id();
+    *coord_pid_out = Some(coord_pid);
     let stdout = coord.stdout.take();
     let (tx, rx) = std::sync::mpsc::channel::<String>();
     std::thread::spawn(move || {
@@ -490,12 +580,7 @@ fn supervise(
             ));
         }
     }
-    let dump_dir = out.with_file_name(format!(
-        "{}.partial",
-        out.file_name()
-            .map(|s| s.to_string_lossy())
-            .unwrap_or_default()
-    ));
+    let dump_dir = swarm_output::partial_path(out);
     let agent_cmd = |i: usize| -> Command {
         let mut c = Command::new(&agent_bin);
         c.arg("--run-id")

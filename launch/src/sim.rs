@@ -32,7 +32,10 @@ pub struct SimArgs {
 
 /// Run `swarm sim`.
 pub fn run(args: &SimArgs) -> Result<(), CliError> {
-    let cfg = args.run.resolve()?;
+    let cfg = args.run.resolve_for(&[(
+        "clock",
+        "`swarm sim` does not use `clock` (it is single-process, one step after another; the clock is `swarm run --clock`)",
+    )])?;
     let out = args.out.clone().unwrap_or_else(|| default_out("sim", &cfg));
     swarm_output::check_target(&out).map_err(|e| CliError::Invalid(e.to_string()))?;
     let dump = match (args.dump_agent, args.dump_step) {

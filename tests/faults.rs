@@ -140,6 +140,53 @@ fn sigkill_of_an_agent_in_lockstep_run_completes() {
     assert_eq!(s["steps"].as_u64(), Some(10_000));
 }
 
+/// Issue 16, item 14: an agent stopped by SIGTERM exits cleanly, dropping
+/// its iceoryx2 node, so no dead node is left for the coordinator to find:
+/// it once waited out the timeout and recorded "no plan within 5 s". A
+/// dead agent is dead whatever killed it. (The timeout is 60 s here: had
+/// the coordinator waited for it, the fault would say so.)
+#[test]
+fn sigterm_of_an_agent_is_a_death_not_a_timeout() {
+    let base = scratch("term-lockstep");
+    let out = base.join("r");
+    let id = run_id("kt");
+    let (mut child, kids) = start(
+        &[
+            "run",
+            "--run-id",
+            &id,
+            "-n",
+            "6",
+            "--seed",
+            "2",
+            "--duration",
+            "20",
+            "--agent-timeout-s",
+            "60",
+            "--no-plots",
+            "--quiet",
+        ],
+        &out,
+        6,
+    );
+    let agent = find(&kids, "--agent 2 ");
+    // SAFETY: SIGTERM to a process this test started (a child of its launcher).
+    unsafe { libc::kill(agent as i32, libc::SIGTERM) };
+    let st = child.wait().expect("launcher");
+    assert!(st.success(), "run did not complete: {st:?}");
+    let s = check_complete_after_fault(&out, 6, 2);
+    let causes: Vec<&str> = s["faults"]
+        .as_array()
+        .map(|f| {
+            f.iter()
+                .filter(|f| f["agent"].as_u64() == Some(2))
+                .filter_map(|f| f["cause"].as_str())
+                .collect()
+        })
+        .unwrap_or_default();
+    assert_eq!(causes, vec!["process died"], "{s}");
+}
+
 #[test]
 fn sigkill_of_an_agent_in_realtime_run_completes() {
     let base = scratch("kill-realtime");
@@ -261,6 +308,12 @@ fn sigkill_of_the_coordinator_leaves_no_agent_behind() {
     use std::io::Read;
     let _ = child.stderr.take().map(|mut e| e.read_to_string(&mut err));
     assert!(err.contains("coordinator failed"), "{err}");
+    // Nothing half-written is left (issue 16, item 9: r.partial stayed).
+    assert!(
+        !base.join("r.partial").exists(),
+        "the killed coordinator's partial output stayed"
+    );
+    assert!(!out.exists());
     // The next run starts cleanly.
     let again = base.join("again");
     let a = again.to_string_lossy().into_owned();
@@ -391,6 +444,238 @@ fn every_agent_stalled_at_once_fails_and_rejoins_in_realtime() {
         assert!(
             of_i[failed_at..].contains(&"rejoined: planning again"),
             "agent {i} did not rejoin: {s}"
+        );
+    }
+}
+
+/// Issue 16, item 2: an observer that takes every free reader slot of
+/// every plan board (iceoryx2 refuses the next one) must not kill agents.
+/// The observer takes them while the run waits for its manual agent, so
+/// no agent has connected yet: once stepping (on the corners of a cube
+/// of side 0.6 m, so every agent has cluster members from step 0), every
+/// agent is refused every neighbour. Each plans with those neighbours held still (they
+/// once exited: "ExceedsMaxSupportedReaders"), the plans are counted as
+/// `degraded_plans`, no agent fails, and none collides. The observer
+/// outlives the run, so the run cannot remove its shared memory: once the
+/// observer is gone, `swarm clean` does (issue 16, item 13).
+#[test]
+fn an_observer_hogging_every_reader_degrades_plans_and_kills_no_agent() {
+    use std::io::{BufRead, BufReader};
+    let base = scratch("hog");
+    let out = base.join("r");
+    let id = run_id("hog");
+    let n = 4;
+    let mut child = Command::new(swarm_bin())
+        .args([
+            "run",
+            "--run-id",
+            &id,
+            "-n",
+            "4",
+            "--seed",
+            "3",
+            "--duration",
+            "5",
+            "--set",
+            "init_pitch=0.6",
+            "--set",
+            "init_half_width=0.3",
+            "--manual-agent",
+            "1",
+            "--no-plots",
+            "--quiet",
+        ])
+        .arg("--out")
+        .arg(&out)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("start swarm run");
+    let stdout = child.stdout.take().expect("stdout");
+    let mut lines = BufReader::new(stdout).lines();
+    let mut cmdline = None;
+    while let Some(Ok(line)) = lines.next() {
+        if line.starts_with("MANUAL AGENT 1") {
+            cmdline = lines.next().and_then(Result::ok);
+            break;
+        }
+    }
+    let cmdline = cmdline.expect("the manual agent's command");
+    // Every plan board exists once the launcher printed it (the coordinator created them).
+    let mut hog = Command::new(env!("CARGO_BIN_EXE_swarm-rogue"))
+        .args([
+            "--run-id",
+            &id,
+            "--agents",
+            "4",
+            "--seconds",
+            "120",
+            "--hog-readers",
+        ])
+        .stdout(Stdio::piped())
+        .spawn()
+        .expect("start the hog");
+    let mut report = String::new();
+    BufReader::new(hog.stdout.take().unwrap())
+        .read_line(&mut report)
+        .expect("hog report");
+    let report: serde_json::Value = serde_json::from_str(&report).expect("hog report parses");
+    assert_eq!(report["refused"].as_u64(), Some(n as u64), "{report}");
+    assert!(
+        report["readers_held"].as_u64().unwrap_or(0) >= n as u64,
+        "{report}"
+    );
+    let parts: Vec<&str> = cmdline.split_whitespace().collect();
+    let mut agent = Command::new(parts[0])
+        .args(&parts[1..])
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("start the manual agent");
+    let st = child.wait().expect("launcher");
+    let ast = agent.wait().expect("manual agent");
+    // The hog is this test's own process.
+    let _ = hog.kill();
+    let _ = hog.wait();
+    assert!(st.success(), "launcher: {st:?}");
+    assert!(ast.success(), "manual agent: {ast:?}");
+    let s = summary(&out);
+    assert!(s["faults"].as_array().is_some_and(|f| f.is_empty()), "{s}");
+    assert!(s["degraded_plans"].as_u64().unwrap_or(0) > 0, "{s}");
+    assert_eq!(s["collisions"].as_u64(), Some(0), "{s}");
+    // Every agent planned at every step.
+    let traj = swarm_output::Trajectory::read(&out.join("trajectory.bin")).expect("trajectory");
+    let steps = s["steps"].as_u64().unwrap() as usize;
+    assert!(
+        (0..steps * n).all(|k| traj.solve_times[k].is_finite()),
+        "a step without a plan"
+    );
+    // Its shared memory stayed while the hog held it; `swarm clean` removes it now.
+    let prefix = swarm_ipc::RunNamespace::with_base(&id, swarm_ipc::namespace::FAST_ROOT_BASE)
+        .expect("namespace")
+        .prefix();
+    let segments = || {
+        std::fs::read_dir("/dev/shm")
+            .unwrap()
+            .flatten()
+            .filter(|e| e.file_name().to_string_lossy().starts_with(&prefix))
+            .count()
+    };
+    assert!(
+        segments() > 0,
+        "the run removed memory the hog still mapped?"
+    );
+    let cleaned = swarm_ok(&["clean"]);
+    assert!(cleaned.contains(&format!("removed run {id}")), "{cleaned}");
+    assert_eq!(segments(), 0, "swarm clean left the run's segments");
+}
+
+/// Issue 16, item 3: random bytes written into every plan board's shared
+/// memory (`/dev/shm/<prefix>*.blackboard_data`, as any process of the
+/// user may) while the run is paused (its coordinator SIGSTOPped, so the
+/// scribble covers a known point of a lockstep run). Each agent once
+/// "restarted", failed and never rejoined, and `rejected_messages` filled
+/// with keys like `agent1024823997`. Now garbage is rejected under the
+/// board's agent or `unknown`, no restart is recorded, and every agent
+/// plans again right after.
+#[test]
+fn scribbled_plan_boards_are_rejected_and_every_agent_rejoins() {
+    let base = scratch("scribble");
+    let out = base.join("r");
+    let id = run_id("scr");
+    let n = 4;
+    let (child, kids) = start(
+        &[
+            "run",
+            "--run-id",
+            &id,
+            "-n",
+            "4",
+            "--seed",
+            "2",
+            "--duration",
+            "30",
+            "--agent-timeout-s",
+            "0.2",
+            "--no-plots",
+            "--quiet",
+        ],
+        &out,
+        n,
+    );
+    let coord = find(&kids, "swarm-coordinator");
+    // SAFETY: SIGSTOP/SIGCONT to the coordinator this test's launcher started.
+    unsafe { libc::kill(coord as i32, libc::SIGSTOP) };
+    let rogue = Command::new(env!("CARGO_BIN_EXE_swarm-rogue"))
+        .args([
+            "--run-id",
+            &id,
+            "--agents",
+            "4",
+            "--seconds",
+            "0.5",
+            "--scribble",
+        ])
+        .output()
+        .expect("run the scribbler");
+    // SAFETY: as above.
+    unsafe { libc::kill(coord as i32, libc::SIGCONT) };
+    assert!(
+        rogue.status.success(),
+        "{}",
+        String::from_utf8_lossy(&rogue.stderr)
+    );
+    let report: serde_json::Value = serde_json::from_slice(&rogue.stdout).expect("report");
+    assert_eq!(report["files"].as_u64(), Some(n as u64), "{report}");
+    assert!(
+        report["bytes_written"].as_u64().unwrap_or(0) > 0,
+        "{report}"
+    );
+    let o = child.wait_with_output().expect("launcher");
+    assert!(o.status.success(), "{o:?}");
+    let s = summary(&out);
+    assert_eq!(s["collisions"].as_u64(), Some(0), "{s}");
+    let keys: Vec<String> = s["rejected_messages"]
+        .as_object()
+        .map(|m| m.keys().cloned().collect())
+        .unwrap_or_default();
+    let allowed: Vec<String> = (0..n)
+        .map(|i| format!("agent{i}"))
+        .chain(["unknown".into()])
+        .collect();
+    assert!(
+        keys.iter().all(|k| allowed.contains(k)),
+        "garbage minted keys: {keys:?}"
+    );
+    let faults = s["faults"].as_array().cloned().unwrap_or_default();
+    assert!(
+        faults
+            .iter()
+            .all(|f| !f["cause"].as_str().unwrap_or("").starts_with("restarted")),
+        "scribbles taken for restarts: {s}"
+    );
+    for i in 0..n as u64 {
+        let of_i: Vec<&str> = faults
+            .iter()
+            .filter(|f| f["agent"].as_u64() == Some(i))
+            .filter_map(|f| f["cause"].as_str())
+            .collect();
+        if let Some(at) = of_i.iter().rposition(|c| !c.starts_with("rejoined")) {
+            assert!(
+                of_i[at..].contains(&"rejoined: planning again"),
+                "agent {i} did not rejoin: {s}"
+            );
+        }
+    }
+    // Every agent plans in the last 50 steps.
+    let traj = swarm_output::Trajectory::read(&out.join("trajectory.bin")).expect("trajectory");
+    let steps = s["steps"].as_u64().unwrap() as usize;
+    for i in 0..n {
+        let late = ((steps - 50)..steps)
+            .filter(|k| traj.solve_times[k * n + i].is_finite())
+            .count();
+        assert_eq!(
+            late, 50,
+            "agent {i} planned in {late} of the last 50 steps: {s}"
         );
     }
 }

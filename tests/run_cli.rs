@@ -574,3 +574,269 @@ fn dumped_problem_from_an_agent_resolves_to_its_plan() {
         "re-solved first mode differs from the applied one"
     );
 }
+
+/// Issue 16, item 4: every launcher flag is validated up front: a timeout
+/// of NaN, infinity, 1e30, -1 or 0 s once panicked the coordinator, failed
+/// in its own parser with exit 1, or "succeeded" with 0 solves. Now: exit
+/// 2 naming the value, nothing started, nothing written. Also a key given
+/// by `--set` and its own flag (`--set seed=4 --seed 5`, like `--set
+/// agents=0 -n 5`) and an empty `--set` key.
+#[test]
+fn bad_launcher_flags_exit_2_naming_the_value_and_start_nothing() {
+    let base = scratch("bad-flags");
+    let out = base.join("r");
+    let outs = out.to_string_lossy().into_owned();
+    let cases: &[(&[&str], &str)] = &[
+        (&["--agent-timeout-s", "nan"], "'nan'"),
+        (&["--agent-timeout-s", "inf"], "'inf'"),
+        (&["--agent-timeout-s", "1e30"], "'1e30'"),
+        (&["--agent-timeout-s=-1"], "'-1'"),
+        (&["--agent-timeout-s", "0"], "'0'"),
+        (&["--agent-timeout-s", "soon"], "'soon'"),
+        (&["--process-log-level", "lo=ud=er"], "lo=ud=er"),
+        (&["--set", "seed=4", "--seed", "5"], "--seed 5"),
+        (&["--set", "=1"], "key before '=' is empty"),
+    ];
+    for (extra, needle) in cases {
+        let id = run_id("bad");
+        let mut args = vec![
+            "run",
+            "--run-id",
+            &id,
+            "-n",
+            "3",
+            "--duration",
+            "1",
+            "--out",
+            &outs,
+            "--no-plots",
+        ];
+        args.extend_from_slice(extra);
+        let o = swarm(&args);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(
+            o.status.code(),
+            Some(2),
+            "{extra:?}: {:?}, stderr {err}",
+            o.status
+        );
+        assert!(
+            err.contains(needle),
+            "{extra:?}: does not name {needle}: {err}"
+        );
+        assert!(!err.contains("panicked"), "{extra:?}: {err}");
+        assert!(!out.exists(), "{extra:?}: output written");
+        assert!(
+            !base.join("r.partial").exists(),
+            "{extra:?}: partial output"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&base);
+}
+
+/// Issue 16, item 1: the run's private directory is created exclusively
+/// and never through a symbolic link. A `swarm-RUN_ID/` planted in the
+/// temporary directory with a symbolic link named `iceoryx2.toml` (the
+/// run once wrote through it into the victim) and a file of the user's
+/// (the run once deleted it), and a `swarm-RUN_ID2` that is a symbolic
+/// link to another directory (the run once wrote its files there): none
+/// is written to or deleted; each run uses a fresh directory of its own
+/// and removes exactly that.
+#[test]
+fn a_planted_private_directory_is_never_followed_nor_deleted() {
+    use std::os::unix::fs::PermissionsExt;
+    let base = scratch("planted");
+    let tmp = base.join("tmp");
+    std::fs::create_dir(&tmp).unwrap();
+    let victim = base.join("victim.txt");
+    std::fs::write(&victim, "precious\n").unwrap();
+    let id = run_id("pl");
+    let planted = tmp.join(format!("swarm-{id}"));
+    std::fs::create_dir(&planted).unwrap();
+    std::fs::write(planted.join("mine.txt"), "mine\n").unwrap();
+    std::os::unix::fs::symlink(&victim, planted.join("iceoryx2.toml")).unwrap();
+    std::os::unix::fs::symlink(&victim, planted.join("config.toml")).unwrap();
+    let elsewhere = base.join("elsewhere");
+    std::fs::create_dir(&elsewhere).unwrap();
+    let id2 = format!("{id}x");
+    std::os::unix::fs::symlink(&elsewhere, tmp.join(format!("swarm-{id2}"))).unwrap();
+    for (k, rid) in [&id, &id2].into_iter().enumerate() {
+        let out = base.join(format!("r{k}"));
+        let o = Command::new(swarm_bin())
+            .args([
+                "run",
+                "--run-id",
+                rid,
+                "-n",
+                "3",
+                "--duration",
+                "1",
+                "--no-plots",
+            ])
+            .arg("--out")
+            .arg(&out)
+            .env("TMPDIR", &tmp)
+            .env_remove("XDG_RUNTIME_DIR")
+            .output()
+            .expect("swarm run");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(o.status.success(), "run {rid}: {:?}\n{err}", o.status);
+        // The observer configuration went into a fresh directory of the run's own.
+        let line = err
+            .lines()
+            .find(|l| l.contains("iceoryx2 config for observers"))
+            .unwrap_or_else(|| panic!("no observer config line: {err}"));
+        let used = std::path::PathBuf::from(line.rsplit(": ").next().unwrap().trim());
+        assert!(used.starts_with(&tmp), "{line}");
+        assert!(
+            !used.starts_with(&planted) && !used.starts_with(&elsewhere),
+            "{line}"
+        );
+        assert!(!used.exists(), "the run left {}", used.display());
+        assert!(out.join("summary.json").is_file());
+    }
+    assert_eq!(std::fs::read_to_string(&victim).unwrap(), "precious\n");
+    assert_eq!(
+        std::fs::read_to_string(planted.join("mine.txt")).unwrap(),
+        "mine\n"
+    );
+    assert!(std::fs::symlink_metadata(planted.join("iceoryx2.toml"))
+        .unwrap()
+        .file_type()
+        .is_symlink());
+    assert_eq!(std::fs::read_dir(&elsewhere).unwrap().count(), 0);
+    // Nothing of the runs is left in the temporary directory but what was planted.
+    let mut left: Vec<String> = std::fs::read_dir(&tmp)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    left.sort();
+    let mut planted_names = vec![format!("swarm-{id}"), format!("swarm-{id2}")];
+    planted_names.sort();
+    assert_eq!(left, planted_names);
+    let _ = std::fs::set_permissions(&planted, std::fs::Permissions::from_mode(0o700));
+    let _ = std::fs::remove_dir_all(&base);
+}
+
+/// Issue 16, item 11: a second `swarm run` with the run id of a live run
+/// is refused (exit 2) without touching the live run: it once deleted the
+/// first run's `/tmp/swarm-ID/` on its way out.
+#[test]
+fn a_duplicate_run_id_is_refused_and_the_live_run_is_untouched() {
+    let base = scratch("dup-id");
+    let tmp = base.join("tmp");
+    std::fs::create_dir(&tmp).unwrap();
+    let id = run_id("dup");
+    let first = base.join("first");
+    let mut child = Command::new(swarm_bin())
+        .args([
+            "run",
+            "--run-id",
+            &id,
+            "-n",
+            "3",
+            "--duration",
+            "3",
+            "--clock",
+            "realtime",
+            "--no-plots",
+        ])
+        .arg("--out")
+        .arg(&first)
+        .env("TMPDIR", &tmp)
+        .env_remove("XDG_RUNTIME_DIR")
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("first run");
+    let partial = base.join("first.partial");
+    let t = Instant::now();
+    while !partial.join("metrics.csv").is_file() && t.elapsed() < Duration::from_secs(30) {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    assert!(partial.is_dir(), "the first run did not start");
+    let private: Vec<_> = std::fs::read_dir(&tmp)
+        .unwrap()
+        .flatten()
+        .map(|e| e.path())
+        .collect();
+    assert_eq!(private.len(), 1, "{private:?}");
+    let second = base.join("second");
+    let o = Command::new(swarm_bin())
+        .args([
+            "run",
+            "--run-id",
+            &id,
+            "-n",
+            "3",
+            "--duration",
+            "1",
+            "--no-plots",
+        ])
+        .arg("--out")
+        .arg(&second)
+        .env("TMPDIR", &tmp)
+        .env_remove("XDG_RUNTIME_DIR")
+        .output()
+        .expect("second run");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains(&id) && err.contains("live run"), "{err}");
+    assert!(!second.exists());
+    assert!(
+        private[0].join("config.toml").is_file(),
+        "the live run's directory was touched"
+    );
+    let st = child.wait().expect("first run");
+    assert!(st.success(), "{st:?}");
+    assert!(first.join("summary.json").is_file());
+    assert!(!private[0].exists());
+    let _ = std::fs::remove_dir_all(&base);
+}
+
+/// Issue 16, item 15: a descriptor limit too small for n agents is refused
+/// up front (exit 2, saying what to raise) instead of failing mid-start
+/// with "ServiceInCorruptedState" and ~300 KB of iceoryx2 struct dumps.
+#[test]
+fn too_few_file_descriptors_are_refused_up_front() {
+    use std::os::unix::process::CommandExt;
+    let base = scratch("fds");
+    let out = base.join("r");
+    let id = run_id("fd");
+    let mut cmd = Command::new(swarm_bin());
+    cmd.args([
+        "run",
+        "--run-id",
+        &id,
+        "-n",
+        "10",
+        "--duration",
+        "1",
+        "--no-plots",
+    ])
+    .arg("--out")
+    .arg(&out);
+    // SAFETY: setrlimit is async-signal-safe; it only lowers this child's limit.
+    unsafe {
+        cmd.pre_exec(|| {
+            let lim = libc::rlimit {
+                rlim_cur: 64,
+                rlim_max: 64,
+            };
+            if libc::setrlimit(libc::RLIMIT_NOFILE, &lim) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            Ok(())
+        });
+    }
+    let o = cmd.output().expect("swarm run");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("ulimit -n") && err.contains("10 agents"),
+        "{err}"
+    );
+    assert!(err.len() < 2000, "{} bytes of messages", err.len());
+    assert!(!out.exists() && !base.join("r.partial").exists());
+    let _ = std::fs::remove_dir_all(&base);
+}

@@ -338,3 +338,95 @@ fn invalid_bench_flags_exit_2_naming_the_value_and_run_nothing() {
     }
     let _ = std::fs::remove_dir_all(&base);
 }
+
+/// Issue 16, item 8: every `--set` is checked. A key also given by its own
+/// flag (`--set agents=0 -n 5`: the flag won silently) is refused, naming
+/// both; a key `swarm sim` does not use (`clock`: it was silently ignored)
+/// runs with a warning that says so.
+#[test]
+fn sim_refuses_a_key_set_twice_and_warns_that_it_ignores_the_clock() {
+    let base = scratch("set-checks");
+    let out = base.join("twice");
+    let o = swarm(&[
+        "sim",
+        "--set",
+        "agents=0",
+        "-n",
+        "5",
+        "--duration",
+        "0.1",
+        "--out",
+        &out.to_string_lossy(),
+        "--quiet",
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("agents=0") && err.contains("--agents 5"), "{err}");
+    assert!(!out.exists());
+    let out = base.join("clock");
+    let o = swarm(&[
+        "sim",
+        "-n",
+        "3",
+        "--duration",
+        "0.1",
+        "--set",
+        "clock=realtime",
+        "--out",
+        &out.to_string_lossy(),
+        "--no-plots",
+        "--quiet",
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(
+        err.contains("warning") && err.contains("clock") && err.contains("ignored"),
+        "{err}"
+    );
+    assert!(out.join("summary.json").is_file());
+    let _ = std::fs::remove_dir_all(&base);
+}
+
+/// Issue 16, item 15: `swarm solve` on a dump with a finite but invalid
+/// model value said "model parameter is not finite"; it names the field
+/// and the value now.
+#[test]
+fn solve_names_an_invalid_model_field() {
+    let base = scratch("solve-model");
+    let dir = base.join("run");
+    let d = dir.to_string_lossy().into_owned();
+    swarm_ok(&[
+        "sim",
+        "-n",
+        "4",
+        "--duration",
+        "0.1",
+        "--dump-agent",
+        "1",
+        "--dump-step",
+        "3",
+        "--out",
+        &d,
+        "--no-plots",
+        "--quiet",
+    ]);
+    let dump: serde_json::Value = serde_json::from_slice(
+        &std::fs::read(dir.join("problem-agent1-step3.json")).expect("dump"),
+    )
+    .expect("dump parses");
+    for (field, value, needle) in [
+        ("dt", serde_json::json!(-0.01), "model.dt = -0.01"),
+        ("vbar", serde_json::json!(0.0), "model.vbar = 0"),
+    ] {
+        let mut bad = dump.clone();
+        bad["problem"]["model"][field] = value;
+        let f = base.join(format!("bad-{field}.json"));
+        std::fs::write(&f, serde_json::to_string(&bad).unwrap()).unwrap();
+        let o = swarm(&["solve", &f.to_string_lossy()]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{field}: {err}");
+        assert!(err.contains(needle), "{field}: {err}");
+        assert!(!err.contains("not finite"), "{field}: {err}");
+    }
+    let _ = std::fs::remove_dir_all(&base);
+}

@@ -361,7 +361,10 @@ fn sim_refuses_a_key_set_twice_and_warns_that_it_ignores_the_clock() {
     ]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{err}");
-    assert!(err.contains("agents=0") && err.contains("--agents 5"), "{err}");
+    assert!(
+        err.contains("agents=0") && err.contains("--agents 5"),
+        "{err}"
+    );
     assert!(!out.exists());
     let out = base.join("clock");
     let o = swarm(&[

@@ -151,7 +151,10 @@ fn write_run_key(private: &mut crate::scratch::PrivateDir) -> Result<PathBuf, Cl
         .map_err(|e| {
             CliError::Failed(format!(
                 "cannot write {}: {e}",
-                private.path().join(crate::scratch::ZENOH_KEY_FILE).display()
+                private
+                    .path()
+                    .join(crate::scratch::ZENOH_KEY_FILE)
+                    .display()
             ))
         })
 }

@@ -520,9 +520,16 @@ impl<T: CoordinatorTransport> Coordinator<T> {
         let mut probing_left = probing.iter().filter(|&&p| p).count();
         let probe_deadline = Instant::now() + PROBE_WAIT;
         let probe_open = |left: usize| left > 0 && Instant::now() < probe_deadline;
+        // A probed agent may plan without waking anyone (a failed agent is
+        // no sink the coordinator waits for): its board is drained in full,
+        // first at once, and once more when the probe's wait ran out.
+        if probing_left > 0 {
+            full_drain = true;
+        }
         while pending > 0
             || (rejoin_window && Instant::now() < deadline)
             || probe_open(probing_left)
+            || (probing_left > 0 && full_drain)
         {
             buf.clear();
             if full_drain {

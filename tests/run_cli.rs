@@ -595,6 +595,10 @@ fn bad_launcher_flags_exit_2_naming_the_value_and_start_nothing() {
         (&["--agent-timeout-s", "soon"], "'soon'"),
         (&["--process-log-level", "lo=ud=er"], "lo=ud=er"),
         (&["--set", "seed=4", "--seed", "5"], "--seed 5"),
+        (
+            &["--set", "clock=realtime", "--clock", "lockstep"],
+            "--clock lockstep",
+        ),
         (&["--set", "=1"], "key before '=' is empty"),
     ];
     for (extra, needle) in cases {

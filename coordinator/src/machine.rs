@@ -667,11 +667,11 @@ impl<T: CoordinatorTransport> Coordinator<T> {
         }
         // Probed and silent: probe again later (doubling the gap); active
         // again: probed at once should it fail again.
-        for i in 0..n {
+        for (i, &probed) in probing.iter().enumerate().take(n) {
             if !self.is_failed[i] {
                 self.probe_gap[i] = 1;
                 self.probe_at[i] = 0;
-            } else if probing[i] {
+            } else if probed {
                 self.probe_at[i] = k + self.probe_gap[i];
                 self.probe_gap[i] = (self.probe_gap[i] * 2).min(MAX_PROBE_GAP);
             }

@@ -104,7 +104,10 @@ fn agents_refused_every_reader_plan_degraded_and_none_fails() {
         agents: 4,
         seed: 3,
         init_pitch: 0.5,
-        init_half_width: 1.0,
+        // Every pair within r_cl from the start (4 of the 8 corners of a
+        // cube of side 0.5 m), so that every agent but the first waits for
+        // members it cannot read.
+        init_half_width: 0.25,
         ..Config::default()
     };
     cfg.duration_s = 1.0;

@@ -177,6 +177,12 @@ named_enum!(
         /// centroid: a trap of the same stiffness for every agent, at the
         /// centre and at the surface, that falls as the swarm's radius squared.
         Spread => "spread",
+        /// `w_i = c dbar^2 rho_i^4 / sum_j |p_j - pbar|^2` with
+        /// `rho_i^2 = |F_i| |p_i - pbar|^2 / sum_j |p_j - pbar|^2`: the
+        /// spread trap stiffened by the agent's distance from the centroid
+        /// (in rms radii) to the fourth power, so the pull is ~ r^5: the
+        /// surface is held hard, the core is hardly pressed.
+        Radial => "radial",
     }
 );
 

@@ -47,7 +47,11 @@ pub struct NeighbourTrack {
 /// Normalised(first-moment, c)   w_i = c dbar   / sum_{j in F_i} d_ij
 /// Normalised(second-moment, c)  w_i = c dbar^2 / sum_{j in F_i} d_ij^2
 /// Normalised(spread, c)         w_i = c dbar^2 / sum_{j in F_i} |p_j - pbar_i|^2
+/// Normalised(radial, c)         w_i = c dbar^2 rho_i^4 / sum_{j in F_i} |p_j - pbar_i|^2
 /// ```
+///
+/// with `rho_i^2 = |F_i| |p_i - pbar_i|^2 / sum_{j in F_i} |p_j - pbar_i|^2`
+/// (agent i's distance from the far centroid over their rms radius).
 ///
 /// (`pbar_i` the far agents' centroid; with `r_j = p_j - p_i`,
 /// `sum |p_j - pbar_i|^2 = sum |r_j|^2 - |sum r_j|^2 / |F_i|`.)
@@ -99,6 +103,16 @@ impl FarMoments {
         }
     }
 
+    /// `rho_i^2 = |F_i| |p_i - pbar|^2 / scatter`: agent i's squared
+    /// distance from the far agents' centroid in units of their rms radius.
+    pub fn depth_squared(&self, scatter: f64) -> f64 {
+        let k = self.count as f64;
+        let r = self.sum_r;
+        // p_i - pbar = -(sum_j r_j) / |F|
+        let off2 = (r[0] * r[0] + r[1] * r[1] + r[2] * r[2]) / (k * k);
+        k * off2 / scatter
+    }
+
     /// `sum_j |p_j - pbar|^2`, the far agents' scatter about their centroid.
     pub fn scatter(&self) -> f64 {
         let s = self.sum_r;
@@ -131,6 +145,14 @@ impl FarWeight {
                     // One far agent has no scatter: fall back to its distance.
                     let s = m.scatter();
                     gain * dbar * dbar / if s > 0.0 { s } else { m.sum_d2 }
+                }
+                FarFieldNorm::Radial => {
+                    let s = m.scatter();
+                    if s <= 0.0 {
+                        // One far agent: no centroid to be away from.
+                        return gain * dbar * dbar / m.sum_d2;
+                    }
+                    gain * dbar * dbar * m.depth_squared(s).powi(2) / s
                 }
             },
         }

@@ -104,6 +104,9 @@ fn normalised_weights_follow_their_formulas() {
             .map(|q| swarm_model::distance_squared(q, &centroid))
             .sum();
         let c = 0.5 + (seed % 17) as f64;
+        // rho^2: p0's squared distance from the centroid over the mean
+        // squared distance of the far points from it.
+        let rho2 = swarm_model::distance_squared(&p0, &centroid) / (scatter / k);
         for (norm, want) in [
             (FarFieldNorm::Count, c / k),
             (FarFieldNorm::FirstMoment, c * dbar / d.iter().sum::<f64>()),
@@ -112,6 +115,10 @@ fn normalised_weights_follow_their_formulas() {
                 c * dbar * dbar / d.iter().map(|x| x * x).sum::<f64>(),
             ),
             (FarFieldNorm::Spread, c * dbar * dbar / scatter),
+            (
+                FarFieldNorm::Radial,
+                c * dbar * dbar * rho2 * rho2 / scatter,
+            ),
         ] {
             let rule = FarWeight::Normalised { norm, gain: c };
             let f = FarFieldSummary::from_points(p0, pts.iter(), dbar, rule);

@@ -156,8 +156,9 @@ fn unnormalised_far_field_reproduces_the_earlier_default_byte_for_byte() {
 }
 
 /// The default far field packs a swarm of 50 close to the best known packing
-/// (the unnormalised far field ended 77% too dense at this size), without
-/// pressing neighbours together.
+/// (the unnormalised far field ended 77% too dense at this size, the
+/// `spread` rule up to 15%), without pressing neighbours together: the median
+/// nearest neighbour stays at 0.85 dbar or more (`spread` left it at 0.83).
 #[test]
 fn default_far_field_packs_a_swarm_of_fifty() {
     for seed in [1, 2] {
@@ -169,12 +170,12 @@ fn default_far_field_packs_a_swarm_of_fifty() {
         );
         let (mu_p, opt) = (f(&s, "mu_p"), f(&s, "mu_p_opt"));
         assert!(
-            (mu_p - opt).abs() <= 0.15 * opt,
+            (mu_p - opt).abs() <= 0.10 * opt,
             "seed {seed}: mu_p {mu_p} vs mu_p_opt {opt}"
         );
         let nn = f(&s, "nn_distance_median_m") / 0.7875;
         assert!(
-            (0.8..=1.1).contains(&nn),
+            (0.85..=1.1).contains(&nn),
             "seed {seed}: median NN {nn} dbar"
         );
     }

@@ -31,7 +31,7 @@ use std::str::FromStr;
 pub const MAX_AGENTS: usize = 256;
 /// Default constant c of the normalised far field (chosen by measurement:
 /// `swarm experiment packing`, `results/packing/`).
-pub const DEFAULT_FAR_FIELD_GAIN: f64 = 2.0;
+pub const DEFAULT_FAR_FIELD_GAIN: f64 = 0.35;
 /// Largest constant c of the normalised far field accepted.
 pub const MAX_FAR_FIELD_GAIN: f64 = 1000.0;
 /// Longest horizon the message contract carries; the exhaustive solver
@@ -298,7 +298,7 @@ impl Default for Config {
             lower_index: LowerIndex::Hold,
             far_field: FarField::Held,
             far_field_weight: 1.0,
-            far_field_norm: FarFieldNorm::Spread,
+            far_field_norm: FarFieldNorm::Radial,
             far_field_gain: DEFAULT_FAR_FIELD_GAIN,
             csmpc_far_field: CsmpcFarField::Eq9,
             solve_order: SolveOrder::Descending,

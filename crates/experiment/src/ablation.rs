@@ -38,8 +38,8 @@ pub const BASELINE: &[(&str, &str)] = &[
     ("lower_index", "hold"),
     ("solve_order", "descending"),
     ("far_field", "held"),
-    ("far_field_norm", "spread"),
-    ("far_field_gain", "2.0"),
+    ("far_field_norm", "radial"),
+    ("far_field_gain", "0.35"),
     ("far_field_weight", "1.0"),
 ];
 
@@ -72,18 +72,23 @@ pub const VARIANTS: &[Variant] = &[
     },
     Variant {
         name: "far-gain-half",
-        set: &[("far_field_gain", "1.0")],
+        set: &[("far_field_gain", "0.175")],
         what: "the default far-field rule at half its constant",
     },
     Variant {
         name: "far-gain-double",
-        set: &[("far_field_gain", "4.0")],
+        set: &[("far_field_gain", "0.7")],
         what: "the default far-field rule at twice its constant",
+    },
+    Variant {
+        name: "far-spread-c2",
+        set: &[("far_field_norm", "spread"), ("far_field_gain", "2.0")],
+        what: "the spread trap (stiffness the same at every depth), c = 2: the earlier default",
     },
     Variant {
         name: "far-unnormalised-w1",
         set: &[("far_field_norm", "none")],
-        what: "every far pair at weight 1: eq. 9 as written, the earlier default",
+        what: "every far pair at weight 1: eq. 9 as written, the first default",
     },
     Variant {
         name: "far-unnormalised-w0.1",

@@ -87,12 +87,27 @@ impl Shared {
         let Some(slot) = b.plans.get_mut(j) else {
             return;
         };
-        // A query's answer may be older than what the subscription brought.
-        if from_query && slot.is_some() {
+        // A query's answer may be older than what the subscription brought:
+        // it replaces only an older plan (or none, or a hello). The
+        // subscription's samples come in the publisher's order and always
+        // replace (a restarted member's hello included).
+        if from_query && !answer_is_newer(slot.as_ref(), &p) {
             return;
         }
         *slot = Some(p);
         self.wake(b);
+    }
+}
+
+/// Whether a query's answer `p` is newer than the plan held (if any).
+/// (Before this rule, any held plan dropped every answer: a plan the
+/// subscription missed was never recovered by the re-query of a timed-out
+/// wait, and the waiting agent stalled until the coordinator failed it.)
+fn answer_is_newer(held: Option<&PlanMsg>, p: &PlanMsg) -> bool {
+    match held {
+        None => true,
+        Some(_) if p.is_hello() => false,
+        Some(h) => h.is_hello() || p.step > h.step,
     }
 }
 
@@ -527,5 +542,74 @@ impl AgentTransport for ZenohAgent {
 
     fn coordinator_alive(&mut self) -> bool {
         self.shared.lock().coordinator != Presence::Gone
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn shared(n: usize) -> Shared {
+        Shared {
+            board: Mutex::new(Board {
+                state: None,
+                newest_step: None,
+                plans: vec![None; n],
+                pending: false,
+                coordinator: Presence::Alive,
+                dropped: 0,
+            }),
+            cv: Condvar::new(),
+        }
+    }
+
+    fn plan(step: u64) -> PlanMsg {
+        let mut p = PlanMsg::ZERO;
+        p.step = step;
+        p.agent = 1;
+        p.pid = 7;
+        p
+    }
+
+    fn held(s: &Shared) -> Option<u64> {
+        s.lock().plans[1].map(|p| p.step)
+    }
+
+    #[test]
+    fn a_query_answer_newer_than_the_held_plan_replaces_it_and_wakes() {
+        // The subscription brought step 3; step 4's sample was missed (the
+        // subscription was still on its way); the re-query's answer is
+        // step 4 and must be taken, or the agent waits for it for ever.
+        let s = shared(2);
+        s.on_plan(1, plan(3), false);
+        s.lock().pending = false;
+        s.on_plan(1, plan(4), true);
+        assert_eq!(held(&s), Some(4));
+        assert!(s.lock().pending, "the answer did not wake the agent");
+    }
+
+    #[test]
+    fn an_older_or_equal_query_answer_or_a_hello_is_dropped() {
+        let s = shared(2);
+        s.on_plan(1, plan(5), false);
+        s.on_plan(1, plan(4), true);
+        assert_eq!(held(&s), Some(5));
+        s.on_plan(1, plan(5), true);
+        assert_eq!(held(&s), Some(5));
+        s.on_plan(1, PlanMsg::hello(1), true);
+        assert_eq!(held(&s), Some(5));
+        // The subscription always replaces (a restarted member's hello).
+        s.on_plan(1, PlanMsg::hello(1), false);
+        assert!(s.lock().plans[1].is_some_and(|p| p.is_hello()));
+        // After a hello, a query's plan is taken.
+        s.on_plan(1, plan(2), true);
+        assert_eq!(held(&s), Some(2));
+    }
+
+    #[test]
+    fn a_query_answer_fills_an_empty_slot() {
+        let s = shared(2);
+        s.on_plan(1, plan(9), true);
+        assert_eq!(held(&s), Some(9));
     }
 }

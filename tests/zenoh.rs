@@ -491,7 +491,6 @@ fn forge(run: &str, endpoint: &str, cfg: &swarm_config::Config, stop: &AtomicBoo
 }
 
 #[test]
-#[ignore = "fails on merged main: the forger's client session is refused (`Unable to connect`) and the second coordinator's exit status differs; under investigation (issue 18's closing note)"]
 fn a_forger_and_a_second_coordinator_change_nothing() {
     let _turn = one_at_a_time();
     let base = scratch("zrogue");
@@ -542,7 +541,18 @@ fn a_forger_and_a_second_coordinator_change_nothing() {
         let (id, ep, cfg, stop) = (id.clone(), ep.clone(), cfg.clone(), stop.clone());
         std::thread::spawn(move || forge(&id, &ep, &cfg, &stop))
     };
-    // A second coordinator of the same run, with the run's own key.
+    // A second coordinator of the same run, with the run's own key, once
+    // the first is stepping (two started at the same moment may both
+    // refuse: crates/zenoh-transport/tests/coordinators.rs).
+    let partial = base.join("r.partial").join("metrics.csv");
+    let t = Instant::now();
+    while !partial.is_file() {
+        assert!(
+            t.elapsed() < Duration::from_secs(30),
+            "the run never started"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
     let cfg_path = config_file(&base, 4, 6, 30.0, false);
     let second = coordinator(
         &id,

@@ -137,6 +137,7 @@ pub struct ZenohCoordinator {
     state_pub: Publisher<'static>,
     // Declarations live as long as the transport (dropped before the session).
     _token: LivelinessToken,
+    _claim: LivelinessToken,
     _plans: Subscriber<()>,
     _alive: Subscriber<()>,
     _state_query: Queryable<()>,
@@ -163,21 +164,60 @@ fn declare_err<'a>(
     }
 }
 
-/// Whether a liveliness token matching `key` is alive on the network (a
-/// liveliness query, answered by every session that holds one).
-pub(crate) fn token_alive(session: &Session, key: &str) -> Result<bool, ZenohError> {
+/// The key expressions of the liveliness tokens matching `key` alive on
+/// the network (a liveliness query, answered by every session that holds
+/// one).
+pub(crate) fn tokens_alive(session: &Session, key: &str) -> Result<Vec<String>, ZenohError> {
     let replies = session
         .liveliness()
         .get(key)
         .timeout(Duration::from_millis(800))
         .wait()
         .map_err(declare_err("a liveliness query", key))?;
+    let mut found = Vec::new();
     while let Ok(r) = replies.recv() {
-        if r.result().is_ok() {
-            return Ok(true);
+        if let Ok(sample) = r.result() {
+            found.push(sample.key_expr().as_str().to_string());
         }
     }
-    Ok(false)
+    Ok(found)
+}
+
+/// Refuses to go on if another coordinator of the run is alive or starting.
+///
+/// The coordinator first declares its claim (a liveliness token named by
+/// its session id), then asks for every claim and for the running
+/// coordinator's token. Any claim but its own, or a running coordinator,
+/// and it refuses. Two coordinators started together therefore cannot
+/// both go on: each declared its claim before asking, so the later of the
+/// two questions sees the other's claim (both may refuse; neither runs
+/// beside the other). Before this, the check was one question without a
+/// claim, and a second coordinator asking while the first was still
+/// asking (the first's token comes only after its question) went on too.
+fn claim_the_run(
+    session: &Session,
+    keys: &Keys,
+    run_id: &str,
+) -> Result<LivelinessToken, ZenohError> {
+    let mine = keys.coordinator_claim(&session.zid().to_string());
+    let claim = session
+        .liveliness()
+        .declare_token(&mine)
+        .wait()
+        .map_err(declare_err("a liveliness token", &mine))?;
+    let me = keys.coordinator_alive();
+    let running = tokens_alive(session, &me)?;
+    let others: Vec<String> = tokens_alive(session, &keys.coordinator_claims())?
+        .into_iter()
+        .filter(|k| *k != mine)
+        .collect();
+    match (running.first(), others.first()) {
+        (None, None) => Ok(claim),
+        (Some(key), _) | (None, Some(key)) => Err(ZenohError::CoordinatorAlive {
+            run_id: run_id.to_string(),
+            key: key.clone(),
+        }),
+    }
 }
 
 impl ZenohCoordinator {
@@ -194,13 +234,8 @@ impl ZenohCoordinator {
         let session = zenoh::open(s.zenoh_config()?)
             .wait()
             .map_err(|e| ZenohError::Open(e.to_string()))?;
+        let claim = claim_the_run(&session, &keys, run_id)?;
         let me = keys.coordinator_alive();
-        if token_alive(&session, &me)? {
-            return Err(ZenohError::CoordinatorAlive {
-                run_id: run_id.to_string(),
-                key: me,
-            });
-        }
         let shared = Arc::new(Shared {
             board: Mutex::new(Board {
                 n,
@@ -295,6 +330,7 @@ impl ZenohCoordinator {
             state_key,
             state_pub,
             _token: token,
+            _claim: claim,
             _plans: plans,
             _alive: alive,
             _state_query: state_query,

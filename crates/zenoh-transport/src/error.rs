@@ -42,8 +42,8 @@ pub enum ZenohError {
         /// Zenoh's reason.
         why: String,
     },
-    /// Another coordinator of this run id is alive on the network.
-    #[error("another coordinator of run {run_id} is alive (its liveliness token {key} exists): refusing to start a second one")]
+    /// Another coordinator of this run id is alive (or starting) on the network.
+    #[error("another coordinator of run {run_id} is alive or starting (its liveliness token {key} exists): refusing to run beside it")]
     CoordinatorAlive {
         /// The run id.
         run_id: String,

@@ -6,6 +6,7 @@
 //! | `swarm/<run>/plan/<i>` | agent i's plans and hello (`PlanMsg`, 480 bytes); also a queryable answering its newest plan | agent i | coordinator, agents near i |
 //! | `swarm/<run>/alive/coordinator` | liveliness token of the coordinator | coordinator | every agent |
 //! | `swarm/<run>/alive/agent/<i>` | liveliness token of agent i | agent i | coordinator |
+//! | `swarm/<run>/claim/coordinator/<zid>` | liveliness token of a coordinator's session `<zid>`, declared before it checks for another coordinator | coordinator | coordinators starting |
 //!
 //! Every `put` and every reply carries its tag ([`crate::key`]) as the
 //! attachment.
@@ -51,6 +52,18 @@ impl Keys {
         format!("{}/alive/coordinator", self.root)
     }
 
+    /// The claim of the coordinator whose session id is `zid` (a
+    /// liveliness token declared before the coordinator looks for another
+    /// one, so that of two started together at least one sees the other).
+    pub fn coordinator_claim(&self, zid: &str) -> String {
+        format!("{}/claim/coordinator/{zid}", self.root)
+    }
+
+    /// Every coordinator's claim.
+    pub fn coordinator_claims(&self) -> String {
+        format!("{}/claim/coordinator/*", self.root)
+    }
+
     /// Agent `i`'s liveliness token.
     pub fn agent_alive(&self, i: usize) -> String {
         format!("{}/alive/agent/{i}", self.root)
@@ -86,6 +99,12 @@ mod tests {
         assert_eq!(k.state(), "swarm/demo-1/state");
         assert_eq!(k.plan(7), "swarm/demo-1/plan/7");
         assert_eq!(k.agent_alive(3), "swarm/demo-1/alive/agent/3");
+        assert_eq!(
+            k.coordinator_claim("a1b2"),
+            "swarm/demo-1/claim/coordinator/a1b2"
+        );
+        assert_eq!(k.coordinator_claims(), "swarm/demo-1/claim/coordinator/*");
+        assert_eq!(k.agent_of(&k.coordinator_claim("12"), 100), None);
         assert_eq!(k.agent_of("swarm/demo-1/plan/7", 10), Some(7));
         assert_eq!(k.agent_of("swarm/demo-1/alive/agent/3", 10), Some(3));
         assert_eq!(k.agent_of("swarm/demo-1/plan/10", 10), None);

@@ -22,7 +22,8 @@
 //! * **Liveliness**: an agent whose token goes is dead (the coordinator
 //!   fails it at once, `process died`); agents exit when the coordinator's
 //!   token goes; a coordinator refuses to start while another of the same
-//!   run id is alive on the network.
+//!   run id is alive or starting on the network (each declares a claim
+//!   before it looks, so of two started together at most one runs).
 //! * **Sessions** ([`settings`]): peer or client, explicit listen and
 //!   connect endpoints, multicast scouting off: nothing leaves the
 //!   configured endpoints.

@@ -413,7 +413,16 @@ fn forge(run: &str, endpoint: &str, cfg: &swarm_config::Config, stop: &AtomicBoo
         .unwrap();
     c.insert_json5("scouting/multicast/enabled", "false")
         .unwrap();
-    let session = zenoh::open(c).wait().expect("forger session");
+    // The listener accepts TCP before the coordinator's session answers a
+    // handshake, and a client tries once: retry for a while.
+    let t = Instant::now();
+    let session = loop {
+        match zenoh::open(c.clone()).wait() {
+            Ok(s) => break s,
+            Err(e) if t.elapsed() > Duration::from_secs(20) => panic!("forger session: {e}"),
+            Err(_) => std::thread::sleep(Duration::from_millis(50)),
+        }
+    };
     let keys = swarm_zenoh::Keys::new(run).unwrap();
     // A ring, not the default FIFO: the forger's own forged broadcasts reach
     // its own subscriber, and a full FIFO would block its put for good.

@@ -6,9 +6,7 @@
 //! listen and connect endpoints exactly the flags'. Gossip stays on, so
 //! agents in peer mode learn each other's (configured) listen endpoints
 //! through the coordinator and talk directly. Timestamping is off (the
-//! clock is the coordinator's steps, not wall time). The low-latency
-//! transport is on (QoS off): every message is written on the thread that
-//! puts it, with no hand-over to a transmit task.
+//! clock is the coordinator's steps, not wall time).
 
 use swarm_ipc::{TransportArgs, ZenohMode};
 
@@ -109,17 +107,6 @@ impl Settings {
         set(&mut c, "connect/endpoints", &json(&self.connect))?;
         set(&mut c, "scouting/multicast/enabled", "false")?;
         set(&mut c, "timestamping/enabled", "false")?;
-        // Zenoh's low-latency transport: a put writes its message to the
-        // link on the caller's thread, instead of queueing it for the
-        // transmit task (one thread wake-up per message saved, on every
-        // hop: the agent's plan, the coordinator's broadcast, and, in client
-        // mode, the coordinator forwarding a plan to the members subscribed
-        // to it). It needs QoS off (the publishers' priority and express
-        // flags then mean nothing: nothing is queued). Negotiated per link:
-        // a session without it (e.g. an observer with Zenoh's defaults)
-        // still connects, over Zenoh's usual transport.
-        set(&mut c, "transport/unicast/lowlatency", "true")?;
-        set(&mut c, "transport/unicast/qos/enabled", "false")?;
         Ok(c)
     }
 }
@@ -181,8 +168,6 @@ mod tests {
         let v = |k: &str| c.get_json(k).unwrap();
         assert_eq!(v("scouting/multicast/enabled"), "false");
         assert_eq!(v("mode"), "\"peer\"");
-        assert_eq!(v("transport/unicast/lowlatency"), "true");
-        assert_eq!(v("transport/unicast/qos/enabled"), "false");
         assert!(!text.contains("[::]"), "a default listener is left: {text}");
     }
 }

@@ -141,18 +141,18 @@ impl FarWeight {
                 FarFieldNorm::Count => gain / m.count as f64,
                 FarFieldNorm::FirstMoment => gain * dbar / m.sum_d,
                 FarFieldNorm::SecondMoment => gain * dbar * dbar / m.sum_d2,
-                FarFieldNorm::Spread => {
-                    // One far agent has no scatter: fall back to its distance.
-                    let s = m.scatter();
-                    gain * dbar * dbar / if s > 0.0 { s } else { m.sum_d2 }
-                }
-                FarFieldNorm::Radial => {
+                FarFieldNorm::Spread | FarFieldNorm::Radial => {
                     let s = m.scatter();
                     if s <= 0.0 {
-                        // One far agent: no centroid to be away from.
+                        // One far agent has no scatter (and no centroid to
+                        // be away from): fall back to its distance.
                         return gain * dbar * dbar / m.sum_d2;
                     }
-                    gain * dbar * dbar * m.depth_squared(s).powi(2) / s
+                    let depth = match norm {
+                        FarFieldNorm::Radial => m.depth_squared(s).powi(2),
+                        _ => 1.0,
+                    };
+                    gain * dbar * dbar * depth / s
                 }
             },
         }

@@ -37,7 +37,11 @@ fn start(args: &[&str], out: &std::path::Path, n: usize) -> (Child, Vec<u32>) {
     ));
     loop {
         let kids = children_of(child.id());
-        if kids.len() == n + 1 && partial.join("metrics.csv").is_file() {
+        // Every child alive (a zombie's cmdline is empty) and stepping.
+        if kids.len() == n + 1
+            && kids.iter().all(|&k| !cmdline(k).is_empty())
+            && partial.join("metrics.csv").is_file()
+        {
             std::thread::sleep(Duration::from_millis(300));
             return (child, kids);
         }
@@ -74,7 +78,13 @@ fn find(kids: &[u32], needle: &str) -> u32 {
     *kids
         .iter()
         .find(|&&k| cmdline(k).contains(needle))
-        .unwrap_or_else(|| panic!("no child matching {needle}"))
+        .unwrap_or_else(|| {
+            let seen: Vec<String> = kids
+                .iter()
+                .map(|&k| format!("{k}: {}", cmdline(k)))
+                .collect();
+            panic!("no child matching {needle} among {seen:?}")
+        })
 }
 
 fn kill9(pid: u32) {
@@ -160,7 +170,7 @@ fn sigterm_of_an_agent_is_a_death_not_a_timeout() {
             "--seed",
             "2",
             "--duration",
-            "20",
+            "200",
             "--agent-timeout-s",
             "60",
             "--no-plots",
@@ -593,7 +603,7 @@ fn scribbled_plan_boards_are_rejected_and_every_agent_rejoins() {
             "--seed",
             "2",
             "--duration",
-            "30",
+            "200",
             "--agent-timeout-s",
             "0.2",
             "--no-plots",

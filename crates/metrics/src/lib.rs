@@ -112,86 +112,18 @@ fn dist(a: &[f64; 3], b: &[f64; 3]) -> f64 {
     (dx * dx + dy * dy + dz * dz).sqrt()
 }
 
-/// Where a reference density came from.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Provenance {
-    /// A published best-known value (data/ssp_density.csv).
-    Published,
-    /// Computed by the project's packing optimiser (crate swarm-packing).
-    Computed,
-}
+/// Where a reference density came from (the table's format lives in
+/// `swarm-packing`, which builds it; this crate only reads it).
+pub use swarm_packing::Provenance;
 
-impl Provenance {
-    /// `published` or `computed`.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Provenance::Published => "published",
-            Provenance::Computed => "computed",
-        }
-    }
-}
-
-/// One row of the packing reference.
-#[derive(Clone, Debug, PartialEq, Serialize)]
-pub struct PackingReference {
-    /// Number of spheres.
-    pub n: usize,
-    /// Best known density `n r^3` in a unit sphere.
-    pub density: f64,
-    /// Published or computed.
-    pub provenance: Provenance,
-    /// Citation or the command that computed it.
-    pub source: String,
-}
+/// One row of the packing reference `mu_p_opt(n)` (`data/ssp_reference.csv`).
+pub use swarm_packing::ReferenceRow as PackingReference;
 
 const REFERENCE_CSV: &str = include_str!("../../../data/ssp_reference.csv");
 
-/// Parse a reference table `n,radius,density,provenance,source` (source may
-/// be quoted and contain commas).
-pub fn parse_reference(text: &str) -> Result<Vec<PackingReference>, String> {
-    let mut out = Vec::new();
-    for (k, line) in text.lines().enumerate().skip(1) {
-        if line.trim().is_empty() {
-            continue;
-        }
-        let mut it = line.splitn(5, ',');
-        let mut next = |what: &str| {
-            it.next()
-                .ok_or_else(|| format!("line {}: missing {what}", k + 1))
-        };
-        let n = next("n")?
-            .trim()
-            .parse::<usize>()
-            .map_err(|e| format!("line {}: n: {e}", k + 1))?;
-        let _radius = next("radius")?;
-        let density = next("density")?
-            .trim()
-            .parse::<f64>()
-            .map_err(|e| format!("line {}: density: {e}", k + 1))?;
-        let provenance = match next("provenance")?.trim() {
-            "published" => Provenance::Published,
-            "computed" => Provenance::Computed,
-            other => return Err(format!("line {}: unknown provenance {other:?}", k + 1)),
-        };
-        let source = next("source")
-            .unwrap_or("")
-            .trim()
-            .trim_matches('"')
-            .to_string();
-        out.push(PackingReference {
-            n,
-            density,
-            provenance,
-            source,
-        });
-    }
-    Ok(out)
-}
-
 /// The shipped reference for n spheres (`data/ssp_reference.csv`), if any.
 pub fn packing_reference(n: usize) -> Option<PackingReference> {
-    parse_reference(REFERENCE_CSV)
+    swarm_packing::parse_reference_csv(REFERENCE_CSV)
         .ok()?
         .into_iter()
         .find(|r| r.n == n)

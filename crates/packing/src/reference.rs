@@ -11,7 +11,7 @@ use std::time::Instant;
 /// Where a reference value comes from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Provenance {
-    /// Taken from the literature (the shared `ssp_density.csv`).
+    /// Taken from the literature (`data/ssp_density.csv`).
     Published,
     /// Computed by this crate's optimiser (a certified packing exists).
     Computed,

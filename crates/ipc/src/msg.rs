@@ -8,10 +8,13 @@
 
 use iceoryx2::prelude::ZeroCopySend;
 
-/// Largest swarm a [`SwarmStateMsg`] can carry.
-pub const MAX_AGENTS: usize = 256;
+/// Largest swarm a [`SwarmStateMsg`] can carry: the configuration's limit,
+/// so the two cannot drift.
+pub const MAX_AGENTS: usize = swarm_config::MAX_AGENTS;
 /// Longest prediction horizon a [`PlanMsg`] can carry.
 pub const MAX_HORIZON: usize = 8;
+// Every horizon the configuration accepts fits in a plan message.
+const _: () = assert!(swarm_config::MAX_HORIZON <= MAX_HORIZON);
 
 /// `PlanMsg::step` value of the hello message an agent publishes on its plan
 /// service once all its ports exist (see [`PlanMsg::hello`]).

@@ -64,30 +64,6 @@ fn status_kib(pid: u32, key: &str) -> Option<u64> {
         .ok()
 }
 
-fn children_of(pid: u32) -> Vec<u32> {
-    let mut out = Vec::new();
-    for e in std::fs::read_dir("/proc").into_iter().flatten().flatten() {
-        let Ok(p) = e.file_name().to_string_lossy().parse::<u32>() else {
-            continue;
-        };
-        let Ok(stat) = std::fs::read_to_string(format!("/proc/{p}/stat")) else {
-            continue;
-        };
-        let Some(rest) = stat.rsplit_once(')').map(|x| x.1) else {
-            continue;
-        };
-        if rest
-            .split_whitespace()
-            .nth(1)
-            .and_then(|s| s.parse::<u32>().ok())
-            == Some(pid)
-        {
-            out.push(p);
-        }
-    }
-    out
-}
-
 fn soak(f: &SoakFlags) -> Result<(), CliError> {
     if f.agents < 2 || f.duration < 20.0 {
         return Err(CliError::Invalid(format!(
@@ -124,7 +100,7 @@ fn soak(f: &SoakFlags) -> Result<(), CliError> {
             .collect()
     };
     std::thread::sleep(std::time::Duration::from_secs(10));
-    let pids = children_of(child.id());
+    let pids = swarm_sched::children_of(child.id());
     let first = sample(&pids);
     std::thread::sleep(std::time::Duration::from_secs_f64(
         (f.duration - 15.0).max(1.0),

@@ -11,15 +11,16 @@ pub fn swarm_bin() -> &'static str {
     env!("CARGO_BIN_EXE_swarm")
 }
 
+/// A number no other call in this test process returns (0, 1, 2, ...).
+pub fn unique() -> u64 {
+    static N: AtomicU64 = AtomicU64::new(0);
+    N.fetch_add(1, Ordering::Relaxed)
+}
+
 /// A fresh scratch directory under the target directory, unique per call.
 pub fn scratch(name: &str) -> PathBuf {
-    static N: AtomicU64 = AtomicU64::new(0);
     let base = Path::new(env!("CARGO_TARGET_TMPDIR"));
-    let d = base.join(format!(
-        "{name}-{}-{}",
-        std::process::id(),
-        N.fetch_add(1, Ordering::Relaxed)
-    ));
+    let d = base.join(format!("{name}-{}-{}", std::process::id(), unique()));
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).expect("create scratch dir");
     d
@@ -58,30 +59,7 @@ pub fn f(v: &serde_json::Value, key: &str) -> f64 {
 }
 
 /// PIDs of the live processes whose parent is `pid` (from /proc).
-pub fn children_of(pid: u32) -> Vec<u32> {
-    let mut out = Vec::new();
-    for e in std::fs::read_dir("/proc").into_iter().flatten().flatten() {
-        let Ok(p) = e.file_name().to_string_lossy().parse::<u32>() else {
-            continue;
-        };
-        let Ok(stat) = std::fs::read_to_string(format!("/proc/{p}/stat")) else {
-            continue;
-        };
-        // Fields after the command name (which may contain spaces): state ppid ...
-        let Some(rest) = stat.rsplit_once(')').map(|x| x.1) else {
-            continue;
-        };
-        if rest
-            .split_whitespace()
-            .nth(1)
-            .and_then(|s| s.parse::<u32>().ok())
-            == Some(pid)
-        {
-            out.push(p);
-        }
-    }
-    out
-}
+pub use swarm_sched::children_of;
 
 /// Whether a process exists and is not a zombie.
 pub fn alive(pid: u32) -> bool {

@@ -325,6 +325,32 @@ fn cmdline_is_agent(raw: &[u8], run_id: &str, agent: usize) -> bool {
         && value(b"--agent") == Some(agent_s.as_bytes())
 }
 
+/// The PIDs of the live processes whose parent is `pid`, from `/proc`
+/// (the supervisor's view of a run's processes; used by `swarm bench soak`
+/// and the integration tests).
+pub fn children_of(pid: u32) -> Vec<u32> {
+    let mut out = Vec::new();
+    for e in std::fs::read_dir("/proc").into_iter().flatten().flatten() {
+        let Ok(p) = e.file_name().to_string_lossy().parse::<u32>() else {
+            continue;
+        };
+        let Ok(stat) = std::fs::read_to_string(format!("/proc/{p}/stat")) else {
+            continue;
+        };
+        if parent_in_stat(&stat) == Some(pid) {
+            out.push(p);
+        }
+    }
+    out
+}
+
+/// The parent PID of a `/proc/<pid>/stat` line: the field after the state,
+/// after the command name (which may hold spaces and parentheses).
+fn parent_in_stat(stat: &str) -> Option<u32> {
+    let rest = stat.rsplit_once(')')?.1;
+    rest.split_whitespace().nth(1)?.parse().ok()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -458,5 +484,24 @@ mod tests {
         })
         .join()
         .expect("thread");
+    }
+
+    #[test]
+    fn parent_pid_of_a_stat_line_with_a_tricky_name() {
+        assert_eq!(parent_in_stat("42 (a) b (c)) S 7 42 42 0"), Some(7));
+        assert_eq!(parent_in_stat("42 (swarm-agent) R 1234 1 1"), Some(1234));
+        assert_eq!(parent_in_stat("garbage"), None);
+    }
+
+    #[test]
+    fn children_of_this_process_include_a_child_it_started() {
+        let mut child = std::process::Command::new("sleep")
+            .arg("5")
+            .spawn()
+            .expect("start sleep");
+        let kids = children_of(std::process::id());
+        let _ = child.kill();
+        let _ = child.wait();
+        assert!(kids.contains(&child.id()), "{kids:?} lacks {}", child.id());
     }
 }

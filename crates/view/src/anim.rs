@@ -14,7 +14,7 @@
 //! transparent.
 
 use crate::camera::{agent_color, Camera};
-use crate::replay::{frame_indices, RunFiles};
+use crate::replay::{frame_indices, position_bounds, RunFiles};
 use plotters::prelude::*;
 use std::path::Path;
 
@@ -104,14 +104,7 @@ pub fn render_gif(files: &RunFiles, out: &Path) -> Result<Vec<u8>, crate::ViewEr
         })
         .collect();
     // The floor: 1 m grid under the whole run's box.
-    let mut lo = [f64::INFINITY; 3];
-    let mut hi = [f64::NEG_INFINITY; 3];
-    for s in &t.states {
-        for d in 0..3 {
-            lo[d] = lo[d].min(s[d]);
-            hi[d] = hi[d].max(s[d]);
-        }
-    }
+    let (lo, hi) = position_bounds(t);
     let floor_z = lo[2] - files.dbar / 2.0;
     let (gx0, gx1) = ((lo[0] - 1.0).floor(), (hi[0] + 1.0).ceil());
     let (gy0, gy1) = ((lo[1] - 1.0).floor(), (hi[1] + 1.0).ceil());

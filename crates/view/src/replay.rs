@@ -325,14 +325,7 @@ impl RunReplay {
         let n = t.n_agents;
         let k1 = t.recorded_states();
         let idx = frame_indices(k1, frames);
-        let mut lo = [f64::INFINITY; 3];
-        let mut hi = [f64::NEG_INFINITY; 3];
-        for s in &t.states {
-            for d in 0..3 {
-                lo[d] = lo[d].min(s[d]);
-                hi[d] = hi[d].max(s[d]);
-            }
-        }
+        let (lo, hi) = position_bounds(t);
         let q = Quantiser::new(lo, hi);
         let mut bytes = Vec::with_capacity(idx.len() * n * 6);
         for &k in &idx {
@@ -393,6 +386,20 @@ impl RunReplay {
             },
         }
     }
+}
+
+/// The smallest box holding every recorded position of a trajectory:
+/// `(lo, hi)` per axis (infinite bounds when it holds no state).
+pub(crate) fn position_bounds(t: &Trajectory) -> ([f64; 3], [f64; 3]) {
+    let mut lo = [f64::INFINITY; 3];
+    let mut hi = [f64::NEG_INFINITY; 3];
+    for s in &t.states {
+        for d in 0..3 {
+            lo[d] = lo[d].min(s[d]);
+            hi[d] = hi[d].max(s[d]);
+        }
+    }
+    (lo, hi)
 }
 
 #[cfg(test)]

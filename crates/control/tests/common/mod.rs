@@ -124,6 +124,23 @@ pub fn problem(seed: u64, horizon: usize, policy: Policy) -> (LocalProblem, Vec<
     (pb, far_points)
 }
 
+/// The 12 directions of a face-centred cubic shell (the nearest neighbours
+/// of a close packing), unnormalised.
+const FCC_SHELL: [[f64; 3]; 12] = [
+    [1.0, 1.0, 0.0],
+    [1.0, -1.0, 0.0],
+    [-1.0, 1.0, 0.0],
+    [-1.0, -1.0, 0.0],
+    [1.0, 0.0, 1.0],
+    [1.0, 0.0, -1.0],
+    [-1.0, 0.0, 1.0],
+    [-1.0, 0.0, -1.0],
+    [0.0, 1.0, 1.0],
+    [0.0, 1.0, -1.0],
+    [0.0, -1.0, 1.0],
+    [0.0, -1.0, -1.0],
+];
+
 /// An agent inside an aggregated swarm: about 12 members around dbar and
 /// the rest of an n-agent swarm as far field.
 pub fn aggregated(seed: u64, n: usize) -> LocalProblem {
@@ -133,21 +150,7 @@ pub fn aggregated(seed: u64, n: usize) -> LocalProblem {
     let mut far = Vec::new();
     let mut a = 1;
     // Jittered close packing: fcc-like shell of 12 at about 0.75-0.85 m.
-    let shell = [
-        [1.0, 1.0, 0.0],
-        [1.0, -1.0, 0.0],
-        [-1.0, 1.0, 0.0],
-        [-1.0, -1.0, 0.0],
-        [1.0, 0.0, 1.0],
-        [1.0, 0.0, -1.0],
-        [-1.0, 0.0, 1.0],
-        [-1.0, 0.0, -1.0],
-        [0.0, 1.0, 1.0],
-        [0.0, 1.0, -1.0],
-        [0.0, -1.0, 1.0],
-        [0.0, -1.0, -1.0],
-    ];
-    for s in shell {
+    for s in FCC_SHELL {
         let d: f64 = rng.gen_range(0.74..0.86) / 2f64.sqrt();
         let q = [p0[0] + d * s[0], p0[1] + d * s[1], p0[2] + d * s[2]];
         neighbours.push(NeighbourTrack {
@@ -189,20 +192,7 @@ pub fn equilibrium(seed: u64, horizon: usize, policy: Policy) -> LocalProblem {
     let model = ModelParams::default();
     let step = model.vbar * model.dt;
     let cost = swarm_clf::PairCost::new(DBAR, DLOW);
-    let shell = [
-        [1.0, 1.0, 0.0],
-        [1.0, -1.0, 0.0],
-        [-1.0, 1.0, 0.0],
-        [-1.0, -1.0, 0.0],
-        [1.0, 0.0, 1.0],
-        [1.0, 0.0, -1.0],
-        [-1.0, 0.0, 1.0],
-        [-1.0, 0.0, -1.0],
-        [0.0, 1.0, 1.0],
-        [0.0, 1.0, -1.0],
-        [0.0, -1.0, 1.0],
-        [0.0, -1.0, -1.0],
-    ];
+    let shell = FCC_SHELL;
     let centre = [
         rng.gen_range(-2.0..2.0),
         rng.gen_range(-2.0..2.0),

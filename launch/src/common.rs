@@ -2,7 +2,7 @@
 
 use clap::Args;
 use std::path::PathBuf;
-use swarm_config::{Config, ConfigError};
+use swarm_config::{Config, ConfigError, Policy, SolverKind, Strategy};
 
 /// Exit status for invalid input (SPEC §6).
 pub const EXIT_INVALID: u8 = 2;
@@ -54,14 +54,15 @@ pub struct RunFlags {
     /// Simulated time in seconds.
     #[arg(long)]
     pub duration: Option<f64>,
-    /// dsmpc | csmpc | dclf
-    #[arg(long)]
+    /// Controller: the paper's distributed switching MPC, its centralised
+    /// form, or the distributed CLF baseline.
+    #[arg(long, value_parser = names(Strategy::ALL.iter().map(|v| v.as_str())))]
     pub strategy: Option<String>,
-    /// full | single-switch | constant | nonholonomic
-    #[arg(long)]
+    /// Which mode sequences the local solvers choose from.
+    #[arg(long, value_parser = names(Policy::ALL.iter().map(|v| v.as_str())))]
     pub policy: Option<String>,
-    /// fast | exhaustive (both give the same plans)
-    #[arg(long)]
+    /// Local solver implementation (both give the same plans).
+    #[arg(long, value_parser = names(SolverKind::ALL.iter().map(|v| v.as_str())))]
     pub solver: Option<String>,
     /// TOML file with any parameter of the configuration (see README).
     #[arg(long)]
@@ -69,6 +70,12 @@ pub struct RunFlags {
     /// Set any parameter by its TOML key, e.g. `--set far_field_weight=0.1` (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
+}
+
+/// A flag's allowed values, listed by `--help` and checked by clap (the
+/// names are the configuration's, so the two cannot drift).
+fn names(values: impl Iterator<Item = &'static str>) -> clap::builder::PossibleValuesParser {
+    clap::builder::PossibleValuesParser::new(values)
 }
 
 impl RunFlags {

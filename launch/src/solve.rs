@@ -11,8 +11,10 @@ use swarm_control::{solve_exhaustive, solve_fast, PlanRecord, ProblemDump, DUMP_
 pub struct SolveArgs {
     /// A problem dump written by --dump-agent/--dump-step.
     pub file: PathBuf,
-    /// fast | exhaustive
-    #[arg(long, default_value = "fast")]
+    /// Local solver implementation.
+    #[arg(long, default_value = "fast", value_parser = clap::builder::PossibleValuesParser::new(
+        swarm_config::SolverKind::ALL.iter().map(|v| v.as_str())
+    ))]
     pub solver: String,
 }
 

@@ -7,12 +7,10 @@ use std::io::{BufRead, BufReader};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
+/// A run id (iceoryx2 namespace) unique per call: the test process's PID
+/// and the counter of `tests/common`, so two calls with one tag differ.
 fn run_id(tag: &str) -> String {
-    format!(
-        "t{}-{tag}-{}",
-        std::process::id(),
-        Instant::now().elapsed().as_nanos() % 1_000_000
-    )
+    format!("t{}-{tag}-{}", std::process::id(), unique())
 }
 
 /// `swarm run` and `swarm sim` with the same flags; returns (run dir, sim dir).
@@ -572,5 +570,41 @@ fn dumped_problem_from_an_agent_resolves_to_its_plan() {
         v["plan"]["modes"][0].as_u64(),
         Some(applied as u64),
         "re-solved first mode differs from the applied one"
+    );
+}
+
+#[test]
+fn run_ids_differ_from_call_to_call() {
+    // Two tests once called run_id("again") and could share a namespace.
+    let ids: std::collections::BTreeSet<String> = (0..100).map(|_| run_id("again")).collect();
+    assert_eq!(ids.len(), 100);
+}
+
+/// The README's main job (`swarm run`, every default: 20 UAVs, 100 s, 21
+/// processes in lockstep) ends where the committed Table II run
+/// `results/table2/runs/dsmpc-seed1/` ends, byte for byte.
+#[test]
+fn the_main_job_reproduces_the_committed_final_state() {
+    let committed =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../results/table2/runs/dsmpc-seed1");
+    let base = scratch("main-job");
+    let out = base.join("run");
+    let o = out.to_string_lossy().into_owned();
+    let id = run_id("main");
+    swarm_ok(&["run", "--run-id", &id, "--out", &o, "--no-plots", "--quiet"]);
+    let read = |p: std::path::PathBuf| {
+        std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+    };
+    // The same configuration first: if the defaults change, the committed
+    // results must be made again (results/table2/table2.md says how).
+    assert_eq!(
+        read(out.join("config.toml")),
+        read(committed.join("config.toml")),
+        "the default configuration differs from the committed run's"
+    );
+    assert_eq!(
+        read(out.join("final_state.csv")),
+        read(committed.join("final_state.csv")),
+        "the main job's final state differs from the committed one"
     );
 }

@@ -245,7 +245,7 @@ fn the_checker_sees_a_broken_link_and_a_broken_anchor() {
         [
             "a.md:6: missing.md (no such file)",
             "a.md:6: #nowhere (no heading #nowhere)",
-            "a.md:10: missing4.png (no such file)",
+            "a.md:11: missing4.png (no such file)",
         ],
     );
 }

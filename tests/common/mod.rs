@@ -58,8 +58,12 @@ pub fn f(v: &serde_json::Value, key: &str) -> f64 {
         .unwrap_or_else(|| panic!("{key} missing or not a number in {v}"))
 }
 
-/// PIDs of the live processes whose parent is `pid` (from /proc).
-pub use swarm_sched::children_of;
+/// PIDs of the live processes whose parent is `pid` (from /proc; a
+/// function, not a re-export, so that a test that does not use it is not
+/// warned of an unused import).
+pub fn children_of(pid: u32) -> Vec<u32> {
+    swarm_sched::children_of(pid)
+}
 
 /// Whether a process exists and is not a zombie.
 pub fn alive(pid: u32) -> bool {

@@ -1,20 +1,11 @@
-//! (c) CSV round trip and parsing of the real shared published table.
+//! (c) CSV round trip and parsing of the published table (data/ssp_density.csv).
 
-use std::path::PathBuf;
+mod common;
+
 use swarm_packing::{
     load_published, parse_reference_csv, write_reference_csv, Provenance, ReferenceError,
     ReferenceRow,
 };
-
-fn shared_csv() -> String {
-    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../data/ssp_density.csv");
-    std::fs::read_to_string(&p).unwrap_or_else(|e| {
-        panic!(
-            "the shared published table {} is required by this test: {e}",
-            p.display()
-        )
-    })
-}
 
 #[test]
 fn round_trip() {
@@ -84,7 +75,7 @@ fn parse_errors_name_the_problem() {
 
 #[test]
 fn parses_the_shared_published_table() {
-    let rows = load_published(&shared_csv()).unwrap();
+    let rows = load_published(&common::published_csv()).unwrap();
     let ns: Vec<usize> = rows.iter().map(|r| r.n).collect();
     assert_eq!(
         ns,

@@ -1,17 +1,8 @@
 //! (a) The optimiser against published best-known values, small start counts.
 
-use std::path::PathBuf;
-use swarm_packing::{load_published, pack, PackOptions};
+mod common;
 
-fn shared_csv() -> String {
-    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../data/ssp_density.csv");
-    std::fs::read_to_string(&p).unwrap_or_else(|e| {
-        panic!(
-            "the shared published table {} is required by this test: {e}",
-            p.display()
-        )
-    })
-}
+use swarm_packing::{load_published, pack, PackOptions};
 
 /// Half a unit in the last printed decimal of a number written as `s`.
 fn half_ulp(s: &str) -> f64 {
@@ -33,7 +24,7 @@ fn published_upper(n: usize, radius: Option<&str>, density: &str) -> f64 {
 
 #[test]
 fn optimiser_matches_published_small_n_and_33() {
-    let text = shared_csv();
+    let text = common::published_csv();
     let rows = load_published(&text).unwrap();
     // Raw radius/density strings (fields 2 and 3 never contain commas).
     let raw: Vec<(usize, String, String)> = text

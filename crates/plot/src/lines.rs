@@ -1,7 +1,10 @@
 //! Line charts of a study's summary figures: one line per variant against
 //! a numeric x (e.g. the packing error μδ against the swarm size n).
 
-use super::{de, legend_line, num, text, write_figure, Figure, PlotError, AGENT_COLORS};
+use crate::draw::{
+    axes_style, de, draw_legend, legend_line, num, text, write_figure, Figure, AGENT_COLORS,
+};
+use crate::PlotError;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::{Path, PathBuf};
@@ -39,17 +42,11 @@ impl Figure for LineFigure<'_> {
             .y_label_area_size(70)
             .build_cartesian_2d(self.x.0..self.x.1, self.y.0..self.y.1)
             .map_err(de)?;
-        chart
-            .configure_mesh()
-            .max_light_lines(4)
-            .light_line_style(BLACK.mix(0.05))
-            .bold_line_style(BLACK.mix(0.15))
+        axes_style(&mut chart.configure_mesh(), 0.05, 0.15)
             .x_label_formatter(&num)
             .y_label_formatter(&num)
             .x_desc(self.x_label)
             .y_desc(self.y_label)
-            .axis_desc_style(text(19.0))
-            .label_style(text(15.0))
             .draw()
             .map_err(de)?;
         for (y, label) in self.refs {
@@ -77,16 +74,7 @@ impl Figure for LineFigure<'_> {
                 .draw_series(pts.iter().map(|&p| Circle::new(p, 5, c.filled())))
                 .map_err(de)?;
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperLeft)
-            .margin(12)
-            .label_font(text(15.0))
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK.mix(0.5))
-            .draw()
-            .map_err(de)?;
-        Ok(())
+        draw_legend(&mut chart, SeriesLabelPosition::UpperLeft, 12)
     }
 }
 

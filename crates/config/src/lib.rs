@@ -183,6 +183,11 @@ named_enum!(
         /// (in rms radii) to the fourth power, so the pull is ~ r^5: the
         /// surface is held hard, the core is hardly pressed.
         Radial => "radial",
+        /// `w_i = c dbar^2 (kappa + rho_i^4) / sum_j |p_j - pbar|^2`: the
+        /// radial rule plus a uniform spread trap of relative stiffness
+        /// `kappa` (`swarm_control::RADIAL_CORE_KAPPA`), which presses a
+        /// large swarm's core that the radial rule alone leaves loose.
+        RadialCore => "radial-core",
     }
 );
 

@@ -36,7 +36,7 @@ pub use fast::{solve_fast, solve_fast_with_stats, SearchStats};
 pub use policy::SwitchingPolicy;
 pub use problem::{
     exact_far_field, FarFieldSummary, FarMoments, FarWeight, LocalProblem, NeighbourTrack, Plan,
-    PlanRecord, ProblemDump, ProblemError, DUMP_FORMAT,
+    PlanRecord, ProblemDump, ProblemError, DUMP_FORMAT, RADIAL_CORE_KAPPA,
 };
 pub use schedule::Schedule;
 pub use swarm_clf::SolveStatus;

@@ -121,6 +121,11 @@ impl FarMoments {
     }
 }
 
+/// `kappa` of `far_field_norm = radial-core`: the stiffness of its uniform
+/// core trap relative to the radial rule's trap at one rms radius (where
+/// `rho = 1`). Chosen by a sweep (`docs/decisions.md`, "Far field").
+pub const RADIAL_CORE_KAPPA: f64 = 1.0;
+
 impl FarWeight {
     /// The weight of a configuration's far field.
     pub fn of(norm: FarFieldNorm, weight: f64, gain: f64) -> FarWeight {
@@ -141,7 +146,7 @@ impl FarWeight {
                 FarFieldNorm::Count => gain / m.count as f64,
                 FarFieldNorm::FirstMoment => gain * dbar / m.sum_d,
                 FarFieldNorm::SecondMoment => gain * dbar * dbar / m.sum_d2,
-                FarFieldNorm::Spread | FarFieldNorm::Radial => {
+                FarFieldNorm::Spread | FarFieldNorm::Radial | FarFieldNorm::RadialCore => {
                     let s = m.scatter();
                     if s <= 0.0 {
                         // One far agent has no scatter (and no centroid to
@@ -150,6 +155,7 @@ impl FarWeight {
                     }
                     let depth = match norm {
                         FarFieldNorm::Radial => m.depth_squared(s).powi(2),
+                        FarFieldNorm::RadialCore => RADIAL_CORE_KAPPA + m.depth_squared(s).powi(2),
                         _ => 1.0,
                     };
                     gain * dbar * dbar * depth / s

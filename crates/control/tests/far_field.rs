@@ -119,6 +119,10 @@ fn normalised_weights_follow_their_formulas() {
                 FarFieldNorm::Radial,
                 c * dbar * dbar * rho2 * rho2 / scatter,
             ),
+            (
+                FarFieldNorm::RadialCore,
+                c * dbar * dbar * (swarm_control::RADIAL_CORE_KAPPA + rho2 * rho2) / scatter,
+            ),
         ] {
             let rule = FarWeight::Normalised { norm, gain: c };
             let f = FarFieldSummary::from_points(p0, pts.iter(), dbar, rule);

@@ -29,14 +29,15 @@ fn unit(rng: &mut ChaCha8Rng) -> [f64; 3] {
 /// rules with a random constant c in [0.5, 20) (which can weigh a few far
 /// agents well above 1).
 pub fn random_far_weight(rng: &mut ChaCha8Rng) -> FarWeight {
-    const RULES: [FarFieldNorm; 5] = [
+    const RULES: [FarFieldNorm; 6] = [
         FarFieldNorm::Count,
         FarFieldNorm::FirstMoment,
         FarFieldNorm::SecondMoment,
         FarFieldNorm::Spread,
         FarFieldNorm::Radial,
+        FarFieldNorm::RadialCore,
     ];
-    match rng.gen_range(0..8) {
+    match rng.gen_range(0..9) {
         k @ 0..=2 => FarWeight::Fixed([1.0, 0.1, 0.02][k]),
         k => FarWeight::Normalised {
             norm: RULES[k - 3],

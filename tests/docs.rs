@@ -309,6 +309,31 @@ fn sim_help_lists_the_values_of_every_enumerated_flag() {
     }
 }
 
+#[test]
+fn run_help_lists_the_values_of_clock_and_agent_scheduling() {
+    use swarm_config::Clock;
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_swarm"))
+        .args(["run", "-h"])
+        .output()
+        .expect("the swarm binary runs");
+    assert!(out.status.success(), "swarm run -h failed: {out:?}");
+    let help = String::from_utf8_lossy(&out.stdout);
+    let clocks: Vec<&str> = Clock::ALL.iter().map(|v| v.as_str()).collect();
+    for (flag, want) in [
+        (
+            "--clock",
+            format!("[possible values: {}]", clocks.join(", ")),
+        ),
+        (
+            "--agent-scheduling",
+            "[possible values: batch, normal, fifo]".to_string(),
+        ),
+    ] {
+        let text = help_of(&help, flag);
+        assert!(text.contains(&want), "{flag}: {want} not in {text:?}");
+    }
+}
+
 /// The cells of a Markdown table row, trimmed.
 fn cells(row: &str) -> Vec<String> {
     row.trim()

@@ -434,3 +434,47 @@ fn solve_names_an_invalid_model_field() {
     }
     let _ = std::fs::remove_dir_all(&base);
 }
+
+/// `--print-config` prints the resolved configuration and runs nothing; fed
+/// back through `--config` it is the same configuration (so the printed
+/// file reproduces the run).
+#[test]
+fn print_config_shows_the_resolved_configuration_and_reads_back() {
+    let base = scratch("print-config");
+    let out = base.join("never");
+    let o = out.to_string_lossy().into_owned();
+    let printed = swarm_ok(&[
+        "sim",
+        "-n",
+        "7",
+        "--set",
+        "far_field_norm=radial-core",
+        "--out",
+        &o,
+        "--print-config",
+    ]);
+    assert!(!out.exists(), "--print-config ran the simulation");
+    assert!(printed.contains("agents = 7"), "{printed}");
+    assert!(
+        printed.contains("far_field_norm = \"radial-core\""),
+        "{printed}"
+    );
+    let file = base.join("printed.toml");
+    std::fs::write(&file, &printed).expect("write the printed configuration");
+    let f = file.to_string_lossy().into_owned();
+    let again = swarm_ok(&["sim", "--config", &f, "--print-config"]);
+    assert_eq!(
+        again, printed,
+        "the printed configuration does not read back"
+    );
+    let run = swarm_ok(&[
+        "run",
+        "--config",
+        &f,
+        "--clock",
+        "realtime",
+        "--print-config",
+    ]);
+    assert!(run.contains("clock = \"realtime\""), "{run}");
+    let _ = std::fs::remove_dir_all(&base);
+}

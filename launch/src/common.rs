@@ -2,7 +2,7 @@
 
 use clap::Args;
 use std::path::PathBuf;
-use swarm_config::{Config, ConfigError, Policy, SolverKind, Strategy};
+use swarm_config::{Clock, Config, ConfigError, Policy, SolverKind, Strategy};
 
 /// Exit status for invalid input (SPEC §6).
 pub const EXIT_INVALID: u8 = 2;
@@ -70,6 +70,17 @@ pub struct RunFlags {
     /// Set any parameter by its TOML key, e.g. `--set far_field_weight=0.1` (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
+}
+
+/// The allowed values of `--clock` (`swarm run`, `swarm bench`).
+pub fn clock_names() -> clap::builder::PossibleValuesParser {
+    names(Clock::ALL.iter().map(|v| v.as_str()))
+}
+
+/// Print the resolved configuration as TOML, the form `--config` reads
+/// back (what `--print-config` shows instead of running).
+pub fn print_config(cfg: &Config) {
+    print!("{}", cfg.to_toml_string());
 }
 
 /// A flag's allowed values, listed by `--help` and checked by clap (the

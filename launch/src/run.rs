@@ -41,8 +41,9 @@ use swarm_ipc::RunNamespace;
 pub struct RunArgs {
     #[command(flatten)]
     pub run: RunFlags,
-    /// lockstep | realtime
-    #[arg(long)]
+    /// How the coordinator paces steps: as fast as the plans come, or one
+    /// step per period T of wall time.
+    #[arg(long, value_parser = crate::common::clock_names())]
     pub clock: Option<String>,
     /// Run directory to write (default runs/run-STRATEGY-nN-seedS).
     #[arg(long)]
@@ -85,6 +86,10 @@ pub struct RunArgs {
     /// Print nothing but errors.
     #[arg(long, short)]
     pub quiet: bool,
+    /// Print the resolved configuration (TOML, readable by `--config`) and
+    /// exit without starting anything.
+    #[arg(long)]
+    pub print_config: bool,
     /// The transport. For Zenoh: `--zenoh-listen` is the coordinator's
     /// endpoint, `--zenoh-connect` what the agents connect to (default: the
     /// coordinator's), `--zenoh-mode` the agents' mode (default: client).
@@ -304,6 +309,10 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
     let mut cfg = args.run.resolve()?;
     if let Some(c) = &args.clock {
         cfg.clock = c.parse()?;
+    }
+    if args.print_config {
+        crate::common::print_config(&cfg);
+        return Ok(());
     }
     if cfg.strategy == Strategy::Csmpc {
         return Err(CliError::Invalid(

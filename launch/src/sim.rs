@@ -28,6 +28,10 @@ pub struct SimArgs {
     /// Print nothing but errors.
     #[arg(long, short)]
     pub quiet: bool,
+    /// Print the resolved configuration (TOML, readable by `--config`) and
+    /// exit without running.
+    #[arg(long)]
+    pub print_config: bool,
 }
 
 /// Run `swarm sim`.
@@ -36,6 +40,10 @@ pub fn run(args: &SimArgs) -> Result<(), CliError> {
         "clock",
         "`swarm sim` does not use `clock` (it is single-process, one step after another; the clock is `swarm run --clock`)",
     )])?;
+    if args.print_config {
+        crate::common::print_config(&cfg);
+        return Ok(());
+    }
     let out = args.out.clone().unwrap_or_else(|| default_out("sim", &cfg));
     swarm_output::check_target(&out).map_err(|e| CliError::Invalid(e.to_string()))?;
     let dump = match (args.dump_agent, args.dump_step) {

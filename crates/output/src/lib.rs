@@ -5,7 +5,7 @@
 //! | `summary.json` | [`Summary`]: the headline metrics and the full configuration |
 //! | `metrics.csv` | one [`MetricsRow`] per recorded state `x_0 .. x_K` |
 //! | `final_state.csv` | `agent,px,py,pz,phi,theta,psi` of `x_K` |
-//! | `trajectory.bin` | [`Trajectory`], bincode 2 (standard config, serde) |
+//! | `trajectory.bin` | the header `SWTRAJ` + format version (u16 LE, [`TRAJECTORY_FORMAT_VERSION`]), then [`Trajectory`] in bincode 2 (standard config, serde) |
 //! | `config.toml` | the resolved configuration |
 //!
 //! A run writes into `DIR.partial` and renames it to `DIR` only when it has
@@ -261,8 +261,9 @@ impl Trajectory {
             )
         };
         let bytes = fs::read(path)?;
-        check_trajectory_lengths(&bytes).map_err(bad)?;
-        bincode::serde::decode_from_slice(&bytes, bincode::config::standard())
+        let body = trajectory_body(&bytes).map_err(bad)?;
+        check_trajectory_lengths(body).map_err(bad)?;
+        bincode::serde::decode_from_slice(body, bincode::config::standard())
             .map(|(t, _)| t)
             .map_err(|e| bad(decode_error_text(&e)))
     }
@@ -271,9 +272,48 @@ impl Trajectory {
     /// [`RunDir::trajectory_states`]).
     pub fn write(&self, path: &Path) -> io::Result<()> {
         let mut f = BufWriter::new(fs::File::create(path)?);
+        f.write_all(&TRAJECTORY_HEADER)?;
         encode_into(self, &mut f)?;
         f.flush()
     }
+}
+
+/// The format version of `trajectory.bin`, raised whenever its layout
+/// changes: a reader refuses any other version, with a message, rather
+/// than misread it.
+pub const TRAJECTORY_FORMAT_VERSION: u16 = 1;
+
+/// `trajectory.bin` starts with these 8 bytes: the magic `SWTRAJ` and
+/// [`TRAJECTORY_FORMAT_VERSION`] (u16, little endian); the bincode body
+/// follows.
+const TRAJECTORY_HEADER: [u8; 8] = {
+    let v = TRAJECTORY_FORMAT_VERSION.to_le_bytes();
+    [b'S', b'W', b'T', b'R', b'A', b'J', v[0], v[1]]
+};
+
+/// The bincode body of a `trajectory.bin`, after its header is checked.
+fn trajectory_body(bytes: &[u8]) -> Result<&[u8], String> {
+    if bytes.len() < TRAJECTORY_HEADER.len() {
+        return Err(format!(
+            "truncated or not a trajectory: {} bytes, shorter than its 8-byte header",
+            bytes.len()
+        ));
+    }
+    if bytes[..6] != TRAJECTORY_HEADER[..6] {
+        return Err(
+            "not a trajectory.bin of this project: no `SWTRAJ` header (files written before \
+             format version 1 have none; re-run to write one)"
+                .into(),
+        );
+    }
+    let version = u16::from_le_bytes([bytes[6], bytes[7]]);
+    if version != TRAJECTORY_FORMAT_VERSION {
+        return Err(format!(
+            "trajectory format version {version}; this build reads version \
+             {TRAJECTORY_FORMAT_VERSION} only"
+        ));
+    }
+    Ok(&bytes[TRAJECTORY_HEADER.len()..])
 }
 
 /// Reads one bincode (standard configuration) varint at `*at`.
@@ -431,6 +471,7 @@ impl TrajectoryWriter {
 
     fn finish(self, path: &Path) -> io::Result<()> {
         let mut f = BufWriter::new(fs::File::create(path)?);
+        f.write_all(&TRAJECTORY_HEADER)?;
         encode_into(&self.n_agents, &mut f)?;
         encode_into(&self.dt, &mut f)?;
         self.states.append_to(&mut f)?;
@@ -912,7 +953,8 @@ mod tests {
             );
         }
         // A length field claiming 2^60 states is refused before any allocation.
-        let mut forged = vec![7u8];
+        let mut forged = TRAJECTORY_HEADER.to_vec();
+        forged.push(7);
         forged.extend_from_slice(&0.01f64.to_le_bytes());
         forged.push(253);
         forged.extend_from_slice(&(1u64 << 60).to_le_bytes());
@@ -925,6 +967,34 @@ mod tests {
         assert!(Trajectory::read(&p).is_err());
         fs::write(&p, &whole).unwrap();
         assert_eq!(Trajectory::read(&p).unwrap().states, t.states);
+        fs::remove_dir_all(&d).unwrap();
+    }
+
+    #[test]
+    fn a_trajectory_of_another_format_version_or_without_header_is_refused() {
+        let d = scratch("version");
+        let t = sample_trajectory(3, 5);
+        let p = d.join("trajectory.bin");
+        t.write(&p).unwrap();
+        let whole = fs::read(&p).unwrap();
+        assert_eq!(&whole[..6], b"SWTRAJ");
+        assert_eq!(
+            u16::from_le_bytes([whole[6], whole[7]]),
+            TRAJECTORY_FORMAT_VERSION
+        );
+        let mut next = whole.clone();
+        next[6..8].copy_from_slice(&(TRAJECTORY_FORMAT_VERSION + 1).to_le_bytes());
+        fs::write(&p, &next).unwrap();
+        let e = Trajectory::read(&p).unwrap_err().to_string();
+        assert!(
+            e.contains(&format!("version {}", TRAJECTORY_FORMAT_VERSION + 1))
+                && e.contains(&format!("reads version {TRAJECTORY_FORMAT_VERSION}")),
+            "{e}"
+        );
+        // The body alone, as written before the header existed.
+        fs::write(&p, &whole[8..]).unwrap();
+        let e = Trajectory::read(&p).unwrap_err().to_string();
+        assert!(e.contains("no `SWTRAJ` header"), "{e}");
         fs::remove_dir_all(&d).unwrap();
     }
 

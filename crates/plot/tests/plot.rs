@@ -140,9 +140,7 @@ fn write_run(dir: &Path, n: usize, seed: u64, strategy: &str) {
     )
     .unwrap();
     let traj = trajectory(n, 1000, 0.01, seed);
-    let mut f = std::io::BufWriter::new(fs::File::create(dir.join("trajectory.bin")).unwrap());
-    bincode::serde::encode_into_std_write(&traj, &mut f, bincode::config::standard()).unwrap();
-    f.flush().unwrap();
+    traj.write(&dir.join("trajectory.bin")).unwrap();
 }
 
 /// Width and height from the IHDR chunk, after checking the PNG signature.

@@ -6,7 +6,7 @@
 //!   coordinator; the coordinator collects all n plans.
 //! * `parallel`: the coordinator wakes all; every agent replies at once.
 //!
-//! Usage: `ipc-chain-bench [--agents 10,50] [--steps 2000] [--warmup 100]`
+//! Usage: `cargo run --release -p swarm-ipc --example ipc-chain-bench -- [--agents 10,50] [--steps 2000] [--warmup 100]`
 //! Prints median / p99 / max step time per (n, pattern).
 
 use std::process::{Child, Command as Proc, ExitCode, Stdio};

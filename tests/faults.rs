@@ -343,13 +343,35 @@ fn sigkill_of_the_coordinator_leaves_no_agent_behind() {
     ]);
 }
 
+/// A rogue process of the same user in a live run's namespace: its
+/// publishers and plan writers are refused and its spurious wake-ups change
+/// nothing. The run is lockstep (the test once flew a realtime run and
+/// compared trajectories only when no deadline was missed, so on a loaded
+/// machine it checked nothing); lockstep makes the comparison with `swarm
+/// sim` exact on any machine.
 #[test]
 fn a_rogue_process_changes_nothing() {
     let base = scratch("rogue");
     let out = base.join("r");
     let id = run_id("rg");
-    // A realtime run, so the rogue acts while the swarm is flying.
-    let (mut child, _) = start_realtime_4(&id, &["--seed", "6"], &out);
+    // 30 000 lockstep steps of 4 agents: a few seconds, longer than the rogue.
+    let (mut child, _) = start(
+        &[
+            "run",
+            "--run-id",
+            &id,
+            "-n",
+            "4",
+            "--seed",
+            "6",
+            "--duration",
+            "300",
+            "--no-plots",
+            "--quiet",
+        ],
+        &out,
+        4,
+    );
     let rogue = Command::new(env!("CARGO_BIN_EXE_swarm-rogue"))
         .args(["--run-id", &id, "--agents", "4", "--seconds", "1"])
         .output()
@@ -370,44 +392,30 @@ fn a_rogue_process_changes_nothing() {
     assert!(child.wait().expect("launcher").success());
     let s = summary(&out);
     assert_eq!(s["collisions"].as_u64(), Some(0));
-    // No process died or was cut off. On a loaded 2-core machine (the other
-    // tests of this file run in parallel) a realtime agent may miss three
-    // deadlines in a row and rejoin: that is the clock's doing, not the
-    // rogue's, and shows up as deadline misses.
-    let faults = s["faults"].as_array().cloned().unwrap_or_default();
-    let misses = s["deadline_misses"].as_u64().unwrap_or(0);
-    for f in &faults {
-        let cause = f["cause"].as_str().unwrap_or("");
-        assert!(
-            misses > 0 && (cause.contains("deadline misses") || cause.starts_with("rejoined")),
-            "unexpected fault {f} in {s}"
-        );
-    }
-    // Same trajectory as the simulator: the spurious wake-ups changed nothing (when no
-    // deadline was missed, which a loaded machine may cause).
-    if s["deadline_misses"].as_u64() == Some(0) {
-        let sim = base.join("sim");
-        let ss = sim.to_string_lossy().into_owned();
-        swarm_ok(&[
-            "sim",
-            "-n",
-            "4",
-            "--seed",
-            "6",
-            "--duration",
-            "3",
-            "--out",
-            &ss,
-            "--no-plots",
-            "--quiet",
-        ]);
-        let tr = swarm_output::Trajectory::read(&out.join("trajectory.bin")).unwrap();
-        let ts = swarm_output::Trajectory::read(&sim.join("trajectory.bin")).unwrap();
-        assert!(
-            tr.states == ts.states && tr.modes == ts.modes,
-            "the rogue changed the trajectory"
-        );
-    }
+    assert_eq!(s["faults"].as_array().map(Vec::len), Some(0), "{s}");
+    // Same trajectory as the simulator: the spurious wake-ups changed nothing.
+    let sim = base.join("sim");
+    let ss = sim.to_string_lossy().into_owned();
+    swarm_ok(&[
+        "sim",
+        "-n",
+        "4",
+        "--seed",
+        "6",
+        "--duration",
+        "300",
+        "--out",
+        &ss,
+        "--no-plots",
+        "--quiet",
+    ]);
+    let tr = swarm_output::Trajectory::read(&out.join("trajectory.bin")).expect("run trajectory");
+    let ts = swarm_output::Trajectory::read(&sim.join("trajectory.bin")).expect("sim trajectory");
+    assert!(
+        tr.states == ts.states && tr.modes == ts.modes,
+        "the rogue changed the trajectory"
+    );
+    let _ = std::fs::remove_dir_all(&base);
 }
 
 #[test]

@@ -135,11 +135,27 @@ fn realtime_run_completes_and_reports_deadline_misses() {
     ]);
     let s = summary(&out);
     assert_eq!(s["clock"].as_str(), Some("realtime"));
-    assert!(
-        s["deadline_misses"].as_u64().is_some(),
-        "deadline_misses missing"
-    );
     assert_eq!(s["steps"].as_u64(), Some(300));
+    // Every agent-step is an on-time plan (a solve, its time recorded), a
+    // deadline miss, or a step of a failed agent (neither): the counts
+    // must agree with the trajectory, whatever the machine's load.
+    let misses = s["deadline_misses"].as_u64().expect("deadline_misses") as usize;
+    let solves = s["solves"].as_u64().expect("solves") as usize;
+    let traj = swarm_output::Trajectory::read(&out.join("trajectory.bin")).expect("trajectory");
+    let timed = traj.solve_times.iter().filter(|t| t.is_finite()).count();
+    assert_eq!(timed, solves, "solves vs the trajectory's solve times");
+    let untimed = traj.solve_times.len() - timed;
+    assert!(
+        untimed >= misses,
+        "{misses} misses but {untimed} steps without a plan"
+    );
+    assert_eq!(traj.solve_times.len(), 300 * 10);
+    if s["faults"].as_array().is_some_and(|f| f.is_empty()) {
+        assert_eq!(
+            untimed, misses,
+            "no agent failed, so every step without a plan is a miss"
+        );
+    }
     assert!(
         f(&s, "wall_time_s") >= 2.9,
         "a realtime run of 3 s took {} s",

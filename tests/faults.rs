@@ -300,11 +300,11 @@ fn sigkill_of_the_coordinator_leaves_no_agent_behind() {
     kill9(coord);
     let t = Instant::now();
     let agents: Vec<u32> = kids.iter().copied().filter(|&k| k != coord).collect();
-    while agents.iter().any(|&a| alive(a)) && t.elapsed() < Duration::from_secs(5) {
+    while agents.iter().any(|&a| alive(a)) && t.elapsed() < contract_bound(Duration::from_secs(5)) {
         std::thread::sleep(Duration::from_millis(20));
     }
     assert!(
-        t.elapsed() < Duration::from_secs(2),
+        t.elapsed() < contract_bound(Duration::from_secs(2)),
         "agents outlived the coordinator by {:?}",
         t.elapsed()
     );

@@ -249,7 +249,7 @@ fn signal_stops_every_process_and_a_new_run_works(sig: libc::c_int, tag: &str) {
         kids.iter().filter(|&&k| alive(k)).collect::<Vec<_>>()
     );
     assert!(
-        gone_by.duration_since(sent) < Duration::from_secs(2),
+        gone_by.duration_since(sent) < contract_bound(Duration::from_secs(2)),
         "launcher took {:?}",
         gone_by.duration_since(sent)
     );

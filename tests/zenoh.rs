@@ -309,7 +309,10 @@ fn hand_started_agents_exit_within_2_s_of_the_coordinators_sigkill() {
     }
     for (i, c) in codes.iter().enumerate() {
         let (st, after) = c.unwrap_or_else(|| panic!("agent {i} outlived the coordinator by 5 s"));
-        assert!(after < Duration::from_secs(2), "agent {i} took {after:?}");
+        assert!(
+            after < contract_bound(Duration::from_secs(2)),
+            "agent {i} took {after:?}"
+        );
         assert_eq!(st.code(), Some(1), "agent {i}: {st:?}");
     }
 }

@@ -71,3 +71,17 @@ pub fn alive(pid: u32) -> bool {
         .map(|s| !s.contains(") Z "))
         .unwrap_or(false)
 }
+
+/// A wall-clock bound of the system's contract (e.g. agents exit within 2 s
+/// of the coordinator's death), stretched by the environment variable
+/// `SWARM_TEST_TIME_SCALE` (a factor >= 1, default 1) for machines slower
+/// than the ones the contract is stated for.
+#[allow(dead_code)]
+pub fn contract_bound(d: std::time::Duration) -> std::time::Duration {
+    let scale = std::env::var("SWARM_TEST_TIME_SCALE")
+        .ok()
+        .and_then(|v| v.parse::<f64>().ok())
+        .filter(|f| f.is_finite() && *f >= 1.0)
+        .unwrap_or(1.0);
+    d.mul_f64(scale)
+}

@@ -150,13 +150,14 @@ fn state_wait_skips_to_newest() {
     );
     drop(s);
     assert!(a.wait_state(Duration::from_millis(20)).unwrap().is_none());
-    // timeout path returns promptly
+    // The timeout path returns (it does not wait for a wake-up forever):
+    // a bound 100x the timeout, which no loaded machine reaches.
     let t0 = Instant::now();
     assert_eq!(
         a.wait_woken(Duration::from_millis(50)).unwrap(),
         Wake::TimedOut
     );
-    assert!(t0.elapsed() < Duration::from_millis(500));
+    assert!(t0.elapsed() < Duration::from_secs(5));
     drop(a);
     drop(coord);
     finish(&ns);

@@ -98,16 +98,88 @@ fn lockstep_run_is_bit_identical_to_sim() {
 
 #[test]
 fn lockstep_equality_holds_for_other_options() {
-    for extra in [
-        ["--set", "lower_index=shifted-plan"],
-        ["--set", "solve_order=outside-in"],
-        ["--set", "far_field_norm=none"],
-        ["--set", "far_field_norm=first-moment"],
-        ["--policy", "single-switch"],
-    ] {
+    let options: [&[&str]; 8] = [
+        &["--set", "lower_index=shifted-plan"],
+        &["--set", "solve_order=outside-in"],
+        &["--set", "far_field_norm=none"],
+        &["--set", "far_field_norm=first-moment"],
+        &["--policy", "single-switch"],
+        // Disturbances and measurement noise (docs/robustness.md): the
+        // truth integration and the measurement are one code path.
+        &[
+            "--set",
+            "disturbance=gust",
+            "--set",
+            "disturbance_magnitude=0.05",
+            "--set",
+            "gust_mean_s=0.3",
+        ],
+        &[
+            "--set",
+            "disturbance=uniform",
+            "--set",
+            "disturbance_magnitude=0.08",
+            "--set",
+            "noise=gaussian",
+            "--set",
+            "noise_magnitude=0.02",
+        ],
+        &[
+            "--set",
+            "disturbance=gaussian",
+            "--set",
+            "disturbance_magnitude=0.05",
+            "--set",
+            "noise=uniform",
+            "--set",
+            "noise_magnitude=0.01",
+            "--strategy",
+            "dclf",
+        ],
+    ];
+    for (k, extra) in options.iter().enumerate() {
         let mut flags = vec!["-n", "6", "--seed", "9", "--duration", "3"];
-        flags.extend_from_slice(&extra);
-        let (r, s) = run_and_sim(&format!("opt{}", extra[1].len()), &flags);
+        flags.extend_from_slice(extra);
+        let (r, s) = run_and_sim(&format!("opt{k}"), &flags);
+        assert_identical(&r, &s);
+    }
+}
+
+/// Lockstep `swarm run` stays byte-identical to `swarm sim` with the
+/// disturbance, the measurement noise and the imperfect network all on
+/// (docs/robustness.md): late and lost plans are decided per sender and
+/// step, the same way in the agents and in the simulator.
+#[test]
+fn lockstep_equality_holds_with_every_perturbation_enabled() {
+    let everything = [
+        "--set",
+        "disturbance=gust",
+        "--set",
+        "disturbance_magnitude=0.05",
+        "--set",
+        "gust_mean_s=0.5",
+        "--set",
+        "noise=gaussian",
+        "--set",
+        "noise_magnitude=0.01",
+    ];
+    let options: [&[&str]; 3] = [
+        &["--set", "plan_delay_steps=2", "--set", "plan_loss=0.3"],
+        &[
+            "--set",
+            "plan_loss=0.4",
+            "--set",
+            "missing_plan=hold",
+            "--set",
+            "lower_index=shifted-plan",
+        ],
+        &["--set", "plan_delay_steps=4", "--set", "network_seed=5"],
+    ];
+    for (k, extra) in options.iter().enumerate() {
+        let mut flags = vec!["-n", "6", "--seed", "4", "--duration", "3"];
+        flags.extend_from_slice(&everything);
+        flags.extend_from_slice(extra);
+        let (r, s) = run_and_sim(&format!("net{k}"), &flags);
         assert_identical(&r, &s);
     }
 }

@@ -155,6 +155,64 @@ fn unnormalised_far_field_reproduces_the_earlier_default_byte_for_byte() {
     let _ = std::fs::remove_dir_all(&base);
 }
 
+/// A disturbance moves the true states (the run differs from the
+/// undisturbed one), its keys are written to `config.toml`, and the run
+/// reads back from that file as the same run (what `swarm run`'s agents do).
+#[test]
+fn disturbed_runs_differ_are_reproducible_and_write_their_keys() {
+    let base = scratch("disturbed");
+    let sim = |name: &str, extra: &[&str]| {
+        let dir = base.join(name);
+        let d = dir.to_string_lossy().into_owned();
+        let mut a = vec![
+            "sim",
+            "-n",
+            "6",
+            "--seed",
+            "3",
+            "--duration",
+            "5",
+            "--out",
+            &d,
+            "--no-plots",
+            "--quiet",
+        ];
+        a.extend_from_slice(extra);
+        swarm_ok(&a);
+        dir
+    };
+    let plain = sim("plain", &[]);
+    let flags = [
+        "--set",
+        "disturbance=gust",
+        "--set",
+        "disturbance_magnitude=0.05",
+        "--set",
+        "noise=gaussian",
+        "--set",
+        "noise_magnitude=0.01",
+    ];
+    let disturbed = sim("disturbed", &flags);
+    let read = |d: &std::path::Path| std::fs::read(d.join("final_state.csv")).expect("final");
+    assert!(
+        read(&plain) != read(&disturbed),
+        "the disturbance did nothing"
+    );
+    let toml = std::fs::read_to_string(disturbed.join("config.toml")).expect("config.toml");
+    assert!(
+        toml.contains("disturbance = \"gust\"") && toml.contains("noise_magnitude = 0.01"),
+        "{toml}"
+    );
+    let plain_toml = std::fs::read_to_string(plain.join("config.toml")).expect("config.toml");
+    assert!(!plain_toml.contains("disturbance"), "{plain_toml}");
+    let cfg = disturbed.join("config.toml").to_string_lossy().into_owned();
+    let again = sim("again", &["--config", &cfg]);
+    assert!(read(&again) == read(&disturbed), "not reproducible");
+    let s = summary(&disturbed);
+    assert_eq!(s["collisions"].as_u64(), Some(0));
+    let _ = std::fs::remove_dir_all(&base);
+}
+
 /// The default far field packs a swarm of 50 close to the best known packing
 /// (the unnormalised far field ended 77% too dense at this size), without
 /// pressing neighbours together.
@@ -285,6 +343,15 @@ fn invalid_configurations_exit_2_name_the_value_and_write_nothing() {
             "horizn",
         ),
         (vec!["--set".into(), "nosuchkey=1".into()], "nosuchkey"),
+        (
+            vec!["--set".into(), "disturbance_magnitude=-0.5".into()],
+            "-0.5",
+        ),
+        (vec!["--set".into(), "disturbance=storm".into()], "storm"),
+        (
+            vec!["--set".into(), "noise_magnitude=nan".into()],
+            "noise_magnitude",
+        ),
     ];
     for (k, (extra, needle)) in cases.iter().enumerate() {
         let out = base.join(format!("out{k}"));

@@ -25,9 +25,9 @@
 use clap::Parser;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
-use swarm_config::{Config, LowerIndex};
+use swarm_config::{Config, LowerIndex, MissingPlan};
 use swarm_control::{
-    Controller, Plan, PlanRecord, ProblemDump, Ranker, SolveStatus, StepView, DUMP_FORMAT,
+    Controller, Network, Plan, PlanRecord, ProblemDump, Ranker, SolveStatus, StepView, DUMP_FORMAT,
 };
 use swarm_ipc::{
     AgentPorts, AgentTransport, PlanMsg, RunNamespace, SwarmStateMsg, TransportArgs, TransportKind,
@@ -383,6 +383,9 @@ pub struct Agent<T: AgentTransport> {
     view: Decoded,
     scratch: Scratch,
     previous_within: Option<f64>,
+    /// The imperfect network's rule, applied to the members' plans
+    /// (`swarm_control::network`); None for a perfect network.
+    net: Option<Network>,
 }
 
 impl<T: AgentTransport> Agent<T> {
@@ -407,7 +410,11 @@ impl<T: AgentTransport> Agent<T> {
             )));
         }
         let ctl = Controller::new(cfg);
-        let previous_within = (ctl.lower_index == LowerIndex::ShiftedPlan).then_some(ctl.r_cl);
+        let net = Network::new(cfg);
+        // Members' previous plans are needed by the shifted assumptions only.
+        let shifted_stand_in = net.is_some_and(|n| n.missing == MissingPlan::Shifted);
+        let previous_within =
+            (ctl.lower_index == LowerIndex::ShiftedPlan || shifted_stand_in).then_some(ctl.r_cl);
         Ok(Agent {
             t,
             ctl,
@@ -419,6 +426,7 @@ impl<T: AgentTransport> Agent<T> {
             view: Decoded::default(),
             scratch: Scratch::default(),
             previous_within,
+            net,
         })
     }
 
@@ -495,6 +503,7 @@ impl<T: AgentTransport> Agent<T> {
         self.newer = plan_step(
             &mut self.t,
             &self.ctl,
+            self.net.as_ref(),
             &self.params,
             &self.view,
             &mut self.times,
@@ -628,6 +637,7 @@ fn drive<T: AgentTransport>(cfg: &Config, params: AgentParams, t: T) -> Result<(
 fn plan_step<T: AgentTransport>(
     ports: &mut T,
     ctl: &Controller,
+    net: Option<&Network>,
     args: &AgentParams,
     d: &Decoded,
     times: &mut StepTimes,
@@ -754,14 +764,19 @@ fn plan_step<T: AgentTransport>(
     }
     let t_build = Instant::now();
     let plans: &[PlanMsg] = plans;
-    let plan_of =
-        |j: usize, out: &mut Vec<[f64; 3]>| match plans.iter().find(|p| p.agent as usize == j) {
+    let plan_of = |j: usize, out: &mut Vec<[f64; 3]>| {
+        // A plan the network delays or loses is not used (`docs/robustness.md`).
+        if let Some(net) = net.filter(|n| !n.on_time(j, d.step)) {
+            return net.stand_in(&view, j, &ctl.model, ctl.horizon, out);
+        }
+        match plans.iter().find(|p| p.agent as usize == j) {
             Some(p) => {
                 plan_positions_into(p, out);
                 true
             }
             None => false,
-        };
+        }
+    };
     let pb = match problem {
         Some(pb) => {
             ctl.build_problem_into(&view, me, &plan_of, pb);

@@ -8,7 +8,8 @@
 //! * [`Coordinator::start`] — waits for every agent's hello, then opens the
 //!   run directory (if any) and, for the realtime clock, the death watch;
 //! * [`Coordinator::step`] — one sampling step `k`:
-//!   1. **broadcast** `x_k` with each agent's status, previous plan and the
+//!   1. **broadcast** the measured `x_k` ([`swarm_sim::Truth::measure`])
+//!      with each agent's status, previous plan and the
 //!      step's wake schedule (`swarm_control::schedule`), and wake the agents
 //!      that wait for no one;
 //!   2. **record** step `k - 1` while the agents plan;
@@ -17,8 +18,9 @@
 //!      deadline `t0 + (k + 1) T`. Every plan is validated
 //!      ([`swarm_ipc::validate::check_plan`]): a forged or malformed one is
 //!      counted under `rejected_messages` and never applied;
-//!   4. **apply** each first mode with eq. 8 (the same `step` as `swarm
-//!      sim`), with the rules below for the agents without a plan;
+//!   4. **apply** each first mode with eq. 8 and the disturbance (the same
+//!      [`swarm_sim::Truth::advance`] as `swarm sim`), with the rules below
+//!      for the agents without a plan;
 //! * [`Coordinator::stop`] — records the last step, broadcasts stop and
 //!   writes the run directory (or abandons it after a failure).
 //!
@@ -40,15 +42,15 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 
 use swarm_config::{Clock, Config, Strategy};
-use swarm_control::{Controller, Schedule, StepView};
+use swarm_control::{Controller, Delivered, Network, Schedule, StepView};
 use swarm_ipc::validate::check_plan;
 use swarm_ipc::{
     AgentStateMsg, Command, CoordinatorTransport, PlanMsg, AGENT_ACTIVE, AGENT_FAILED, FLAG_SPIN,
     FLAG_WAKE_COORDINATOR, MAX_HORIZON,
 };
-use swarm_model::{step, Mode, ModelParams, State};
+use swarm_model::{Mode, ModelParams, State};
 use swarm_output::{Fault, Summary};
-use swarm_sim::{initial_states, Recorder};
+use swarm_sim::{initial_states, Recorder, Truth};
 
 use crate::death_watch::DeathWatch;
 use crate::{failed, ClockTimes, CoordinatorError};
@@ -155,8 +157,18 @@ pub struct Coordinator<T: CoordinatorTransport> {
     cores: usize,
     /// Cores of this machine (the `solve_per_core` diagnostic).
     machine_cores: usize,
+    /// The true states.
     states: Vec<State>,
+    /// The measured states of the current step (what is broadcast and
+    /// planned from: the truth plus measurement noise, [`Truth::measure`]).
+    measured: Vec<State>,
+    /// The truth integration shared with `swarm sim` ([`Truth::advance`]).
+    truth: Truth,
     previous: Vec<Vec<Mode>>,
+    /// The imperfect network's delivered plans (None: perfect network) and
+    /// the previous plans broadcast from them (`swarm_control::network`).
+    delivered: Option<Delivered>,
+    net_previous: Vec<Vec<Mode>>,
     is_failed: Vec<bool>,
     misses: Vec<u32>,
     /// Agents whose death was recorded (until they plan again).
@@ -210,7 +222,11 @@ impl<T: CoordinatorTransport> Coordinator<T> {
             cores,
             machine_cores: std::thread::available_parallelism().map_or(1, |c| c.get()),
             states: initial_states(cfg),
+            measured: Vec::with_capacity(n),
+            truth: Truth::new(cfg),
             previous: vec![Vec::new(); n],
+            delivered: Network::new(cfg).map(|net| Delivered::new(net, n, horizon)),
+            net_previous: vec![Vec::new(); n],
             is_failed: vec![false; n],
             misses: vec![0; n],
             reported_dead: vec![false; n],
@@ -310,6 +326,10 @@ impl<T: CoordinatorTransport> Coordinator<T> {
         let span = tracing::debug_span!("step", step = k);
         let _g = span.enter();
         self.reanchor(k);
+        self.truth.measure(&self.states, k, &mut self.measured);
+        if let Some(d) = &self.delivered {
+            d.previous_all(k, &mut self.net_previous);
+        }
         let (schedule, t_sched) = self.schedule(k);
         let woken = self.broadcast(k, &schedule, t_sched)?;
         // `states` still holds the previous step's result here.
@@ -323,6 +343,16 @@ impl<T: CoordinatorTransport> Coordinator<T> {
         self.k += 1;
         debug_assert_eq!(report.applied.len(), n);
         Ok(report)
+    }
+
+    /// The previous plans the broadcast carries: the applied ones, or under
+    /// an imperfect network the newest delivered ones.
+    fn broadcast_previous(&self) -> &[Vec<Mode>] {
+        if self.delivered.is_some() {
+            &self.net_previous
+        } else {
+            &self.previous
+        }
     }
 
     fn recorder(&mut self) -> Result<&mut Recorder, CoordinatorError> {
@@ -355,15 +385,15 @@ impl<T: CoordinatorTransport> Coordinator<T> {
     /// the coordinator, so the coordinator is off the chain.
     fn schedule(&mut self, k: u64) -> (Schedule, Instant) {
         let t_sched = Instant::now();
-        let ranks_k = self.ctl.ranks(&self.states);
+        let ranks_k = self.ctl.ranks(&self.measured);
         let schedule = Schedule::new(
             &self.ctl,
             &StepView {
                 step: k,
-                states: &self.states,
+                states: &self.measured,
                 ranks: &ranks_k,
                 failed: &self.is_failed,
-                previous: &self.previous,
+                previous: self.broadcast_previous(),
             },
             self.cores,
         );
@@ -395,7 +425,7 @@ impl<T: CoordinatorTransport> Coordinator<T> {
         t_sched: Instant,
     ) -> Result<Instant, CoordinatorError> {
         let n = self.n;
-        let mut msgs = state_msgs(&self.states, &self.previous, &self.is_failed);
+        let mut msgs = state_msgs(&self.measured, self.broadcast_previous(), &self.is_failed);
         for (i, m) in msgs.iter_mut().enumerate() {
             for &j in &schedule.wakes[i] {
                 m.add_wake(j);
@@ -512,7 +542,7 @@ impl<T: CoordinatorTransport> Coordinator<T> {
                     p.agent as usize,
                     k,
                     self.horizon,
-                    &self.states[i],
+                    &self.measured[i],
                     &self.model,
                 ) {
                     Ok(modes) => {
@@ -701,6 +731,9 @@ impl<T: CoordinatorTransport> Coordinator<T> {
             match &plans[i] {
                 Some(p) => {
                     applied[i] = modes_of[i][0];
+                    if let Some(d) = self.delivered.as_mut() {
+                        d.record(i, k, &modes_of[i]);
+                    }
                     times[i] = p.solve_time_s;
                     if p.status != 0 {
                         self.recorder()?.add_infeasible(1);
@@ -756,9 +789,7 @@ impl<T: CoordinatorTransport> Coordinator<T> {
         if clock == Clock::Realtime {
             self.recorder()?.add_deadline_misses(missed);
         }
-        for (i, x) in self.states.iter_mut().enumerate() {
-            *x = step(x, applied[i], &self.model);
-        }
+        self.truth.advance(&mut self.states, &applied, k);
         let report = StepReport {
             step: k,
             applied: applied.clone(),

@@ -206,6 +206,80 @@ named_enum!(
     }
 );
 
+named_enum!(
+    /// An additive disturbance on the true velocity, in the world frame, in
+    /// the truth integration (`swarm sim` and the coordinator; see
+    /// `docs/robustness.md`).
+    Disturbance {
+        /// No disturbance: eq. 8 exactly.
+        None => "none",
+        /// Uniform in the ball of radius `disturbance_magnitude`, drawn anew
+        /// per agent and step (bounded).
+        Uniform => "uniform",
+        /// Isotropic Gaussian, RMS norm `disturbance_magnitude`, drawn anew
+        /// per agent and step.
+        Gaussian => "gaussian",
+        /// A gust: norm `disturbance_magnitude` in a random direction, held
+        /// for a random time (exponential, mean `gust_mean_s`), per agent.
+        Gust => "gust",
+    }
+);
+
+named_enum!(
+    /// Noise on the measured positions the agents plan from (truth + noise,
+    /// per agent and step; see `docs/robustness.md`).
+    Noise {
+        /// Agents plan from the true state.
+        None => "none",
+        /// Uniform in the ball of radius `noise_magnitude`.
+        Uniform => "uniform",
+        /// Isotropic Gaussian, RMS norm `noise_magnitude`.
+        Gaussian => "gaussian",
+    }
+);
+
+named_enum!(
+    /// What an agent assumes of an earlier-solving member whose plan for
+    /// this step the imperfect network delayed or lost (`plan_delay_steps`,
+    /// `plan_loss`; see `docs/robustness.md`).
+    MissingPlan {
+        /// The member's newest delivered plan, shifted to this step, then hold.
+        Shifted => "shifted",
+        /// The member holds still (the paper's lower-index assumption).
+        Hold => "hold",
+    }
+);
+
+/// Longest plan delay accepted (steps).
+pub const MAX_PLAN_DELAY: usize = 50;
+
+/// Most obstacles a run may have (the message contract carries this many).
+pub const MAX_OBSTACLES: usize = 8;
+
+/// A spherical obstacle (`[[obstacle]]` in TOML): fixed, moving at a
+/// constant velocity, or looping through waypoints (`docs/robustness.md`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Obstacle {
+    /// Centre at t = 0 (m).
+    pub centre: [f64; 3],
+    /// Radius (m), > 0.
+    pub radius: f64,
+    /// Constant velocity (m/s); zero for a fixed obstacle.
+    #[serde(default, skip_serializing_if = "is_zero3")]
+    pub velocity: [f64; 3],
+    /// A loop `centre -> waypoints[0] -> ... -> centre`, flown at `speed`.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub waypoints: Vec<[f64; 3]>,
+    /// Speed along the waypoint loop (m/s).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub speed: f64,
+}
+
+fn is_zero3(v: &[f64; 3]) -> bool {
+    v.iter().all(|x| x.to_bits() == 0)
+}
+
 /// Every parameter of a run. Field names are the TOML keys.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -264,6 +338,105 @@ pub struct Config {
     pub init_pitch: f64,
     /// Half side of the start cube (m): the grid spans [-h, h]^3.
     pub init_half_width: f64,
+    // The robustness keys (issue 20) are written only when they differ from
+    // their default, so every configuration without them is written (and
+    // every committed `config.toml` and `summary.json` reads) as before.
+    /// Disturbance on the true velocity.
+    #[serde(skip_serializing_if = "is_none_disturbance")]
+    pub disturbance: Disturbance,
+    /// Its size (m/s): the bound (uniform), the RMS norm (gaussian) or the
+    /// norm (gust).
+    #[serde(skip_serializing_if = "is_zero")]
+    pub disturbance_magnitude: f64,
+    /// Seed of the disturbance (mixed with `seed`).
+    #[serde(skip_serializing_if = "is_zero_u64")]
+    pub disturbance_seed: u64,
+    /// Mean time a gust is held (s).
+    #[serde(skip_serializing_if = "is_default_gust")]
+    pub gust_mean_s: f64,
+    /// Noise on the measured positions.
+    #[serde(skip_serializing_if = "is_none_noise")]
+    pub noise: Noise,
+    /// Its size (m): the bound (uniform) or the RMS norm (gaussian).
+    #[serde(skip_serializing_if = "is_zero")]
+    pub noise_magnitude: f64,
+    /// Seed of the measurement noise (mixed with `seed`).
+    #[serde(skip_serializing_if = "is_zero_u64")]
+    pub noise_seed: u64,
+    /// Plans between agents arrive this many steps late (dSMPC).
+    #[serde(skip_serializing_if = "is_zero_usize")]
+    pub plan_delay_steps: usize,
+    /// Probability in [0, 1) that a plan is lost (per sender and step).
+    #[serde(skip_serializing_if = "is_zero")]
+    pub plan_loss: f64,
+    /// Seed of the losses (mixed with `seed`).
+    #[serde(skip_serializing_if = "is_zero_u64")]
+    pub network_seed: u64,
+    /// What stands in for a delayed or lost plan.
+    #[serde(skip_serializing_if = "is_shifted")]
+    pub missing_plan: MissingPlan,
+    /// Clearance every predicted position keeps from every obstacle's
+    /// surface (m); default `dlow / 2` of the paper's parameters.
+    #[serde(skip_serializing_if = "is_default_margin")]
+    pub obstacle_margin: f64,
+    /// The obstacles (`[[obstacle]]` tables; TOML only, last in the file).
+    #[serde(rename = "obstacle", skip_serializing_if = "Vec::is_empty")]
+    pub obstacles: Vec<Obstacle>,
+}
+
+/// Default clearance from an obstacle's surface (m): half the paper's dlow,
+/// an agent's share of the pairwise bound.
+pub const DEFAULT_OBSTACLE_MARGIN: f64 = 0.225;
+
+/// Default mean gust time (s).
+pub const DEFAULT_GUST_MEAN_S: f64 = 2.0;
+
+fn is_none_disturbance(d: &Disturbance) -> bool {
+    *d == Disturbance::None
+}
+fn is_none_noise(d: &Noise) -> bool {
+    *d == Noise::None
+}
+fn is_zero(v: &f64) -> bool {
+    v.to_bits() == 0
+}
+fn is_zero_u64(v: &u64) -> bool {
+    *v == 0
+}
+fn is_zero_usize(v: &usize) -> bool {
+    *v == 0
+}
+fn is_shifted(v: &MissingPlan) -> bool {
+    *v == MissingPlan::Shifted
+}
+fn is_default_margin(v: &f64) -> bool {
+    v.to_bits() == DEFAULT_OBSTACLE_MARGIN.to_bits()
+}
+fn is_default_gust(v: &f64) -> bool {
+    v.to_bits() == DEFAULT_GUST_MEAN_S.to_bits()
+}
+
+/// The keys written only when they differ from their default, with their
+/// default values (so `--set` finds them).
+fn optional_defaults() -> Vec<(&'static str, toml::Value)> {
+    use toml::Value as V;
+    vec![
+        ("disturbance", V::String(Disturbance::None.as_str().into())),
+        ("disturbance_magnitude", V::Float(0.0)),
+        ("disturbance_seed", V::Integer(0)),
+        ("gust_mean_s", V::Float(DEFAULT_GUST_MEAN_S)),
+        ("noise", V::String(Noise::None.as_str().into())),
+        ("noise_magnitude", V::Float(0.0)),
+        ("noise_seed", V::Integer(0)),
+        ("plan_delay_steps", V::Integer(0)),
+        ("plan_loss", V::Float(0.0)),
+        ("network_seed", V::Integer(0)),
+        (
+            "missing_plan",
+            V::String(MissingPlan::Shifted.as_str().into()),
+        ),
+        ("obstacle_margin", V::Float(DEFAULT_OBSTACLE_MARGIN)),
+    ]
 }
 
 impl Default for Config {
@@ -298,6 +471,19 @@ impl Default for Config {
             solve_order: SolveOrder::Descending,
             init_pitch: 1.0,
             init_half_width: 3.0,
+            disturbance: Disturbance::None,
+            disturbance_magnitude: 0.0,
+            disturbance_seed: 0,
+            gust_mean_s: DEFAULT_GUST_MEAN_S,
+            noise: Noise::None,
+            noise_magnitude: 0.0,
+            noise_seed: 0,
+            plan_delay_steps: 0,
+            plan_loss: 0.0,
+            network_seed: 0,
+            missing_plan: MissingPlan::Shifted,
+            obstacle_margin: DEFAULT_OBSTACLE_MARGIN,
+            obstacles: Vec::new(),
         }
     }
 }
@@ -484,6 +670,9 @@ impl Config {
                 ))
             }
         };
+        for (k, v) in optional_defaults() {
+            table.entry(k).or_insert(v);
+        }
         let old = table
             .get(key)
             .ok_or_else(|| invalid(key, value, "no such parameter"))?;
@@ -718,6 +907,7 @@ impl Config {
                 ),
             ));
         }
+        self.validate_robustness()?;
         let points = self.grid_points_per_axis().pow(3);
         if self.agents > points {
             return Err(invalid(
@@ -729,6 +919,142 @@ impl Config {
                     Num(self.init_half_width)
                 ),
             ));
+        }
+        Ok(())
+    }
+}
+
+impl Config {
+    /// Whether plans between agents can be late or lost.
+    pub fn imperfect_network(&self) -> bool {
+        self.plan_delay_steps > 0 || self.plan_loss != 0.0
+    }
+
+    /// The obstacles: at most [`MAX_OBSTACLES`], finite, positive radii,
+    /// one kind of motion each, a controller that handles them. (That no
+    /// agent starts inside one needs the start states: `swarm_sim::validate`.)
+    fn validate_obstacles(&self) -> Result<(), ConfigError> {
+        if !(self.obstacle_margin.is_finite() && self.obstacle_margin >= 0.0) {
+            return Err(invalid(
+                "obstacle_margin",
+                Num(self.obstacle_margin),
+                "must be a finite number >= 0",
+            ));
+        }
+        if self.obstacles.is_empty() {
+            return Ok(());
+        }
+        if self.obstacles.len() > MAX_OBSTACLES {
+            return Err(invalid(
+                "obstacle",
+                format!("{} entries", self.obstacles.len()),
+                format!("at most {MAX_OBSTACLES} obstacles are supported"),
+            ));
+        }
+        if self.strategy == Strategy::Csmpc {
+            return Err(invalid(
+                "strategy",
+                self.strategy,
+                "cSMPC does not handle obstacles; use dsmpc or dclf, or remove the [[obstacle]] entries",
+            ));
+        }
+        for (i, o) in self.obstacles.iter().enumerate() {
+            let key = |f: &str| format!("obstacle[{i}].{f}");
+            let v3 = |v: &[f64; 3]| format!("[{}, {}, {}]", Num(v[0]), Num(v[1]), Num(v[2]));
+            if !o.centre.iter().all(|v| v.is_finite()) {
+                return Err(invalid(&key("centre"), v3(&o.centre), "must be finite"));
+            }
+            if !(o.radius.is_finite() && o.radius > 0.0) {
+                return Err(invalid(
+                    &key("radius"),
+                    Num(o.radius),
+                    "must be a finite number > 0",
+                ));
+            }
+            if !o.velocity.iter().all(|v| v.is_finite()) {
+                return Err(invalid(&key("velocity"), v3(&o.velocity), "must be finite"));
+            }
+            if let Some(w) = o
+                .waypoints
+                .iter()
+                .find(|w| !w.iter().all(|v| v.is_finite()))
+            {
+                return Err(invalid(&key("waypoints"), v3(w), "must be finite"));
+            }
+            if !(o.speed.is_finite() && o.speed >= 0.0) {
+                return Err(invalid(
+                    &key("speed"),
+                    Num(o.speed),
+                    "must be a finite number >= 0",
+                ));
+            }
+            if !o.waypoints.is_empty() && !is_zero3(&o.velocity) {
+                return Err(invalid(
+                    &key("velocity"),
+                    v3(&o.velocity),
+                    "an obstacle either moves at a constant velocity or loops through waypoints, not both",
+                ));
+            }
+            if !o.waypoints.is_empty() && o.speed <= 0.0 {
+                return Err(invalid(
+                    &key("speed"),
+                    Num(o.speed),
+                    "an obstacle with waypoints needs a speed > 0",
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// The robustness keys (issue 20): finite, non-negative sizes, seeds a
+    /// TOML integer holds.
+    fn validate_robustness(&self) -> Result<(), ConfigError> {
+        for (k, v) in [
+            ("disturbance_magnitude", self.disturbance_magnitude),
+            ("noise_magnitude", self.noise_magnitude),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(invalid(k, Num(v), "must be a finite number >= 0"));
+            }
+        }
+        if !(self.gust_mean_s.is_finite() && self.gust_mean_s > 0.0) {
+            return Err(invalid(
+                "gust_mean_s",
+                Num(self.gust_mean_s),
+                "the mean gust time must be a finite number > 0",
+            ));
+        }
+        if !(self.plan_loss.is_finite() && (0.0..1.0).contains(&self.plan_loss)) {
+            return Err(invalid(
+                "plan_loss",
+                Num(self.plan_loss),
+                "the loss probability must be in [0, 1)",
+            ));
+        }
+        if self.plan_delay_steps > MAX_PLAN_DELAY {
+            return Err(invalid(
+                "plan_delay_steps",
+                self.plan_delay_steps,
+                format!("at most {MAX_PLAN_DELAY} steps are supported"),
+            ));
+        }
+        if self.imperfect_network() && self.strategy != Strategy::Dsmpc {
+            return Err(invalid(
+                "strategy",
+                self.strategy,
+                "plan_delay_steps and plan_loss act on the plans dSMPC agents exchange; \
+                 dclf and csmpc exchange none",
+            ));
+        }
+        self.validate_obstacles()?;
+        for (k, v) in [
+            ("disturbance_seed", self.disturbance_seed),
+            ("noise_seed", self.noise_seed),
+            ("network_seed", self.network_seed),
+        ] {
+            if v > MAX_SEED {
+                return Err(invalid(k, v, format!("must be in 0..={MAX_SEED}")));
+            }
         }
         Ok(())
     }
@@ -909,5 +1235,60 @@ mod tests {
         // A long run that fits is fine.
         c.set("duration_s", "3600").unwrap();
         c.validate().unwrap();
+    }
+
+    #[test]
+    fn robustness_keys_are_written_only_when_set_and_round_trip() {
+        let text = Config::default().to_toml_string();
+        for key in ["disturbance", "noise", "gust_mean_s", "noise_seed"] {
+            assert!(!text.contains(key), "{key} written by default: {text}");
+        }
+        let mut c = Config::default();
+        c.set("disturbance", "gust").unwrap();
+        c.set("disturbance_magnitude", "0.05").unwrap();
+        c.set("disturbance_seed", "7").unwrap();
+        c.set("gust_mean_s", "0.5").unwrap();
+        c.set("noise", "gaussian").unwrap();
+        c.set("noise_magnitude", "0.01").unwrap();
+        c.set("noise_seed", "3").unwrap();
+        c.set("plan_delay_steps", "2").unwrap();
+        c.set("plan_loss", "0.25").unwrap();
+        c.set("network_seed", "4").unwrap();
+        c.set("missing_plan", "hold").unwrap();
+        c.validate().unwrap();
+        assert!(c.imperfect_network());
+        assert_eq!(c.missing_plan, MissingPlan::Hold);
+        assert_eq!(c.disturbance, Disturbance::Gust);
+        assert_eq!(c.noise, Noise::Gaussian);
+        let back = Config::from_toml_str(&c.to_toml_string(), "t").unwrap();
+        assert_eq!(back, c);
+    }
+
+    #[test]
+    fn bad_robustness_values_are_refused_naming_them() {
+        for (k, v) in [
+            ("disturbance_magnitude", "-0.1"),
+            ("disturbance_magnitude", "inf"),
+            ("noise_magnitude", "NaN"),
+            ("gust_mean_s", "0"),
+            ("plan_loss", "1"),
+            ("plan_loss", "-0.1"),
+            ("plan_delay_steps", "51"),
+        ] {
+            let mut c = Config::default();
+            c.set(k, v).unwrap();
+            let e = c.validate().unwrap_err().to_string();
+            assert!(e.contains(k) && e.contains(v), "{k}={v}: {e}");
+        }
+        let e = Config::default()
+            .set("disturbance", "storm")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("storm") && e.contains("gust"), "{e}");
+        let mut c = Config::default();
+        c.set("plan_loss", "0.1").unwrap();
+        c.set("strategy", "dclf").unwrap();
+        let e = c.validate().unwrap_err().to_string();
+        assert!(e.contains("dclf") && e.contains("plan_loss"), "{e}");
     }
 }

@@ -25,6 +25,7 @@ pub mod assemble;
 pub mod cluster;
 pub mod exhaustive;
 pub mod fast;
+pub mod network;
 pub mod policy;
 pub mod problem;
 pub mod schedule;
@@ -33,6 +34,7 @@ pub use assemble::{model_params, Controller, StepView};
 pub use cluster::Ranker;
 pub use exhaustive::{fallback, solve_exhaustive};
 pub use fast::{solve_fast, solve_fast_with_stats, SearchStats};
+pub use network::{Delivered, Network};
 pub use policy::SwitchingPolicy;
 pub use problem::{
     exact_far_field, FarFieldSummary, FarMoments, FarWeight, LocalProblem, NeighbourTrack, Plan,

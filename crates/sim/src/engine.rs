@@ -2,13 +2,14 @@
 //! agents, run in one loop in the sequential order of Fig. 2.
 
 use crate::init::initial_states;
+use crate::perturb::Truth;
 use std::time::Instant;
 use swarm_clf::{PairCost, SolveStatus};
 use swarm_config::{Config, CsmpcFarField, Strategy};
 use swarm_control::cluster::solve_sequence;
-use swarm_control::{model_params, Controller, LocalProblem, Plan, StepView};
+use swarm_control::{model_params, Controller, Delivered, LocalProblem, Network, Plan, StepView};
 use swarm_csmpc::{CentralError, CentralProblem};
-use swarm_model::{step, Mode, ModelParams, State};
+use swarm_model::{Mode, ModelParams, State};
 
 /// What one step's planning produced.
 #[derive(Clone, Debug)]
@@ -31,8 +32,16 @@ pub struct Simulation {
     horizon: usize,
     cost: PairCost,
     csmpc_far_field: CsmpcFarField,
+    /// The true states.
     states: Vec<State>,
+    /// The measured states the step's plans start from.
+    measured: Vec<State>,
+    truth: Truth,
     previous: Vec<Vec<Mode>>,
+    /// The imperfect network (None: perfect), the plans it delivered, and
+    /// the previous plans it makes of them (`swarm_control::network`).
+    net: Option<(Network, Delivered)>,
+    net_previous: Vec<Vec<Mode>>,
     applied: Vec<Mode>,
     failed: Vec<bool>,
     step: u64,
@@ -43,6 +52,9 @@ impl Simulation {
     pub fn new(cfg: &Config) -> Simulation {
         let states = initial_states(cfg);
         let n = states.len();
+        let truth = Truth::new(cfg);
+        let mut measured = Vec::with_capacity(n);
+        truth.measure(&states, 0, &mut measured);
         Simulation {
             strategy: cfg.strategy,
             ctl: Controller::new(cfg),
@@ -51,16 +63,29 @@ impl Simulation {
             cost: PairCost::new(cfg.dbar, cfg.dlow),
             csmpc_far_field: cfg.csmpc_far_field,
             states,
+            measured,
+            truth,
             previous: vec![Vec::new(); n],
+            net: Network::new(cfg).map(|net| {
+                let h = Controller::new(cfg).horizon;
+                (net, Delivered::new(net, n, h))
+            }),
+            net_previous: vec![Vec::new(); n],
             applied: vec![Mode::HOLD; n],
             failed: vec![false; n],
             step: 0,
         }
     }
 
-    /// Measured state `x_k`.
+    /// The true state `x_k`.
     pub fn states(&self) -> &[State] {
         &self.states
+    }
+
+    /// The measured state the agents plan step k from (the true state
+    /// without measurement noise).
+    pub fn measured(&self) -> &[State] {
+        &self.measured
     }
 
     /// Current step k.
@@ -78,11 +103,11 @@ impl Simulation {
         if self.strategy == Strategy::Csmpc {
             let weights = match self.csmpc_far_field {
                 CsmpcFarField::Eq9 => None,
-                CsmpcFarField::Local => self.ctl.central_pair_weights(&self.states),
+                CsmpcFarField::Local => self.ctl.central_pair_weights(&self.measured),
             };
             let p = CentralProblem {
                 pair_weights: weights.as_deref(),
-                states: &self.states,
+                states: &self.measured,
                 prev_modes: &self.applied,
                 horizon: self.horizon,
                 model: self.model,
@@ -108,21 +133,32 @@ impl Simulation {
                 infeasible,
             });
         }
-        let ranks = self.ctl.ranks(&self.states);
+        let ranks = self.ctl.ranks(&self.measured);
         let view = StepView {
             step: self.step,
-            states: &self.states,
+            states: &self.measured,
             ranks: &ranks,
             failed: &self.failed,
-            previous: &self.previous,
+            previous: if self.net.is_some() {
+                &self.net_previous
+            } else {
+                &self.previous
+            },
         };
+        let net = self.net.as_ref().map(|(n, _)| n);
         let mut plans: Vec<Option<Plan>> = vec![None; n];
         let mut times = vec![f64::NAN; n];
         let mut infeasible = 0;
         for i in solve_sequence(&ranks) {
-            let pb = self
-                .ctl
-                .build_problem(&view, i, &|j| plans[j].as_ref().map(Plan::positions));
+            let pb = self.ctl.build_problem(&view, i, &|j| match net {
+                // A plan the network delays or loses is not used.
+                Some(net) if !net.on_time(j, self.step) => {
+                    let mut out = Vec::new();
+                    net.stand_in(&view, j, &self.ctl.model, self.ctl.horizon, &mut out)
+                        .then_some(out)
+                }
+                _ => plans[j].as_ref().map(Plan::positions),
+            });
             let t0 = Instant::now();
             let plan = self.ctl.solve(&pb);
             times[i] = t0.elapsed().as_secs_f64();
@@ -149,19 +185,26 @@ impl Simulation {
         })
     }
 
-    /// Apply every plan's first mode (eq. 8) and advance to k+1.
+    /// Apply every plan's first mode to the true state (eq. 8, plus the
+    /// disturbance: [`Truth::advance`]) and advance to k+1.
     pub fn apply(&mut self, outcome: &StepOutcome) -> Vec<Mode> {
         let first: Vec<Mode> = outcome
             .plans
             .iter()
             .map(|p| p.modes.first().copied().unwrap_or(Mode::HOLD))
             .collect();
-        for (i, x) in self.states.iter_mut().enumerate() {
-            *x = step(x, first[i], &self.model);
-        }
+        self.truth.advance(&mut self.states, &first, self.step);
         self.previous = outcome.plans.iter().map(|p| p.modes.clone()).collect();
         self.applied = first.clone();
+        if let Some((_, delivered)) = self.net.as_mut() {
+            for (i, p) in outcome.plans.iter().enumerate() {
+                delivered.record(i, self.step, &p.modes);
+            }
+            delivered.previous_all(self.step + 1, &mut self.net_previous);
+        }
         self.step += 1;
+        self.truth
+            .measure(&self.states, self.step, &mut self.measured);
         first
     }
 }

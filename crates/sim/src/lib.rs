@@ -2,17 +2,20 @@
 //! of a run shared with the multi-process coordinator.
 //!
 //! Each step k: every agent's local problem is built from the measured state
-//! `x_k` and the plans already published this step, solved in the order of
+//! `x_k` (the true state, plus measurement noise if configured:
+//! [`perturb`]) and the plans already published this step, solved in the order of
 //! Fig. 2, and the first mode of every plan is applied with eq. 8. cSMPC
 //! replaces the loop by one central solve (eq. 10). The recorder computes the
 //! metrics of SPEC §4 on every state `x_0 .. x_K`.
 
 pub mod engine;
 pub mod init;
+pub mod perturb;
 pub mod recorder;
 
 pub use engine::{hold_plan, Simulation, StepOutcome};
 pub use init::initial_states;
+pub use perturb::Truth;
 pub use recorder::{state_metrics, Recorder, StateMetrics};
 
 use std::path::PathBuf;

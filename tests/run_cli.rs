@@ -163,8 +163,19 @@ fn lockstep_equality_holds_with_every_perturbation_enabled() {
         "--set",
         "noise_magnitude=0.01",
     ];
-    let options: [&[&str]; 3] = [
+    // A fixed sphere inside the swarm and one crossing it (n = 6, seed 4).
+    let base = scratch("obstacles-cfg");
+    let obstacles = base.join("obstacles.toml");
+    std::fs::write(
+        &obstacles,
+        "[[obstacle]]\ncentre = [0.5, 0.5, 0.5]\nradius = 0.3\n\n\
+         [[obstacle]]\ncentre = [-3.5, 0.5, -0.5]\nradius = 0.4\nvelocity = [0.6, 0.0, 0.0]\n",
+    )
+    .expect("obstacle config");
+    let obstacles = obstacles.to_string_lossy().into_owned();
+    let options: [&[&str]; 4] = [
         &["--set", "plan_delay_steps=2", "--set", "plan_loss=0.3"],
+        &["--config", &obstacles, "--set", "plan_delay_steps=1", "--set", "plan_loss=0.2"],
         &[
             "--set",
             "plan_loss=0.4",

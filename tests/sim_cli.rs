@@ -213,6 +213,38 @@ fn disturbed_runs_differ_are_reproducible_and_write_their_keys() {
     let _ = std::fs::remove_dir_all(&base);
 }
 
+/// A config file with `[[obstacle]]` entries (and any other lines).
+fn obstacle_config(dir: &std::path::Path, name: &str, text: &str) -> String {
+    let p = dir.join(name);
+    std::fs::write(&p, text).expect("write config");
+    p.to_string_lossy().into_owned()
+}
+
+/// A fixed sphere at the start barycentre: the swarm aggregates around it
+/// (mu_a = 1) without touching it or each other, and the summary reports
+/// the obstacle metrics.
+#[test]
+fn a_swarm_aggregates_around_a_fixed_obstacle_at_its_barycentre() {
+    let base = scratch("obstacle-fixed");
+    // n = 20, seed 1: the start barycentre is within a grid cell of the
+    // origin; a sphere between the grid points clears every start point.
+    let cfg = obstacle_config(
+        &base,
+        "fixed.toml",
+        "[[obstacle]]\ncentre = [0.5, 0.5, 0.5]\nradius = 0.5\n",
+    );
+    for strategy in ["dsmpc", "dclf"] {
+        let s = fly(strategy, 1, 20, "100", &["--config", &cfg]);
+        assert_aggregated_safely(&s);
+        assert_eq!(s["obstacle_collisions"].as_u64(), Some(0), "{strategy}");
+        let c = f(&s, "min_obstacle_clearance_m");
+        assert!(c > 0.225 && c < 1.0, "{strategy}: clearance {c}");
+    }
+    let plain = fly("dsmpc", 1, 20, "5", &[]);
+    assert!(plain.get("obstacle_collisions").is_none(), "{plain}");
+    let _ = std::fs::remove_dir_all(&base);
+}
+
 /// The default far field packs a swarm of 50 close to the best known packing
 /// (the unnormalised far field ended 77% too dense at this size), without
 /// pressing neighbours together.
@@ -321,7 +353,25 @@ fn invalid_configurations_exit_2_name_the_value_and_write_nothing() {
     std::fs::write(&bad_toml, "agents = [3\n").unwrap();
     let unknown_key = base.join("unknown.toml");
     std::fs::write(&unknown_key, "agents = 3\nhorizn = 2\n").unwrap();
+    let obstacle = |name: &str, text: &str| -> Vec<String> {
+        let p = base.join(name);
+        std::fs::write(&p, text).unwrap();
+        vec!["--config".into(), p.to_string_lossy().into_owned()]
+    };
+    let negative = obstacle("neg.toml", "[[obstacle]]\ncentre = [0.5, 0.5, 0.5]\nradius = -0.4\n");
+    let nan = obstacle("nan.toml", "[[obstacle]]\ncentre = [0.5, nan, 0.5]\nradius = 0.4\n");
+    // n = 20, seed 1 starts an agent at a grid point; a sphere around the
+    // whole grid's centre region covers one of them.
+    let inside = obstacle("inside.toml", "agents = 20\n[[obstacle]]\ncentre = [0.0, 0.0, 0.0]\nradius = 2.0\n");
+    let csmpc = obstacle(
+        "csmpc.toml",
+        "strategy = \"csmpc\"\n[[obstacle]]\ncentre = [0.5, 0.5, 0.5]\nradius = 0.2\n",
+    );
     let cases: Vec<(Vec<String>, &str)> = vec![
+        (negative, "-0.4"),
+        (nan, "obstacle[0].centre"),
+        (inside, "starts at"),
+        (csmpc, "cSMPC does not handle obstacles"),
         (vec!["-n".into(), "1".into()], "1"),
         (vec!["--set".into(), "dt=0".into()], "dt"),
         (vec!["--set".into(), "dt=-0.01".into()], "-0.01"),

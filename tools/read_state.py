@@ -14,6 +14,7 @@ import iceoryx2 as iox2
 
 MAX_AGENTS = 256
 MAX_HORIZON = 8
+MAX_OBSTACLES = 8
 
 
 class AgentStateMsg(ctypes.Structure):
@@ -31,14 +32,24 @@ class AgentStateMsg(ctypes.Structure):
         return "swarm::AgentStateMsg"
 
 
+class ObstacleMsg(ctypes.Structure):
+    _fields_ = [
+        ("centre", ctypes.c_double * 3),
+        ("velocity", ctypes.c_double * 3),
+        ("radius", ctypes.c_double),
+        ("_pad", ctypes.c_uint64),
+    ]
+
+
 class SwarmStateMsg(ctypes.Structure):
     _fields_ = [
         ("step", ctypes.c_uint64),
         ("n_agents", ctypes.c_uint32),
         ("horizon", ctypes.c_uint32),
         ("command", ctypes.c_uint32),
-        ("_pad", ctypes.c_uint32),
+        ("n_obstacles", ctypes.c_uint32),
         ("agents", AgentStateMsg * MAX_AGENTS),
+        ("obstacles", ObstacleMsg * MAX_OBSTACLES),
     ]
 
     @staticmethod
@@ -50,7 +61,7 @@ def main() -> None:
     if len(sys.argv) < 2:
         sys.exit(__doc__)
     count = int(sys.argv[2]) if len(sys.argv) > 2 else 5
-    assert ctypes.sizeof(SwarmStateMsg) == 24600, ctypes.sizeof(SwarmStateMsg)
+    assert ctypes.sizeof(SwarmStateMsg) == 25112, ctypes.sizeof(SwarmStateMsg)
     config = iox2.config.from_file(iox2.FilePath.new(sys.argv[1]))
     node = iox2.NodeBuilder.new().config(config).create(iox2.ServiceType.Ipc)
     service = (

@@ -18,7 +18,9 @@ crates/zenoh-transport/src/key.rs) and says whether it is authentic.
 
 The payload of `swarm/RUN/state` is the first 24 + 96 n bytes of the
 `#[repr(C)]` SwarmStateMsg (little-endian), the same layout tools/read_state.py
-reads over iceoryx2; the rest of the 256 entries is zero and not sent.
+reads over iceoryx2, then its m obstacle entries (64 bytes each, none without
+obstacles); the rest of the 256 agent and 8 obstacle entries is zero and not
+sent.
 """
 import argparse
 import ctypes
@@ -30,8 +32,10 @@ import zenoh
 
 MAX_AGENTS = 256
 MAX_HORIZON = 8
+MAX_OBSTACLES = 8
 HEADER = 24
 ENTRY = 96
+OBSTACLE = 64
 
 
 class AgentStateMsg(ctypes.Structure):
@@ -45,25 +49,39 @@ class AgentStateMsg(ctypes.Structure):
     ]
 
 
+class ObstacleMsg(ctypes.Structure):
+    _fields_ = [
+        ("centre", ctypes.c_double * 3),
+        ("velocity", ctypes.c_double * 3),
+        ("radius", ctypes.c_double),
+        ("_pad", ctypes.c_uint64),
+    ]
+
+
 class SwarmStateMsg(ctypes.Structure):
     _fields_ = [
         ("step", ctypes.c_uint64),
         ("n_agents", ctypes.c_uint32),
         ("horizon", ctypes.c_uint32),
         ("command", ctypes.c_uint32),
-        ("_pad", ctypes.c_uint32),
+        ("n_obstacles", ctypes.c_uint32),
         ("agents", AgentStateMsg * MAX_AGENTS),
+        ("obstacles", ObstacleMsg * MAX_OBSTACLES),
     ]
 
 
 def decode_state(payload: bytes):
-    """The broadcast in `payload`, or None if its length is not 24 + 96 n."""
+    """The broadcast in `payload`, or None if its length is not 24 + 96 n + 64 m."""
     if len(payload) < HEADER:
         return None
     (n,) = struct.unpack_from("<I", payload, 8)
-    if n > MAX_AGENTS or len(payload) != HEADER + ENTRY * n:
+    (m,) = struct.unpack_from("<I", payload, 20)
+    split = HEADER + ENTRY * n
+    if n > MAX_AGENTS or m > MAX_OBSTACLES or len(payload) != split + OBSTACLE * m:
         return None
-    full = payload + bytes(ctypes.sizeof(SwarmStateMsg) - len(payload))
+    at = HEADER + ENTRY * MAX_AGENTS
+    full = payload[:split] + bytes(at - split) + payload[split:]
+    full += bytes(ctypes.sizeof(SwarmStateMsg) - len(full))
     return SwarmStateMsg.from_buffer_copy(full)
 
 
@@ -142,7 +160,7 @@ def main() -> None:
         key = bytes.fromhex(open(a.key_file).read().strip())
         if len(key) != 16:
             sys.exit(f"{a.key_file}: expected 32 hex digits")
-    assert ctypes.sizeof(SwarmStateMsg) == 24600, ctypes.sizeof(SwarmStateMsg)
+    assert ctypes.sizeof(SwarmStateMsg) == 25112, ctypes.sizeof(SwarmStateMsg)
     conf = zenoh.Config()
     conf.insert_json5("mode", '"client"')
     conf.insert_json5("connect/endpoints", json.dumps([a.connect]))

@@ -204,6 +204,8 @@ pub struct Decoded {
     pub wake_coordinator: bool,
     /// Per agent: its entry's spin flag (a serial stretch of the graph).
     pub spins: Vec<bool>,
+    /// The obstacles at this step.
+    pub obstacles: Vec<swarm_control::ObstacleState>,
 }
 
 /// Decode a state broadcast for agent `me` into `d`, reusing its
@@ -262,6 +264,13 @@ pub fn decode_state_into(
             }
         }
     }
+    d.obstacles.clear();
+    d.obstacles
+        .extend(msg.active_obstacles().iter().map(|o| swarm_control::ObstacleState {
+            centre: o.centre,
+            velocity: o.velocity,
+            radius: o.radius,
+        }));
     let own = msg.agents[..n].get(me);
     d.wake.clear();
     if let Some(a) = own {
@@ -787,6 +796,9 @@ fn plan_step<T: AgentTransport>(
             plan_of(j, &mut out).then_some(out)
         })),
     };
+    if !d.obstacles.is_empty() {
+        ctl.add_obstacles(pb, &d.obstacles);
+    }
     let t0 = Instant::now();
     times.build += t0 - t_build;
     let plan = ctl.solve(pb);

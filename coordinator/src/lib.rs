@@ -185,8 +185,7 @@ pub fn run(args: &CoordinatorArgs) -> Result<Summary, CoordinatorError> {
     let started = Instant::now();
     let cfg = Config::from_toml_file(&args.config)
         .map_err(|e| CoordinatorError::Invalid(e.to_string()))?;
-    cfg.validate()
-        .map_err(|e| CoordinatorError::Invalid(e.to_string()))?;
+    swarm_sim::validate(&cfg).map_err(|e| CoordinatorError::Invalid(e.to_string()))?;
     if cfg.strategy == Strategy::Csmpc {
         return Err(CoordinatorError::Invalid(
             "strategy csmpc is centralised: run it with `swarm sim`".into(),

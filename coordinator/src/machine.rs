@@ -169,6 +169,9 @@ pub struct Coordinator<T: CoordinatorTransport> {
     /// the previous plans broadcast from them (`swarm_control::network`).
     delivered: Option<Delivered>,
     net_previous: Vec<Vec<Mode>>,
+    /// The obstacles of the current step, as broadcast.
+    obstacles: Vec<swarm_control::ObstacleState>,
+    obstacle_msgs: Vec<swarm_ipc::ObstacleMsg>,
     is_failed: Vec<bool>,
     misses: Vec<u32>,
     /// Agents whose death was recorded (until they plan again).
@@ -192,7 +195,7 @@ pub struct Coordinator<T: CoordinatorTransport> {
 impl<T: CoordinatorTransport> Coordinator<T> {
     /// A coordinator for `cfg` over `t` (validated; the swarm at `x_0`).
     pub fn new(cfg: &Config, rules: Rules, t: T) -> Result<Self, CoordinatorError> {
-        cfg.validate()
+        swarm_sim::validate(cfg)
             .map_err(|e| CoordinatorError::Invalid(e.to_string()))?;
         if cfg.strategy == Strategy::Csmpc {
             return Err(CoordinatorError::Invalid(
@@ -227,6 +230,8 @@ impl<T: CoordinatorTransport> Coordinator<T> {
             previous: vec![Vec::new(); n],
             delivered: Network::new(cfg).map(|net| Delivered::new(net, n, horizon)),
             net_previous: vec![Vec::new(); n],
+            obstacles: Vec::new(),
+            obstacle_msgs: Vec::new(),
             is_failed: vec![false; n],
             misses: vec![0; n],
             reported_dead: vec![false; n],
@@ -329,6 +334,18 @@ impl<T: CoordinatorTransport> Coordinator<T> {
         self.truth.measure(&self.states, k, &mut self.measured);
         if let Some(d) = &self.delivered {
             d.previous_all(k, &mut self.net_previous);
+        }
+        if !self.cfg.obstacles.is_empty() {
+            swarm_sim::obstacles_at(&self.cfg, k, &mut self.obstacles);
+            self.obstacle_msgs.clear();
+            self.obstacle_msgs
+                .extend(self.obstacles.iter().map(|o| swarm_ipc::ObstacleMsg {
+                    centre: o.centre,
+                    velocity: o.velocity,
+                    radius: o.radius,
+                    _pad: 0,
+                }));
+            self.t.set_obstacles(&self.obstacle_msgs);
         }
         let (schedule, t_sched) = self.schedule(k);
         let woken = self.broadcast(k, &schedule, t_sched)?;

@@ -102,7 +102,7 @@ impl RunFlags {
         if let Some(s) = &self.solver {
             cfg.solver = s.parse()?;
         }
-        cfg.validate()?;
+        swarm_sim::validate(&cfg)?;
         Ok(cfg)
     }
 }

@@ -22,6 +22,8 @@ pub enum Study {
     Ablation(swarm_experiment::ablation::AblationArgs),
     /// Which far-field rule packs the swarm at every size: μδ against n per rule.
     Packing(swarm_experiment::packing::PackingArgs),
+    /// Where dSMPC holds and breaks: disturbances, noise, late and lost plans, obstacles.
+    Robustness(swarm_experiment::robustness::RobustnessArgs),
 }
 
 fn map(e: ExperimentError) -> CliError {
@@ -38,6 +40,7 @@ pub fn run(args: &ExperimentArgs) -> Result<(), CliError> {
         Study::Scaling(a) => swarm_experiment::scaling::run(a),
         Study::Ablation(a) => swarm_experiment::ablation::run(a),
         Study::Packing(a) => swarm_experiment::packing::run(a),
+        Study::Robustness(a) => swarm_experiment::robustness::run(a),
     }
     .map_err(map)
 }

@@ -1291,4 +1291,46 @@ mod tests {
         let e = c.validate().unwrap_err().to_string();
         assert!(e.contains("dclf") && e.contains("plan_loss"), "{e}");
     }
+
+    #[test]
+    fn obstacles_parse_round_trip_and_bad_ones_are_named() {
+        let text = "[[obstacle]]\ncentre = [0.5, 0.5, 0.5]\nradius = 0.4\n\n\
+                    [[obstacle]]\ncentre = [-2.0, 0.0, 0.0]\nradius = 0.3\nvelocity = [0.05, 0.0, 0.0]\n\n\
+                    [[obstacle]]\ncentre = [0.0, 2.0, 0.0]\nradius = 0.2\nwaypoints = [[1.0, 2.0, 0.0], [1.0, 3.0, 0.0]]\nspeed = 0.02\n";
+        let c = Config::from_toml_str(text, "o.toml").unwrap();
+        c.validate().unwrap();
+        assert_eq!(c.obstacles.len(), 3);
+        assert_eq!(c.obstacles[1].velocity, [0.05, 0.0, 0.0]);
+        let back = Config::from_toml_str(&c.to_toml_string(), "t").unwrap();
+        assert_eq!(back, c);
+        assert!(!Config::default().to_toml_string().contains("obstacle"));
+        let bad = |edit: &dyn Fn(&mut Obstacle), needle: &str| {
+            let mut c = c.clone();
+            edit(&mut c.obstacles[1]);
+            let e = c.validate().unwrap_err().to_string();
+            assert!(e.contains("obstacle[1]") && e.contains(needle), "{needle}: {e}");
+        };
+        bad(&|o| o.radius = -0.5, "-0.5");
+        bad(&|o| o.radius = f64::NAN, "NaN");
+        bad(&|o| o.centre[2] = f64::INFINITY, "inf");
+        bad(&|o| o.waypoints = vec![[1.0, 1.0, 1.0]], "velocity");
+        bad(
+            &|o| {
+                o.velocity = [0.0; 3];
+                o.waypoints = vec![[1.0, 1.0, 1.0]];
+            },
+            "speed",
+        );
+        let mut cs = c.clone();
+        cs.strategy = Strategy::Csmpc;
+        let e = cs.validate().unwrap_err().to_string();
+        assert!(e.contains("csmpc") && e.contains("obstacle"), "{e}");
+        let mut many = c.clone();
+        many.obstacles = vec![c.obstacles[0].clone(); MAX_OBSTACLES + 1];
+        assert!(many.validate().unwrap_err().to_string().contains("obstacle"));
+        let e = Config::from_toml_str("[[obstacle]]\ncentre = [0.0, 0.0, 0.0]\nradius = 1.0\nspin = 2\n", "o.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("spin"), "{e}");
+    }
 }

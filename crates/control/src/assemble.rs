@@ -7,7 +7,10 @@
 //! that solve earlier.
 
 use crate::cluster::{cluster, ranks};
-use crate::problem::{FarFieldSummary, FarMoments, FarWeight, LocalProblem, NeighbourTrack, Plan};
+use crate::problem::{
+    FarFieldSummary, FarMoments, FarWeight, LocalProblem, NeighbourTrack, ObstacleState,
+    ObstacleTrack, Plan,
+};
 use crate::{solve_exhaustive, solve_fast};
 use swarm_config::{Config, FarField, LowerIndex, Policy, SolveOrder, SolverKind, Strategy};
 use swarm_model::{position, step, Mode, ModelParams, State};
@@ -54,6 +57,8 @@ pub struct Controller {
     pub far_weight: FarWeight,
     /// Solve order.
     pub order: SolveOrder,
+    /// Clearance kept from every obstacle's surface (m).
+    pub obstacle_margin: f64,
 }
 
 impl Controller {
@@ -76,6 +81,7 @@ impl Controller {
             far_field: cfg.far_field,
             far_weight: FarWeight::of(cfg.far_field_norm, cfg.far_field_weight, cfg.far_field_gain),
             order: cfg.solve_order,
+            obstacle_margin: cfg.obstacle_margin,
         }
     }
 
@@ -161,6 +167,7 @@ impl Controller {
             dlow: self.dlow,
             neighbours: Vec::new(),
             far: FarFieldSummary::empty(position(&view.states[i])),
+            obstacles: Vec::new(),
         };
         self.build_problem_into(
             view,
@@ -247,6 +254,31 @@ impl Controller {
         pb.model = self.model;
         pb.dbar = self.dbar;
         pb.dlow = self.dlow;
+        pb.obstacles.clear();
+    }
+
+    /// Puts the obstacles of step k into `pb` (after [`Self::build_problem`]
+    /// or [`Self::build_problem_into`], which leave none): each one's
+    /// centre moved at its velocity over the horizon, and its radius plus
+    /// `obstacle_margin` as the clearance every predicted position keeps.
+    pub fn add_obstacles(&self, pb: &mut LocalProblem, obstacles: &[ObstacleState]) {
+        pb.obstacles.clear();
+        for o in obstacles {
+            let positions = (1..=self.horizon)
+                .map(|t| {
+                    let s = t as f64 * self.model.dt;
+                    [
+                        o.centre[0] + o.velocity[0] * s,
+                        o.centre[1] + o.velocity[1] * s,
+                        o.centre[2] + o.velocity[2] * s,
+                    ]
+                })
+                .collect();
+            pb.obstacles.push(ObstacleTrack {
+                positions,
+                clearance: o.radius + self.obstacle_margin,
+            });
+        }
     }
 
     /// j's previous plan shifted by one step, then hold, rolled out from

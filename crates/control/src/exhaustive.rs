@@ -52,6 +52,20 @@ pub(crate) fn min_distance(pb: &LocalProblem, states: &[State]) -> f64 {
         .fold(f64::INFINITY, f64::min)
 }
 
+/// What the fallback maximises: the smallest member distance, or with
+/// obstacles the smallest slack of any constraint
+/// ([`LocalProblem::stage_slack`]).
+fn fallback_score(pb: &LocalProblem, states: &[State]) -> f64 {
+    if pb.obstacles.is_empty() {
+        return min_distance(pb, states);
+    }
+    states
+        .iter()
+        .enumerate()
+        .map(|(t, x)| pb.stage_slack(t + 1, &position(x)))
+        .fold(f64::INFINITY, f64::min)
+}
+
 /// Cost of a trajectory, `+inf` if it breaks the distance constraint.
 pub(crate) fn trajectory_cost(pb: &LocalProblem, states: &[State]) -> f64 {
     let cost = pb.pair_cost();
@@ -94,24 +108,26 @@ pub fn solve_exhaustive(pb: &LocalProblem) -> Plan {
 
 /// The infeasibility fallback shared by both solvers (SPEC §3): among the
 /// sequences that respect the angle bounds, the first that maximises the
-/// smallest predicted distance to a cluster member. If none respects the
-/// angle bounds (a state already outside them), hold still.
+/// smallest predicted distance to a cluster member (with obstacles: the
+/// smallest slack of any constraint). If none respects the angle bounds (a
+/// state already outside them), hold still.
 pub fn fallback(pb: &LocalProblem) -> Plan {
     let mut best: Option<(f64, Vec<Mode>, Vec<State>)> = None;
     for_each_sequence(pb, &mut |seq| {
         let Some(states) = rollout(pb, seq) else {
             return;
         };
-        let md = min_distance(pb, &states);
-        if best.as_ref().is_none_or(|b| md > b.0) {
-            best = Some((md, seq.to_vec(), states));
+        let score = fallback_score(pb, &states);
+        if best.as_ref().is_none_or(|b| score > b.0) {
+            best = Some((score, seq.to_vec(), states));
         }
     });
-    let (md, modes, predicted) = best.unwrap_or_else(|| {
+    let (_, modes, predicted) = best.unwrap_or_else(|| {
         let modes = vec![Mode::HOLD; pb.horizon];
         let predicted = vec![pb.state; pb.horizon];
-        (min_distance(pb, &predicted), modes, predicted)
+        (0.0, modes, predicted)
     });
+    let md = min_distance(pb, &predicted);
     let cost = trajectory_cost(pb, &predicted);
     Plan {
         modes,

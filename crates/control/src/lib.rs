@@ -37,8 +37,8 @@ pub use fast::{solve_fast, solve_fast_with_stats, SearchStats};
 pub use network::{Delivered, Network};
 pub use policy::SwitchingPolicy;
 pub use problem::{
-    exact_far_field, FarFieldSummary, FarMoments, FarWeight, LocalProblem, NeighbourTrack, Plan,
-    PlanRecord, ProblemDump, ProblemError, DUMP_FORMAT,
+    exact_far_field, FarFieldSummary, FarMoments, FarWeight, LocalProblem, NeighbourTrack,
+    ObstacleState, ObstacleTrack, Plan, PlanRecord, ProblemDump, ProblemError, DUMP_FORMAT,
 };
 pub use schedule::Schedule;
 pub use swarm_clf::SolveStatus;

@@ -298,6 +298,30 @@ pub fn exact_far_field<'a>(
     weight * s
 }
 
+/// An obstacle at step k: a sphere with its centre's velocity (what the
+/// state broadcast carries, `docs/message-contract.md`).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ObstacleState {
+    /// Centre (m).
+    pub centre: [f64; 3],
+    /// Velocity of the centre (m/s).
+    pub velocity: [f64; 3],
+    /// Radius (m).
+    pub radius: f64,
+}
+
+/// An obstacle in a local problem: its predicted centres at `k+1 .. k+N`
+/// (constant velocity from step k) and the distance every predicted
+/// position must exceed (its radius plus `obstacle_margin`), a hard
+/// constraint like `d > dlow` (see `docs/decisions.md`, "Obstacles").
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ObstacleTrack {
+    /// Where the centre is at `k+1 .. k+N`.
+    pub positions: Vec<[f64; 3]>,
+    /// Radius plus margin (m).
+    pub clearance: f64,
+}
+
 /// Agent i's problem at step k: everything its solver needs and nothing more.
 /// Serialisable, so that `swarm solve FILE` can re-solve a dumped problem.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -322,6 +346,9 @@ pub struct LocalProblem {
     pub neighbours: Vec<NeighbourTrack>,
     /// Far field summary (count 0 when disabled).
     pub far: FarFieldSummary,
+    /// The obstacles (none: the field is left out of dumps).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub obstacles: Vec<ObstacleTrack>,
 }
 
 /// A problem read from outside that cannot be solved as given.
@@ -403,6 +430,18 @@ impl LocalProblem {
                 return Err(ProblemError::NotFinite("neighbour position"));
             }
         }
+        for o in &self.obstacles {
+            if o.positions.len() != self.horizon {
+                return Err(ProblemError::TrackLength {
+                    agent: usize::MAX,
+                    len: o.positions.len(),
+                    horizon: self.horizon,
+                });
+            }
+            if !(o.clearance.is_finite() && o.positions.iter().flatten().all(|v| v.is_finite())) {
+                return Err(ProblemError::NotFinite("obstacle"));
+            }
+        }
         let f = &self.far;
         let all = f
             .centre
@@ -422,9 +461,15 @@ impl LocalProblem {
     }
 
     /// Stage cost `S_t(p)` at predicted step `t` (1-based), or `None` when `p`
-    /// is within `dlow` of a cluster member (the constraint of eq. 17).
+    /// is within `dlow` of a cluster member (the constraint of eq. 17) or
+    /// within an obstacle's clearance.
     #[inline]
     pub fn stage_cost(&self, cost: &PairCost, t: usize, p: &[f64; 3]) -> Option<f64> {
+        for o in &self.obstacles {
+            if distance(p, &o.positions[t - 1]) <= o.clearance {
+                return None;
+            }
+        }
         let mut s = 0.0;
         for nb in &self.neighbours {
             let d = distance(p, &nb.positions[t - 1]);
@@ -434,6 +479,17 @@ impl LocalProblem {
             s += cost.value(d);
         }
         Some(s + self.far.eval(p))
+    }
+
+    /// Smallest margin by which `p` at step `t` keeps the constraints: its
+    /// distance to a cluster member minus dlow, or to an obstacle's centre
+    /// minus its clearance (what the fallback maximises with obstacles).
+    pub fn stage_slack(&self, t: usize, p: &[f64; 3]) -> f64 {
+        let members = self.stage_min_distance(t, p) - self.dlow;
+        self.obstacles
+            .iter()
+            .map(|o| distance(p, &o.positions[t - 1]) - o.clearance)
+            .fold(members, f64::min)
     }
 
     /// Smallest distance from `p` to a cluster member at step `t`.

@@ -124,6 +124,74 @@ fn fast_equals_exhaustive_at_equilibrium_n4() {
     }
 }
 
+/// Obstacles as hard constraints (`docs/decisions.md`, "Obstacles"): on
+/// random problems with one to three obstacles placed so that they bind
+/// (some at the clearance's edge, some moving towards the agent), the fast
+/// solver still returns the enumerator's plan bit for bit, every plan it
+/// calls solved keeps every obstacle clear, and some problems become
+/// infeasible because of them.
+#[test]
+fn fast_equals_exhaustive_with_obstacles() {
+    use rand::{Rng, SeedableRng};
+    let mut infeasible = 0;
+    let mut changed = 0;
+    for policy in Policy::ALL.iter().copied() {
+        for horizon in 1..=3 {
+            for seed in 0..300u64 {
+                let s = seed * 131 + horizon as u64 * 17 + policy as u64;
+                let (mut pb, _) = random_problems::problem(s, horizon, policy);
+                let free = solve_exhaustive(&pb);
+                let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(s ^ 0x0b57_ac1e);
+                let p0 = [pb.state[0], pb.state[1], pb.state[2]];
+                let step = pb.model.vbar * pb.model.dt;
+                for _ in 0..rng.gen_range(1..=3) {
+                    let dir = loop {
+                        let v: [f64; 3] = [
+                            rng.gen_range(-1.0..1.0),
+                            rng.gen_range(-1.0..1.0),
+                            rng.gen_range(-1.0..1.0),
+                        ];
+                        let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+                        if n > 0.1 && n <= 1.0 {
+                            break [v[0] / n, v[1] / n, v[2] / n];
+                        }
+                    };
+                    let clearance = rng.gen_range(0.2..1.0);
+                    // At the edge: within a few steps of motion of binding.
+                    let d = clearance + rng.gen_range(-0.5..4.0) * step;
+                    let centre = [p0[0] + d * dir[0], p0[1] + d * dir[1], p0[2] + d * dir[2]];
+                    let speed = if rng.gen_bool(0.5) { rng.gen_range(0.0..2.0) * pb.model.vbar } else { 0.0 };
+                    let positions = (1..=horizon)
+                        .map(|t| {
+                            let s = t as f64 * speed * pb.model.dt;
+                            [centre[0] - s * dir[0], centre[1] - s * dir[1], centre[2] - s * dir[2]]
+                        })
+                        .collect();
+                    pb.obstacles.push(swarm_control::ObstacleTrack { positions, clearance });
+                }
+                pb.validate().unwrap();
+                let a = same_plan(&pb, &format!("obstacles seed {seed} policy {policy} N {horizon}"));
+                if a.status == SolveStatus::InfeasibleFallback {
+                    infeasible += 1;
+                } else {
+                    for (t, x) in a.predicted.iter().enumerate() {
+                        for o in &pb.obstacles {
+                            let q = o.positions[t];
+                            let d = ((x[0] - q[0]).powi(2) + (x[1] - q[1]).powi(2) + (x[2] - q[2]).powi(2)).sqrt();
+                            assert!(d > o.clearance, "seed {seed}: a solved plan enters an obstacle");
+                        }
+                    }
+                }
+                if a.modes != free.modes {
+                    changed += 1;
+                }
+            }
+        }
+    }
+    assert!(infeasible > 20, "obstacles never made a problem infeasible: {infeasible}");
+    assert!(changed > 100, "obstacles changed only {changed} plans");
+}
+
 /// Local problems recorded from the 20-agent swarm of `solve_profile`
 /// (`SOLVE_PROFILE_DUMP=... cargo run --release -p swarm-sim --example
 /// solve_profile -- 20 80`, a subset), re-solved as recorded and under

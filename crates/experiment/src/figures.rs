@@ -164,6 +164,27 @@ pub fn ablation_figures(
     variants: &[(String, Vec<PathBuf>)],
     mu_p_opt: Option<f64>,
 ) -> (Vec<String>, Option<String>) {
+    variant_bands(out, "ablation", "dSMPC ablation", variants, mu_p_opt)
+}
+
+/// The robustness study's μa/μp bands, one figure per variant
+/// (`robustness_{variant}`), the baseline faint behind the others.
+pub fn robustness_figures(
+    out: &Path,
+    variants: &[(String, Vec<PathBuf>)],
+    mu_p_opt: Option<f64>,
+) -> (Vec<String>, Option<String>) {
+    variant_bands(out, "robustness", "dSMPC robustness", variants, mu_p_opt)
+}
+
+/// μa/μp bands per variant, files `{prefix}_{variant}`.
+fn variant_bands(
+    out: &Path,
+    prefix: &str,
+    study: &str,
+    variants: &[(String, Vec<PathBuf>)],
+    mu_p_opt: Option<f64>,
+) -> (Vec<String>, Option<String>) {
     let mut lines = Vec::new();
     let mut err = None;
     let relabel = |mut v: Vec<Series>, label: &str| {
@@ -178,7 +199,7 @@ pub fn ablation_figures(
         .and_then(|(_, d)| load_series(d).ok())
         .map(|v| relabel(v, "baseline"));
     for (name, dirs) in variants {
-        let stem = format!("ablation_{name}");
+        let stem = format!("{prefix}_{name}");
         let r = load_series(dirs).and_then(|series| {
             let series = relabel(series, name);
             let faint = if name == "baseline" {
@@ -186,10 +207,7 @@ pub fn ablation_figures(
             } else {
                 baseline.as_deref()
             };
-            let title = format!(
-                "dSMPC ablation `{name}`: μa and μp over {} runs",
-                series.len()
-            );
+            let title = format!("{study} `{name}`: μa and μp over {} runs", series.len());
             plot_metric_bands(&series, faint, mu_p_opt, &title, &out.join(&stem))
                 .map_err(|e| e.to_string())
         });

@@ -6,6 +6,7 @@
 //! | [`scaling`] | Fig. 7: dSMPC solve times for n = 10, 20, ..., 150 | `results/scaling` |
 //! | [`ablation`] | what the options the paper leaves open do (SPEC §3, Remark 4.1) | `results/ablation` |
 //! | [`packing`] | which far-field rule packs the swarm at every size (the default's evidence) | `results/packing` |
+//! | [`robustness`] | disturbances, measurement noise, late and lost plans, obstacles (`docs/robustness.md`) | `results/robustness` |
 //!
 //! Every study is a list of runs, each a run directory `DIR/runs/NAME/`
 //! written by [`swarm_sim::run`] (atomically: `NAME.partial` is renamed to
@@ -24,6 +25,7 @@
 pub mod ablation;
 pub mod figures;
 pub mod packing;
+pub mod robustness;
 pub mod runner;
 pub mod scaling;
 pub mod table2;

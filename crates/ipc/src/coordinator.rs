@@ -32,6 +32,8 @@ pub struct CoordinatorPorts {
     woken_flags: Vec<bool>,
     woken_list: Vec<usize>,
     last_refresh: Instant,
+    /// The obstacles every broadcast carries.
+    obstacles: Vec<ObstacleMsg>,
     /// The run's namespace (dead agents, clean-up).
     ns: RunNamespace,
     // Keep the services themselves alive for the whole run.
@@ -205,6 +207,7 @@ impl CoordinatorPorts {
             woken_flags: vec![false; n],
             woken_list: Vec::new(),
             last_refresh: Instant::now(),
+            obstacles: Vec::new(),
             ns: ns.clone(),
             _state_service: state_service,
             _plan_services: plan_services,
@@ -258,10 +261,14 @@ impl CoordinatorPorts {
             core::ptr::addr_of_mut!((*p).n_agents).write(agents.len() as u32);
             core::ptr::addr_of_mut!((*p).horizon).write(horizon);
             core::ptr::addr_of_mut!((*p).command).write(command.as_u32());
-            core::ptr::addr_of_mut!((*p)._pad).write(0);
+            let m = self.obstacles.len();
+            core::ptr::addr_of_mut!((*p).n_obstacles).write(m as u32);
             let dst = core::ptr::addr_of_mut!((*p).agents) as *mut AgentStateMsg;
             core::ptr::copy_nonoverlapping(agents.as_ptr(), dst, agents.len());
             core::ptr::write_bytes(dst.add(agents.len()), 0, MAX_AGENTS - agents.len());
+            let dst = core::ptr::addr_of_mut!((*p).obstacles) as *mut ObstacleMsg;
+            core::ptr::copy_nonoverlapping(self.obstacles.as_ptr(), dst, m);
+            core::ptr::write_bytes(dst.add(m), 0, MAX_OBSTACLES - m);
             sample.assume_init()
         };
         sample.send().map_err(|e| PublishError::Send {
@@ -269,6 +276,14 @@ impl CoordinatorPorts {
             cause: cause(e),
         })?;
         Ok(())
+    }
+
+    /// Sets the obstacles every following broadcast carries (the first
+    /// [`MAX_OBSTACLES`]).
+    pub fn set_obstacles(&mut self, obstacles: &[ObstacleMsg]) {
+        self.obstacles.clear();
+        self.obstacles
+            .extend_from_slice(&obstacles[..obstacles.len().min(MAX_OBSTACLES)]);
     }
 
     /// Wakes every agent. Returns how many agents have the run open (a

@@ -60,7 +60,8 @@
 //! | type | iceoryx2 type name | size | align |
 //! |---|---|---|---|
 //! | `AgentStateMsg` | `swarm::AgentStateMsg` | 96 | 8 |
-//! | `SwarmStateMsg` | `swarm::SwarmStateMsg` | 24600 | 8 |
+//! | `ObstacleMsg` | `swarm::ObstacleMsg` | 64 | 8 |
+//! | `SwarmStateMsg` | `swarm::SwarmStateMsg` | 25112 | 8 |
 //! | `PlanMsg` | `swarm::PlanMsg` | 480 | 8 |
 //!
 //! ## Fields
@@ -77,8 +78,13 @@
 //! | `SwarmStateMsg` | `n_agents` | `u32` | 8 | 4 | number of agents n |
 //! | `SwarmStateMsg` | `horizon` | `u32` | 12 | 4 | prediction horizon N |
 //! | `SwarmStateMsg` | `command` | `u32` | 16 | 4 | 0 plan this step, 1 stop |
-//! | `SwarmStateMsg` | `_pad` | `u32` | 20 | 4 | zero |
+//! | `SwarmStateMsg` | `n_obstacles` | `u32` | 20 | 4 | number of obstacles m (0 = none) |
 //! | `SwarmStateMsg` | `agents` | `[AgentStateMsg; 256]` | 24 | 24576 | entry i = agent i; entries ≥ n zero |
+//! | `SwarmStateMsg` | `obstacles` | `[ObstacleMsg; 8]` | 24600 | 512 | obstacle j at step k; entries ≥ m zero |
+//! | `ObstacleMsg` | `centre` | `[f64; 3]` | 0 | 24 | centre, m |
+//! | `ObstacleMsg` | `velocity` | `[f64; 3]` | 24 | 24 | velocity of the centre, m/s |
+//! | `ObstacleMsg` | `radius` | `f64` | 48 | 8 | radius, m (> 0) |
+//! | `ObstacleMsg` | `_pad` | `u64` | 56 | 8 | zero |
 //! | `PlanMsg` | `step` | `u64` | 0 | 8 | step k planned for (`u64::MAX` = hello) |
 //! | `PlanMsg` | `agent` | `u32` | 8 | 4 | planning agent i |
 //! | `PlanMsg` | `horizon` | `u32` | 12 | 4 | meaningful entries of `modes` / `predicted` |
@@ -187,6 +193,97 @@ mod layout_tests {
             .collect()
     }
 
+    /// `docs/message-contract.md`'s payload table (`| type (size, align) |
+    /// field | type | offset | meaning |`, a type's later rows with an empty
+    /// first cell) against the layout: every field's offset, every type's
+    /// size and alignment, and no field left out.
+    #[test]
+    fn message_contract_doc_matches_layout() {
+        let text = include_str!("../../../docs/message-contract.md");
+        let mut fields: BTreeMap<(String, String), usize> = BTreeMap::new();
+        let mut types: BTreeMap<String, (usize, usize)> = BTreeMap::new();
+        let mut current = String::new();
+        let mut in_table = false;
+        for line in text.lines() {
+            if line.starts_with("| type (size, align) |") {
+                in_table = true;
+                continue;
+            }
+            if !in_table || line.starts_with("|---") {
+                continue;
+            }
+            if !line.starts_with('|') {
+                if !fields.is_empty() {
+                    break;
+                }
+                continue;
+            }
+            let cells: Vec<&str> = line.split('|').map(str::trim).collect();
+            // ["", type, field, type, offset, meaning, ""]
+            if !cells[1].is_empty() {
+                let (name, rest) = cells[1].split_once(' ').expect("type (size, align)");
+                current = name.trim_matches('`').to_string();
+                let nums: Vec<usize> = rest
+                    .trim_matches(|c| c == '(' || c == ')')
+                    .split(',')
+                    .map(|v| v.trim().parse().expect("size, align"))
+                    .collect();
+                types.insert(current.clone(), (nums[0], nums[1]));
+            }
+            let field = cells[2].trim_matches('`').to_string();
+            let offset: usize = cells[4].parse().expect("offset");
+            fields.insert((current.clone(), field), offset);
+        }
+        let mut want_fields: BTreeMap<(String, String), usize> = BTreeMap::new();
+        macro_rules! field {
+            ($t:ident, $f:ident) => {
+                want_fields.insert(
+                    (stringify!($t).to_string(), stringify!($f).to_string()),
+                    offset_of!($t, $f),
+                );
+            };
+        }
+        field!(AgentStateMsg, state);
+        field!(AgentStateMsg, last_modes);
+        field!(AgentStateMsg, status);
+        field!(AgentStateMsg, flags);
+        field!(AgentStateMsg, _pad);
+        field!(AgentStateMsg, wake);
+        field!(SwarmStateMsg, step);
+        field!(SwarmStateMsg, n_agents);
+        field!(SwarmStateMsg, horizon);
+        field!(SwarmStateMsg, command);
+        field!(SwarmStateMsg, n_obstacles);
+        field!(SwarmStateMsg, agents);
+        field!(SwarmStateMsg, obstacles);
+        field!(ObstacleMsg, centre);
+        field!(ObstacleMsg, velocity);
+        field!(ObstacleMsg, radius);
+        field!(ObstacleMsg, _pad);
+        field!(PlanMsg, step);
+        field!(PlanMsg, agent);
+        field!(PlanMsg, horizon);
+        field!(PlanMsg, status);
+        field!(PlanMsg, modes);
+        field!(PlanMsg, _pad);
+        field!(PlanMsg, pid);
+        field!(PlanMsg, solve_time_s);
+        field!(PlanMsg, cost);
+        field!(PlanMsg, state);
+        field!(PlanMsg, predicted);
+        assert_eq!(fields, want_fields, "docs/message-contract.md vs offset_of!");
+        let want_types: BTreeMap<String, (usize, usize)> = [
+            ("AgentStateMsg", size_of::<AgentStateMsg>(), align_of::<AgentStateMsg>()),
+            ("SwarmStateMsg", size_of::<SwarmStateMsg>(), align_of::<SwarmStateMsg>()),
+            ("ObstacleMsg", size_of::<ObstacleMsg>(), align_of::<ObstacleMsg>()),
+            ("PlanMsg", size_of::<PlanMsg>(), align_of::<PlanMsg>()),
+        ]
+        .into_iter()
+        .map(|(t, s, a)| (t.to_string(), (s, a)))
+        .collect();
+        assert_eq!(types, want_types, "docs/message-contract.md vs size_of/align_of");
+    }
+
     #[test]
     fn doc_tables_match_layout() {
         // (type, field) -> (offset, size)
@@ -210,8 +307,13 @@ mod layout_tests {
         field!(SwarmStateMsg, n_agents);
         field!(SwarmStateMsg, horizon);
         field!(SwarmStateMsg, command);
-        field!(SwarmStateMsg, _pad);
+        field!(SwarmStateMsg, n_obstacles);
         field!(SwarmStateMsg, agents);
+        field!(SwarmStateMsg, obstacles);
+        field!(ObstacleMsg, centre);
+        field!(ObstacleMsg, velocity);
+        field!(ObstacleMsg, radius);
+        field!(ObstacleMsg, _pad);
         field!(PlanMsg, step);
         field!(PlanMsg, agent);
         field!(PlanMsg, horizon);
@@ -231,6 +333,14 @@ mod layout_tests {
                     msg::type_name_of::<AgentStateMsg>(),
                     size_of::<AgentStateMsg>(),
                     align_of::<AgentStateMsg>(),
+                ),
+            ),
+            (
+                "ObstacleMsg",
+                (
+                    msg::type_name_of::<ObstacleMsg>(),
+                    size_of::<ObstacleMsg>(),
+                    align_of::<ObstacleMsg>(),
                 ),
             ),
             (

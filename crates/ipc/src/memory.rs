@@ -126,6 +126,7 @@ impl MemoryBus {
             bus: self.clone(),
             on_publish: None,
             pending: Vec::new(),
+            obstacles: Vec::new(),
         }
     }
 
@@ -261,6 +262,8 @@ pub struct MemoryCoordinator {
     on_publish: Option<OnPublish>,
     /// Plans drained while waiting for the hellos, for the next drain.
     pending: Vec<PlanMsg>,
+    /// The obstacles every broadcast carries.
+    obstacles: Vec<ObstacleMsg>,
 }
 
 impl core::fmt::Debug for MemoryCoordinator {
@@ -319,6 +322,12 @@ impl CoordinatorTransport for MemoryCoordinator {
         self.bus.n()
     }
 
+    fn set_obstacles(&mut self, obstacles: &[ObstacleMsg]) {
+        self.obstacles.clear();
+        self.obstacles
+            .extend_from_slice(&obstacles[..obstacles.len().min(MAX_OBSTACLES)]);
+    }
+
     fn publish_state(
         &mut self,
         step: u64,
@@ -335,6 +344,8 @@ impl CoordinatorTransport for MemoryCoordinator {
         msg.horizon = horizon;
         msg.command = command.as_u32();
         msg.agents[..agents.len()].copy_from_slice(agents);
+        msg.n_obstacles = self.obstacles.len() as u32;
+        msg.obstacles[..self.obstacles.len()].copy_from_slice(&self.obstacles);
         let msg: Arc<SwarmStateMsg> = Arc::from(msg);
         {
             let mut b = self.bus.shared.lock();

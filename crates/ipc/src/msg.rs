@@ -10,6 +10,8 @@ use iceoryx2::prelude::ZeroCopySend;
 
 /// Largest swarm a [`SwarmStateMsg`] can carry.
 pub const MAX_AGENTS: usize = 256;
+/// Most obstacles a [`SwarmStateMsg`] can carry.
+pub const MAX_OBSTACLES: usize = 8;
 /// Longest prediction horizon a [`PlanMsg`] can carry.
 pub const MAX_HORIZON: usize = 8;
 
@@ -97,6 +99,38 @@ pub struct AgentStateMsg {
     pub wake: [u64; WAKE_WORDS],
 }
 
+/// One obstacle's entry in the coordinator's state broadcast: a sphere and
+/// its centre's velocity at step k (`docs/robustness.md`).
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("swarm::ObstacleMsg")]
+#[repr(C)]
+pub struct ObstacleMsg {
+    /// Centre (m).
+    pub centre: [f64; 3],
+    /// Velocity of the centre (m/s).
+    pub velocity: [f64; 3],
+    /// Radius (m), > 0.
+    pub radius: f64,
+    /// Explicit padding, always zero.
+    pub _pad: u64,
+}
+
+impl ObstacleMsg {
+    /// An all-zero entry.
+    pub const ZERO: ObstacleMsg = ObstacleMsg {
+        centre: [0.0; 3],
+        velocity: [0.0; 3],
+        radius: 0.0,
+        _pad: 0,
+    };
+}
+
+impl Default for ObstacleMsg {
+    fn default() -> Self {
+        Self::ZERO
+    }
+}
+
 /// The coordinator's state broadcast of one step (service `swarm/state`).
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
 #[type_name("swarm::SwarmStateMsg")]
@@ -110,10 +144,13 @@ pub struct SwarmStateMsg {
     pub horizon: u32,
     /// [`COMMAND_PLAN`] or [`COMMAND_STOP`].
     pub command: u32,
-    /// Explicit padding, always zero.
-    pub _pad: u32,
+    /// Number of obstacles; only `obstacles[..n_obstacles]` is meaningful
+    /// (0 without obstacles: this word was zero padding before them).
+    pub n_obstacles: u32,
     /// Every agent's state; entries at and beyond `n_agents` are zero.
     pub agents: [AgentStateMsg; MAX_AGENTS],
+    /// The obstacles at step k; entries at and beyond `n_obstacles` are zero.
+    pub obstacles: [ObstacleMsg; MAX_OBSTACLES],
 }
 
 /// One agent's plan for one step: the value in one slot ([`crate::PLAN_SLOTS`])
@@ -152,8 +189,11 @@ pub struct PlanMsg {
 // ---- compile-time layout pins (the crate doc table is checked by a test) ----
 const _: () = assert!(core::mem::size_of::<AgentStateMsg>() == 96);
 const _: () = assert!(core::mem::align_of::<AgentStateMsg>() == 8);
-const _: () = assert!(core::mem::size_of::<SwarmStateMsg>() == 24 + 96 * MAX_AGENTS);
-const _: () = assert!(core::mem::size_of::<SwarmStateMsg>() == 24600);
+const _: () = assert!(core::mem::size_of::<ObstacleMsg>() == 64);
+const _: () = assert!(core::mem::align_of::<ObstacleMsg>() == 8);
+const _: () =
+    assert!(core::mem::size_of::<SwarmStateMsg>() == 24 + 96 * MAX_AGENTS + 64 * MAX_OBSTACLES);
+const _: () = assert!(core::mem::size_of::<SwarmStateMsg>() == 25112);
 const _: () = assert!(core::mem::align_of::<SwarmStateMsg>() == 8);
 const _: () = assert!(core::mem::size_of::<PlanMsg>() == 480);
 const _: () = assert!(core::mem::align_of::<PlanMsg>() == 8);
@@ -229,8 +269,9 @@ impl SwarmStateMsg {
         n_agents: 0,
         horizon: 0,
         command: COMMAND_PLAN,
-        _pad: 0,
+        n_obstacles: 0,
         agents: [AgentStateMsg::ZERO; MAX_AGENTS],
+        obstacles: [ObstacleMsg::ZERO; MAX_OBSTACLES],
     };
 
     /// The decoded command; `None` for an unknown wire value.
@@ -248,9 +289,18 @@ impl SwarmStateMsg {
         &self.agents[..(self.n_agents as usize).min(MAX_AGENTS)]
     }
 
+    /// The meaningful obstacle entries, `obstacles[..min(n_obstacles, MAX_OBSTACLES)]`.
+    pub fn active_obstacles(&self) -> &[ObstacleMsg] {
+        &self.obstacles[..(self.n_obstacles as usize).min(MAX_OBSTACLES)]
+    }
+
     /// True when every float of every meaningful entry is finite.
     pub fn is_finite(&self) -> bool {
         self.active_agents().iter().all(AgentStateMsg::is_finite)
+            && self
+                .active_obstacles()
+                .iter()
+                .all(|o| o.centre.iter().chain(&o.velocity).all(|v| v.is_finite()) && o.radius.is_finite())
     }
 }
 

@@ -29,7 +29,7 @@ use core::ops::Deref;
 use core::time::Duration;
 
 use crate::error::*;
-use crate::msg::{AgentStateMsg, Command, PlanMsg, SwarmStateMsg};
+use crate::msg::{AgentStateMsg, Command, ObstacleMsg, PlanMsg, SwarmStateMsg};
 use crate::Wake;
 
 /// Finds the agents whose process died, on a thread beside the clock
@@ -49,6 +49,9 @@ pub trait CoordinatorTransport {
         command: Command,
         agents: &[AgentStateMsg],
     ) -> Result<(), PublishError>;
+    /// Sets the obstacles every following broadcast carries (at most
+    /// [`crate::MAX_OBSTACLES`]; none until set).
+    fn set_obstacles(&mut self, obstacles: &[ObstacleMsg]);
     /// Wakes every agent; returns how many were reached.
     fn wake_all(&mut self) -> Result<usize, NotifyError>;
     /// Wakes the given agents.
@@ -239,6 +242,9 @@ impl CoordinatorTransport for crate::CoordinatorPorts {
         agents: &[AgentStateMsg],
     ) -> Result<(), PublishError> {
         crate::CoordinatorPorts::publish_state(self, step, horizon, command, agents)
+    }
+    fn set_obstacles(&mut self, obstacles: &[ObstacleMsg]) {
+        crate::CoordinatorPorts::set_obstacles(self, obstacles)
     }
     fn wake_all(&mut self) -> Result<usize, NotifyError> {
         crate::CoordinatorPorts::wake_all(self)

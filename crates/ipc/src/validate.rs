@@ -13,6 +13,7 @@
 
 use crate::msg::{
     PlanMsg, SwarmStateMsg, AGENT_ACTIVE, AGENT_FAILED, COMMAND_PLAN, COMMAND_STOP, FLAGS_KNOWN,
+    MAX_OBSTACLES,
     MAX_HORIZON,
 };
 use swarm_model::{step, Mode, ModelParams, State};
@@ -146,6 +147,10 @@ pub enum StateDefect {
     BadFlags { agent: usize, value: u8 },
     /// An agent's wake set names itself or an agent outside `0..n`.
     BadWake { agent: usize, wakes: usize },
+    /// More obstacles than the message holds.
+    TooManyObstacles(u32),
+    /// An obstacle is not finite or its radius is not positive.
+    BadObstacle { obstacle: usize },
 }
 
 impl std::fmt::Display for StateDefect {
@@ -163,6 +168,12 @@ impl std::fmt::Display for StateDefect {
             StateDefect::BadFlags { agent, value } => write!(f, "agent {agent} flags {value:#x}"),
             StateDefect::BadWake { agent, wakes } => {
                 write!(f, "agent {agent} is told to wake agent {wakes}")
+            }
+            StateDefect::TooManyObstacles(m) => {
+                write!(f, "n_obstacles {m}, at most {MAX_OBSTACLES}")
+            }
+            StateDefect::BadObstacle { obstacle } => {
+                write!(f, "obstacle {obstacle} not finite or without a positive radius")
             }
         }
     }
@@ -186,6 +197,15 @@ pub fn check_state(m: &SwarmStateMsg, n: usize, horizon: usize) -> Result<(), St
     }
     if m.command != COMMAND_PLAN && m.command != COMMAND_STOP {
         return Err(StateDefect::BadCommand(m.command));
+    }
+    if m.n_obstacles as usize > MAX_OBSTACLES {
+        return Err(StateDefect::TooManyObstacles(m.n_obstacles));
+    }
+    for (j, o) in m.active_obstacles().iter().enumerate() {
+        let finite = o.centre.iter().chain(&o.velocity).all(|v| v.is_finite());
+        if !(finite && o.radius.is_finite() && o.radius > 0.0) {
+            return Err(StateDefect::BadObstacle { obstacle: j });
+        }
     }
     for (i, a) in m.agents[..n.min(m.agents.len())].iter().enumerate() {
         if a.status != AGENT_ACTIVE && a.status != AGENT_FAILED {

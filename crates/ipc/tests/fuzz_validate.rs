@@ -148,3 +148,44 @@ proptest! {
         );
     }
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(cases()))]
+
+    /// The obstacles of a broadcast: accepted exactly when there are at
+    /// most MAX_OBSTACLES, every number of the meaningful ones is finite
+    /// and every radius is positive.
+    #[test]
+    fn obstacle_entries_are_checked(
+        count in 0u32..12,
+        radius in f64_any(),
+        centre in f64_any(),
+        velocity in f64_any(),
+        which in 0usize..8,
+    ) {
+        let mut m = SwarmStateMsg::ZERO;
+        m.n_agents = 5;
+        m.horizon = 3;
+        let good = swarm_ipc::ObstacleMsg {
+            centre: [1.0, 2.0, 3.0],
+            velocity: [0.0, 0.1, 0.0],
+            radius: 0.5,
+            _pad: 0,
+        };
+        for o in m.obstacles.iter_mut() {
+            *o = good;
+        }
+        m.n_obstacles = count;
+        let bad = &mut m.obstacles[which];
+        bad.radius = radius;
+        bad.centre[1] = centre;
+        bad.velocity[2] = velocity;
+        let meaningful = (which as u32) < count;
+        let entry_ok = radius.is_finite() && radius > 0.0 && centre.is_finite() && velocity.is_finite();
+        let ok = check_state(&m, 5, 3).is_ok();
+        prop_assert_eq!(
+            ok,
+            count as usize <= swarm_ipc::MAX_OBSTACLES && (!meaningful || entry_ok)
+        );
+    }
+}

@@ -133,6 +133,14 @@ pub struct Summary {
     /// (`swarm run`; absent from summaries written before it existed).
     #[serde(default)]
     pub degraded_plans: u64,
+    /// Recorded states in which an agent was within an obstacle's radius
+    /// plus dlow / 2 of its centre (only with obstacles).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub obstacle_collisions: Option<u64>,
+    /// Smallest distance from an agent to an obstacle's surface over the
+    /// run, m (only with obstacles).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub min_obstacle_clearance_m: Option<f64>,
     pub faults: Vec<Fault>,
     pub rejected_messages: BTreeMap<String, u64>,
     pub wall_time_s: f64,

@@ -63,6 +63,8 @@ fn summary(n: usize, seed: u64, strategy: &str, mu_p_opt: Option<f64>) -> Summar
         infeasible_solves: 0,
         deadline_misses: 0,
         degraded_plans: 0,
+        obstacle_collisions: None,
+        min_obstacle_clearance_m: None,
         faults: vec![],
         rejected_messages: BTreeMap::new(),
         wall_time_s: 1.0,

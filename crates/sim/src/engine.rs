@@ -5,9 +5,11 @@ use crate::init::initial_states;
 use crate::perturb::Truth;
 use std::time::Instant;
 use swarm_clf::{PairCost, SolveStatus};
-use swarm_config::{Config, CsmpcFarField, Strategy};
+use swarm_config::{Config, CsmpcFarField, Obstacle, Strategy};
 use swarm_control::cluster::solve_sequence;
-use swarm_control::{model_params, Controller, Delivered, LocalProblem, Network, Plan, StepView};
+use swarm_control::{
+    model_params, Controller, Delivered, LocalProblem, Network, ObstacleState, Plan, StepView,
+};
 use swarm_csmpc::{CentralError, CentralProblem};
 use swarm_model::{Mode, ModelParams, State};
 
@@ -42,6 +44,10 @@ pub struct Simulation {
     /// the previous plans it makes of them (`swarm_control::network`).
     net: Option<(Network, Delivered)>,
     net_previous: Vec<Vec<Mode>>,
+    /// The obstacles as configured, and where they are at this step.
+    obstacle_specs: Vec<Obstacle>,
+    obstacles: Vec<ObstacleState>,
+    dt: f64,
     applied: Vec<Mode>,
     failed: Vec<bool>,
     step: u64,
@@ -71,6 +77,13 @@ impl Simulation {
                 (net, Delivered::new(net, n, h))
             }),
             net_previous: vec![Vec::new(); n],
+            obstacle_specs: cfg.obstacles.clone(),
+            obstacles: cfg
+                .obstacles
+                .iter()
+                .map(|o| crate::obstacles::obstacle_at(o, 0.0))
+                .collect(),
+            dt: cfg.dt,
             applied: vec![Mode::HOLD; n],
             failed: vec![false; n],
             step: 0,
@@ -159,6 +172,10 @@ impl Simulation {
                 }
                 _ => plans[j].as_ref().map(Plan::positions),
             });
+            let mut pb = pb;
+            if !self.obstacles.is_empty() {
+                self.ctl.add_obstacles(&mut pb, &self.obstacles);
+            }
             let t0 = Instant::now();
             let plan = self.ctl.solve(&pb);
             times[i] = t0.elapsed().as_secs_f64();
@@ -203,6 +220,10 @@ impl Simulation {
             delivered.previous_all(self.step + 1, &mut self.net_previous);
         }
         self.step += 1;
+        let t = self.step as f64 * self.dt;
+        for (o, spec) in self.obstacles.iter_mut().zip(&self.obstacle_specs) {
+            *o = crate::obstacles::obstacle_at(spec, t);
+        }
         self.truth
             .measure(&self.states, self.step, &mut self.measured);
         first

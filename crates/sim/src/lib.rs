@@ -10,11 +10,13 @@
 
 pub mod engine;
 pub mod init;
+pub mod obstacles;
 pub mod perturb;
 pub mod recorder;
 
 pub use engine::{hold_plan, Simulation, StepOutcome};
 pub use init::initial_states;
+pub use obstacles::{obstacles_at, validate};
 pub use perturb::Truth;
 pub use recorder::{state_metrics, Recorder, StateMetrics};
 

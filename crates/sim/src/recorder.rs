@@ -57,6 +57,10 @@ pub struct Recorder {
     recorded: u64,
     min_distance: f64,
     collisions: u64,
+    /// Obstacle collisions and the smallest clearance (only with obstacles).
+    obstacle_collisions: u64,
+    min_clearance: f64,
+    obstacle_buf: Vec<swarm_control::ObstacleState>,
     infeasible: u64,
     deadline_misses: u64,
     degraded: u64,
@@ -100,6 +104,9 @@ impl Recorder {
             recorded: 0,
             min_distance: f64::INFINITY,
             collisions: 0,
+            obstacle_collisions: 0,
+            min_clearance: f64::INFINITY,
+            obstacle_buf: Vec::new(),
             infeasible: 0,
             deadline_misses: 0,
             degraded: 0,
@@ -139,6 +146,20 @@ impl Recorder {
         self.min_distance = self.min_distance.min(m.min_distance);
         if m.min_distance <= self.cfg.dlow {
             self.collisions += 1;
+        }
+        if !self.cfg.obstacles.is_empty() {
+            crate::obstacles::obstacles_at(&self.cfg, k, &mut self.obstacle_buf);
+            let mut clearance = f64::INFINITY;
+            for o in &self.obstacle_buf {
+                for x in states {
+                    let c = swarm_model::distance(&position(x), &o.centre) - o.radius;
+                    clearance = clearance.min(c);
+                }
+            }
+            self.min_clearance = self.min_clearance.min(clearance);
+            if clearance <= 0.5 * self.cfg.dlow {
+                self.obstacle_collisions += 1;
+            }
         }
         self.mu_p_sum += m.mu_p;
         if let Some(r) = &self.reference {
@@ -290,6 +311,8 @@ impl Recorder {
             infeasible_solves: self.infeasible,
             deadline_misses: self.deadline_misses,
             degraded_plans: self.degraded,
+            obstacle_collisions: (!self.cfg.obstacles.is_empty()).then_some(self.obstacle_collisions),
+            min_obstacle_clearance_m: (!self.cfg.obstacles.is_empty()).then_some(self.min_clearance),
             faults: self.faults.clone(),
             rejected_messages: self.rejected.clone(),
             wall_time_s,

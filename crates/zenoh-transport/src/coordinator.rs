@@ -135,6 +135,8 @@ pub struct ZenohCoordinator {
     newest: NewestBroadcast,
     state_key: String,
     state_pub: Publisher<'static>,
+    /// The obstacles every broadcast carries.
+    obstacles: Vec<swarm_ipc::ObstacleMsg>,
     // Declarations live as long as the transport (dropped before the session).
     _token: LivelinessToken,
     _plans: Subscriber<()>,
@@ -294,6 +296,7 @@ impl ZenohCoordinator {
             newest,
             state_key,
             state_pub,
+            obstacles: Vec::new(),
             _token: token,
             _plans: plans,
             _alive: alive,
@@ -344,7 +347,7 @@ impl CoordinatorTransport for ZenohCoordinator {
         if agents.len() > MAX_AGENTS {
             return Err(PublishError::TooManyAgents { len: agents.len() });
         }
-        let payload = wire::state_payload(step, horizon, command, agents);
+        let payload = wire::state_payload(step, horizon, command, agents, &self.obstacles);
         let tag = self.key.tag(&self.state_key, &payload);
         if let Ok(mut g) = self.newest.lock() {
             *g = Some((payload.clone(), tag));
@@ -357,6 +360,12 @@ impl CoordinatorTransport for ZenohCoordinator {
                 service: self.state_key.clone(),
                 cause: e.to_string(),
             })
+    }
+
+    fn set_obstacles(&mut self, obstacles: &[swarm_ipc::ObstacleMsg]) {
+        self.obstacles.clear();
+        self.obstacles
+            .extend_from_slice(&obstacles[..obstacles.len().min(swarm_ipc::MAX_OBSTACLES)]);
     }
 
     fn wake_all(&mut self) -> Result<usize, NotifyError> {

@@ -5,16 +5,18 @@
 //! * a plan is the 480 bytes of a [`PlanMsg`];
 //! * a state broadcast is the first `24 + 96 n` bytes of a
 //!   [`SwarmStateMsg`] (the header and the n meaningful entries; the
-//!   entries past `n_agents` are zero by contract and are not sent), so at
-//!   n = 50 a broadcast is 4824 bytes instead of 24 600. The receiver
-//!   zero-fills the rest, giving back exactly the message that was sent.
+//!   entries past `n_agents` are zero by contract and are not sent), then
+//!   its m meaningful obstacle entries (64 bytes each; none without
+//!   obstacles), so at n = 50 a broadcast is 4824 bytes instead of 25 112.
+//!   The receiver zero-fills the rest, giving back exactly the message that
+//!   was sent.
 //!
 //! Decoding only checks the length (any byte pattern is a valid value of
 //! these plain-data types); what the values mean is checked by
 //! [`swarm_ipc::validate`], as for every transport.
 
 use core::mem::size_of;
-use swarm_ipc::{AgentStateMsg, PlanMsg, SwarmStateMsg, MAX_AGENTS};
+use swarm_ipc::{AgentStateMsg, ObstacleMsg, PlanMsg, SwarmStateMsg, MAX_AGENTS, MAX_OBSTACLES};
 
 /// Bytes of the broadcast's header (before `agents`).
 pub const STATE_HEADER: usize = core::mem::offset_of!(SwarmStateMsg, agents);
@@ -24,6 +26,9 @@ const _: () = assert!(STATE_HEADER == 24);
 #[cfg(not(target_endian = "little"))]
 compile_error!("the swarm's Zenoh wire format is the little-endian layout of the messages");
 const _: () = assert!(size_of::<AgentStateMsg>() == 96);
+const _: () = assert!(size_of::<ObstacleMsg>() == 64);
+/// Where the obstacle entries start in the message.
+const OBSTACLES_AT: usize = core::mem::offset_of!(SwarmStateMsg, obstacles);
 
 /// The bytes of a plain-data value.
 fn bytes_of<T>(v: &T) -> &[u8] {
@@ -57,10 +62,16 @@ pub fn plan_from_bytes(bytes: &[u8]) -> Option<PlanMsg> {
     Some(p)
 }
 
-/// A broadcast's payload: its header and its first `n_agents` entries.
-pub fn state_bytes(m: &SwarmStateMsg) -> &[u8] {
+/// A broadcast's payload: its header, its first `n_agents` entries and
+/// its first `n_obstacles` obstacle entries.
+pub fn state_bytes(m: &SwarmStateMsg) -> Vec<u8> {
     let n = (m.n_agents as usize).min(MAX_AGENTS);
-    &bytes_of(m)[..STATE_HEADER + n * size_of::<AgentStateMsg>()]
+    let k = (m.n_obstacles as usize).min(MAX_OBSTACLES);
+    let mut v = bytes_of(m)[..STATE_HEADER + n * size_of::<AgentStateMsg>()].to_vec();
+    for o in &m.obstacles[..k] {
+        v.extend_from_slice(bytes_of(o));
+    }
+    v
 }
 
 /// The payload of the broadcast of `step` with these entries: the same
@@ -70,39 +81,55 @@ pub fn state_payload(
     horizon: u32,
     command: swarm_ipc::Command,
     agents: &[AgentStateMsg],
+    obstacles: &[ObstacleMsg],
 ) -> Vec<u8> {
     let n = agents.len().min(MAX_AGENTS);
-    let mut v = Vec::with_capacity(STATE_HEADER + n * size_of::<AgentStateMsg>());
+    let k = obstacles.len().min(MAX_OBSTACLES);
+    let mut v = Vec::with_capacity(
+        STATE_HEADER + n * size_of::<AgentStateMsg>() + k * size_of::<ObstacleMsg>(),
+    );
     v.extend_from_slice(&step.to_le_bytes());
     v.extend_from_slice(&(n as u32).to_le_bytes());
     v.extend_from_slice(&horizon.to_le_bytes());
     v.extend_from_slice(&command.as_u32().to_le_bytes());
-    v.extend_from_slice(&0u32.to_le_bytes());
+    v.extend_from_slice(&(k as u32).to_le_bytes());
     for a in &agents[..n] {
         v.extend_from_slice(bytes_of(a));
+    }
+    for o in &obstacles[..k] {
+        v.extend_from_slice(bytes_of(o));
     }
     v
 }
 
 /// The broadcast in `bytes` (the rest zero-filled), if the length is that
-/// of its header's `n_agents`.
+/// of its header's `n_agents` and `n_obstacles`.
 pub fn state_from_bytes(bytes: &[u8]) -> Option<Box<SwarmStateMsg>> {
     if bytes.len() < STATE_HEADER {
         return None;
     }
     let n = u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]) as usize;
-    if n > MAX_AGENTS || bytes.len() != STATE_HEADER + n * size_of::<AgentStateMsg>() {
+    let k = u32::from_le_bytes([bytes[20], bytes[21], bytes[22], bytes[23]]) as usize;
+    let split = STATE_HEADER + n * size_of::<AgentStateMsg>();
+    if n > MAX_AGENTS
+        || k > MAX_OBSTACLES
+        || bytes.len() != split + k * size_of::<ObstacleMsg>()
+    {
         return None;
     }
     let mut m = Box::new(SwarmStateMsg::ZERO);
-    // SAFETY: as in `plan_from_bytes`; `bytes.len()` is at most the size of
-    // the message (n <= MAX_AGENTS), the rest of which stays zero.
+    let base = &mut *m as *mut SwarmStateMsg as *mut u8;
+    // SAFETY: as in `plan_from_bytes`; the header and agent entries (at
+    // most up to `OBSTACLES_AT`, n <= MAX_AGENTS) and the obstacle entries
+    // (k <= MAX_OBSTACLES, up to the end) land inside the message, the rest
+    // of which stays zero.
     unsafe {
+        core::ptr::copy_nonoverlapping(bytes.as_ptr(), base, split);
         core::ptr::copy_nonoverlapping(
-            bytes.as_ptr(),
-            &mut *m as *mut SwarmStateMsg as *mut u8,
-            bytes.len(),
-        )
+            bytes.as_ptr().add(split),
+            base.add(OBSTACLES_AT),
+            bytes.len() - split,
+        );
     };
     Some(m)
 }
@@ -129,7 +156,7 @@ mod tests {
             let m = broadcast(17, n);
             let b = state_bytes(&m);
             assert_eq!(b.len(), 24 + 96 * n);
-            let back = state_from_bytes(b).expect("decodes");
+            let back = state_from_bytes(&b).expect("decodes");
             assert_eq!(bytes_of(&*back), bytes_of(&*m), "n = {n}");
             assert_eq!(back.agents[0].status, AGENT_ACTIVE);
         }
@@ -138,8 +165,29 @@ mod tests {
     #[test]
     fn the_payload_built_from_entries_is_the_messages_bytes() {
         let m = broadcast(9, 7);
-        let built = state_payload(9, 3, Command::Plan, &m.agents[..7]);
+        let built = state_payload(9, 3, Command::Plan, &m.agents[..7], &[]);
         assert_eq!(built, state_bytes(&m));
+    }
+
+    #[test]
+    fn obstacles_travel_after_the_agents_and_round_trip() {
+        let mut m = broadcast(4, 6);
+        let o = ObstacleMsg {
+            centre: [1.0, -2.0, 0.5],
+            velocity: [0.01, 0.0, -0.02],
+            radius: 0.4,
+            _pad: 0,
+        };
+        m.n_obstacles = 2;
+        m.obstacles[0] = o;
+        m.obstacles[1] = ObstacleMsg { radius: 1.5, ..o };
+        let b = state_bytes(&m);
+        assert_eq!(b.len(), 24 + 96 * 6 + 64 * 2);
+        let built = state_payload(4, 3, Command::Plan, &m.agents[..6], &m.obstacles[..2]);
+        assert_eq!(built, b);
+        let back = state_from_bytes(&b).expect("decodes");
+        assert_eq!(bytes_of(&*back), bytes_of(&*m));
+        assert!(state_from_bytes(&b[..b.len() - 64]).is_none(), "one obstacle short");
     }
 
     #[test]

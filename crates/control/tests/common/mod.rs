@@ -120,6 +120,7 @@ pub fn problem(seed: u64, horizon: usize, policy: Policy) -> (LocalProblem, Vec<
         dlow: DLOW,
         neighbours,
         far,
+        obstacles: Vec::new(),
     };
     (pb, far_points)
 }
@@ -174,6 +175,7 @@ pub fn aggregated(seed: u64, n: usize) -> LocalProblem {
         dlow: DLOW,
         neighbours,
         far: farf,
+        obstacles: Vec::new(),
     }
 }
 
@@ -335,5 +337,6 @@ pub fn equilibrium(seed: u64, horizon: usize, policy: Policy) -> LocalProblem {
         dlow: DLOW,
         neighbours,
         far,
+        obstacles: Vec::new(),
     }
 }

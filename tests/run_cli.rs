@@ -175,7 +175,14 @@ fn lockstep_equality_holds_with_every_perturbation_enabled() {
     let obstacles = obstacles.to_string_lossy().into_owned();
     let options: [&[&str]; 4] = [
         &["--set", "plan_delay_steps=2", "--set", "plan_loss=0.3"],
-        &["--config", &obstacles, "--set", "plan_delay_steps=1", "--set", "plan_loss=0.2"],
+        &[
+            "--config",
+            &obstacles,
+            "--set",
+            "plan_delay_steps=1",
+            "--set",
+            "plan_loss=0.2",
+        ],
         &[
             "--set",
             "plan_loss=0.4",

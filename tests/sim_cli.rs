@@ -358,11 +358,20 @@ fn invalid_configurations_exit_2_name_the_value_and_write_nothing() {
         std::fs::write(&p, text).unwrap();
         vec!["--config".into(), p.to_string_lossy().into_owned()]
     };
-    let negative = obstacle("neg.toml", "[[obstacle]]\ncentre = [0.5, 0.5, 0.5]\nradius = -0.4\n");
-    let nan = obstacle("nan.toml", "[[obstacle]]\ncentre = [0.5, nan, 0.5]\nradius = 0.4\n");
+    let negative = obstacle(
+        "neg.toml",
+        "[[obstacle]]\ncentre = [0.5, 0.5, 0.5]\nradius = -0.4\n",
+    );
+    let nan = obstacle(
+        "nan.toml",
+        "[[obstacle]]\ncentre = [0.5, nan, 0.5]\nradius = 0.4\n",
+    );
     // n = 20, seed 1 starts an agent at a grid point; a sphere around the
     // whole grid's centre region covers one of them.
-    let inside = obstacle("inside.toml", "agents = 20\n[[obstacle]]\ncentre = [0.0, 0.0, 0.0]\nradius = 2.0\n");
+    let inside = obstacle(
+        "inside.toml",
+        "agents = 20\n[[obstacle]]\ncentre = [0.0, 0.0, 0.0]\nradius = 2.0\n",
+    );
     let csmpc = obstacle(
         "csmpc.toml",
         "strategy = \"csmpc\"\n[[obstacle]]\ncentre = [0.5, 0.5, 0.5]\nradius = 0.2\n",

@@ -265,12 +265,15 @@ pub fn decode_state_into(
         }
     }
     d.obstacles.clear();
-    d.obstacles
-        .extend(msg.active_obstacles().iter().map(|o| swarm_control::ObstacleState {
-            centre: o.centre,
-            velocity: o.velocity,
-            radius: o.radius,
-        }));
+    d.obstacles.extend(
+        msg.active_obstacles()
+            .iter()
+            .map(|o| swarm_control::ObstacleState {
+                centre: o.centre,
+                velocity: o.velocity,
+                radius: o.radius,
+            }),
+    );
     let own = msg.agents[..n].get(me);
     d.wake.clear();
     if let Some(a) = own {

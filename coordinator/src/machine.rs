@@ -195,8 +195,7 @@ pub struct Coordinator<T: CoordinatorTransport> {
 impl<T: CoordinatorTransport> Coordinator<T> {
     /// A coordinator for `cfg` over `t` (validated; the swarm at `x_0`).
     pub fn new(cfg: &Config, rules: Rules, t: T) -> Result<Self, CoordinatorError> {
-        swarm_sim::validate(cfg)
-            .map_err(|e| CoordinatorError::Invalid(e.to_string()))?;
+        swarm_sim::validate(cfg).map_err(|e| CoordinatorError::Invalid(e.to_string()))?;
         if cfg.strategy == Strategy::Csmpc {
             return Err(CoordinatorError::Invalid(
                 "strategy csmpc is centralised: run it with `swarm sim`".into(),

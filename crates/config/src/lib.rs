@@ -1308,7 +1308,10 @@ mod tests {
             let mut c = c.clone();
             edit(&mut c.obstacles[1]);
             let e = c.validate().unwrap_err().to_string();
-            assert!(e.contains("obstacle[1]") && e.contains(needle), "{needle}: {e}");
+            assert!(
+                e.contains("obstacle[1]") && e.contains(needle),
+                "{needle}: {e}"
+            );
         };
         bad(&|o| o.radius = -0.5, "-0.5");
         bad(&|o| o.radius = f64::NAN, "NaN");
@@ -1327,10 +1330,17 @@ mod tests {
         assert!(e.contains("csmpc") && e.contains("obstacle"), "{e}");
         let mut many = c.clone();
         many.obstacles = vec![c.obstacles[0].clone(); MAX_OBSTACLES + 1];
-        assert!(many.validate().unwrap_err().to_string().contains("obstacle"));
-        let e = Config::from_toml_str("[[obstacle]]\ncentre = [0.0, 0.0, 0.0]\nradius = 1.0\nspin = 2\n", "o.toml")
+        assert!(many
+            .validate()
             .unwrap_err()
-            .to_string();
+            .to_string()
+            .contains("obstacle"));
+        let e = Config::from_toml_str(
+            "[[obstacle]]\ncentre = [0.0, 0.0, 0.0]\nradius = 1.0\nspin = 2\n",
+            "o.toml",
+        )
+        .unwrap_err()
+        .to_string();
         assert!(e.contains("spin"), "{e}");
     }
 }

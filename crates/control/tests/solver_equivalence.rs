@@ -160,25 +160,45 @@ fn fast_equals_exhaustive_with_obstacles() {
                     // At the edge: within a few steps of motion of binding.
                     let d = clearance + rng.gen_range(-0.5..4.0) * step;
                     let centre = [p0[0] + d * dir[0], p0[1] + d * dir[1], p0[2] + d * dir[2]];
-                    let speed = if rng.gen_bool(0.5) { rng.gen_range(0.0..2.0) * pb.model.vbar } else { 0.0 };
+                    let speed = if rng.gen_bool(0.5) {
+                        rng.gen_range(0.0..2.0) * pb.model.vbar
+                    } else {
+                        0.0
+                    };
                     let positions = (1..=horizon)
                         .map(|t| {
                             let s = t as f64 * speed * pb.model.dt;
-                            [centre[0] - s * dir[0], centre[1] - s * dir[1], centre[2] - s * dir[2]]
+                            [
+                                centre[0] - s * dir[0],
+                                centre[1] - s * dir[1],
+                                centre[2] - s * dir[2],
+                            ]
                         })
                         .collect();
-                    pb.obstacles.push(swarm_control::ObstacleTrack { positions, clearance });
+                    pb.obstacles.push(swarm_control::ObstacleTrack {
+                        positions,
+                        clearance,
+                    });
                 }
                 pb.validate().unwrap();
-                let a = same_plan(&pb, &format!("obstacles seed {seed} policy {policy} N {horizon}"));
+                let a = same_plan(
+                    &pb,
+                    &format!("obstacles seed {seed} policy {policy} N {horizon}"),
+                );
                 if a.status == SolveStatus::InfeasibleFallback {
                     infeasible += 1;
                 } else {
                     for (t, x) in a.predicted.iter().enumerate() {
                         for o in &pb.obstacles {
                             let q = o.positions[t];
-                            let d = ((x[0] - q[0]).powi(2) + (x[1] - q[1]).powi(2) + (x[2] - q[2]).powi(2)).sqrt();
-                            assert!(d > o.clearance, "seed {seed}: a solved plan enters an obstacle");
+                            let d = ((x[0] - q[0]).powi(2)
+                                + (x[1] - q[1]).powi(2)
+                                + (x[2] - q[2]).powi(2))
+                            .sqrt();
+                            assert!(
+                                d > o.clearance,
+                                "seed {seed}: a solved plan enters an obstacle"
+                            );
                         }
                     }
                 }
@@ -188,7 +208,10 @@ fn fast_equals_exhaustive_with_obstacles() {
             }
         }
     }
-    assert!(infeasible > 20, "obstacles never made a problem infeasible: {infeasible}");
+    assert!(
+        infeasible > 20,
+        "obstacles never made a problem infeasible: {infeasible}"
+    );
     assert!(changed > 100, "obstacles changed only {changed} plans");
 }
 

@@ -295,13 +295,11 @@ fn plan(args: &RobustnessArgs) -> Result<Plan, ExperimentError> {
     for var in &variants {
         let mut vb = base.clone();
         for (k, x) in var.set {
-            vb.set(k, x).map_err(|e| {
-                ExperimentError::Invalid(format!("internal variant setting: {e}"))
-            })?;
+            vb.set(k, x)
+                .map_err(|e| ExperimentError::Invalid(format!("internal variant setting: {e}")))?;
         }
         for seed in 1..=args.seeds as u64 {
-            let mut cfg =
-                util::run_config(&vb, args.agents, seed, args.duration, Strategy::Dsmpc)?;
+            let mut cfg = util::run_config(&vb, args.agents, seed, args.duration, Strategy::Dsmpc)?;
             cfg.obstacles = obstacles(&cfg, var.scenario);
             swarm_sim::validate(&cfg).map_err(|e| {
                 ExperimentError::Invalid(format!("variant {} seed {seed}: {e}", var.name))
@@ -427,7 +425,9 @@ pub fn run_with(args: &RobustnessArgs, ctl: &Control) -> Result<(), ExperimentEr
             o(mean(tta.iter().copied())),
             r.collisions(),
             r.min_distance(),
-            r.obstacle_collisions().map(|v| v.to_string()).unwrap_or_default(),
+            r.obstacle_collisions()
+                .map(|v| v.to_string())
+                .unwrap_or_default(),
             o(r.min_clearance()),
             s.iter().map(|x| x.infeasible_solves).sum::<u64>(),
         );
@@ -547,7 +547,8 @@ fn markdown(
             util::time_to_aggregate_cell(&tta),
             r.collisions(),
             g(r.min_distance()),
-            r.obstacle_collisions().map_or("-".into(), |v| v.to_string()),
+            r.obstacle_collisions()
+                .map_or("-".into(), |v| v.to_string()),
             r.min_clearance().map_or("-".into(), g),
             s.iter().map(|x| x.infeasible_solves).sum::<u64>(),
         );

@@ -271,17 +271,35 @@ mod layout_tests {
         field!(PlanMsg, cost);
         field!(PlanMsg, state);
         field!(PlanMsg, predicted);
-        assert_eq!(fields, want_fields, "docs/message-contract.md vs offset_of!");
+        assert_eq!(
+            fields, want_fields,
+            "docs/message-contract.md vs offset_of!"
+        );
         let want_types: BTreeMap<String, (usize, usize)> = [
-            ("AgentStateMsg", size_of::<AgentStateMsg>(), align_of::<AgentStateMsg>()),
-            ("SwarmStateMsg", size_of::<SwarmStateMsg>(), align_of::<SwarmStateMsg>()),
-            ("ObstacleMsg", size_of::<ObstacleMsg>(), align_of::<ObstacleMsg>()),
+            (
+                "AgentStateMsg",
+                size_of::<AgentStateMsg>(),
+                align_of::<AgentStateMsg>(),
+            ),
+            (
+                "SwarmStateMsg",
+                size_of::<SwarmStateMsg>(),
+                align_of::<SwarmStateMsg>(),
+            ),
+            (
+                "ObstacleMsg",
+                size_of::<ObstacleMsg>(),
+                align_of::<ObstacleMsg>(),
+            ),
             ("PlanMsg", size_of::<PlanMsg>(), align_of::<PlanMsg>()),
         ]
         .into_iter()
         .map(|(t, s, a)| (t.to_string(), (s, a)))
         .collect();
-        assert_eq!(types, want_types, "docs/message-contract.md vs size_of/align_of");
+        assert_eq!(
+            types, want_types,
+            "docs/message-contract.md vs size_of/align_of"
+        );
     }
 
     #[test]

@@ -297,10 +297,9 @@ impl SwarmStateMsg {
     /// True when every float of every meaningful entry is finite.
     pub fn is_finite(&self) -> bool {
         self.active_agents().iter().all(AgentStateMsg::is_finite)
-            && self
-                .active_obstacles()
-                .iter()
-                .all(|o| o.centre.iter().chain(&o.velocity).all(|v| v.is_finite()) && o.radius.is_finite())
+            && self.active_obstacles().iter().all(|o| {
+                o.centre.iter().chain(&o.velocity).all(|v| v.is_finite()) && o.radius.is_finite()
+            })
     }
 }
 

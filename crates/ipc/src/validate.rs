@@ -13,8 +13,7 @@
 
 use crate::msg::{
     PlanMsg, SwarmStateMsg, AGENT_ACTIVE, AGENT_FAILED, COMMAND_PLAN, COMMAND_STOP, FLAGS_KNOWN,
-    MAX_OBSTACLES,
-    MAX_HORIZON,
+    MAX_HORIZON, MAX_OBSTACLES,
 };
 use swarm_model::{step, Mode, ModelParams, State};
 
@@ -173,7 +172,10 @@ impl std::fmt::Display for StateDefect {
                 write!(f, "n_obstacles {m}, at most {MAX_OBSTACLES}")
             }
             StateDefect::BadObstacle { obstacle } => {
-                write!(f, "obstacle {obstacle} not finite or without a positive radius")
+                write!(
+                    f,
+                    "obstacle {obstacle} not finite or without a positive radius"
+                )
             }
         }
     }

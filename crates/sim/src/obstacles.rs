@@ -156,7 +156,10 @@ mod tests {
         cfg.obstacles = vec![obstacle([start[0] + 0.1, start[1], start[2]])];
         cfg.validate().unwrap();
         let e = validate(&cfg).unwrap_err().to_string();
-        assert!(e.contains("obstacle[0].radius") && e.contains("agent 3"), "{e}");
+        assert!(
+            e.contains("obstacle[0].radius") && e.contains("agent 3"),
+            "{e}"
+        );
         // Between the grid points it is fine.
         cfg.obstacles = vec![obstacle([0.5, 0.5, 0.5])];
         validate(&cfg).unwrap();

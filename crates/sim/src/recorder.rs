@@ -311,8 +311,10 @@ impl Recorder {
             infeasible_solves: self.infeasible,
             deadline_misses: self.deadline_misses,
             degraded_plans: self.degraded,
-            obstacle_collisions: (!self.cfg.obstacles.is_empty()).then_some(self.obstacle_collisions),
-            min_obstacle_clearance_m: (!self.cfg.obstacles.is_empty()).then_some(self.min_clearance),
+            obstacle_collisions: (!self.cfg.obstacles.is_empty())
+                .then_some(self.obstacle_collisions),
+            min_obstacle_clearance_m: (!self.cfg.obstacles.is_empty())
+                .then_some(self.min_clearance),
             faults: self.faults.clone(),
             rejected_messages: self.rejected.clone(),
             wall_time_s,

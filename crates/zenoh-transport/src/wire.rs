@@ -111,10 +111,7 @@ pub fn state_from_bytes(bytes: &[u8]) -> Option<Box<SwarmStateMsg>> {
     let n = u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]) as usize;
     let k = u32::from_le_bytes([bytes[20], bytes[21], bytes[22], bytes[23]]) as usize;
     let split = STATE_HEADER + n * size_of::<AgentStateMsg>();
-    if n > MAX_AGENTS
-        || k > MAX_OBSTACLES
-        || bytes.len() != split + k * size_of::<ObstacleMsg>()
-    {
+    if n > MAX_AGENTS || k > MAX_OBSTACLES || bytes.len() != split + k * size_of::<ObstacleMsg>() {
         return None;
     }
     let mut m = Box::new(SwarmStateMsg::ZERO);
@@ -187,7 +184,10 @@ mod tests {
         assert_eq!(built, b);
         let back = state_from_bytes(&b).expect("decodes");
         assert_eq!(bytes_of(&*back), bytes_of(&*m));
-        assert!(state_from_bytes(&b[..b.len() - 64]).is_none(), "one obstacle short");
+        assert!(
+            state_from_bytes(&b[..b.len() - 64]).is_none(),
+            "one obstacle short"
+        );
     }
 
     #[test]

@@ -246,8 +246,9 @@ fn a_swarm_aggregates_around_a_fixed_obstacle_at_its_barycentre() {
 }
 
 /// The default far field packs a swarm of 50 close to the best known packing
-/// (the unnormalised far field ended 77% too dense at this size), without
-/// pressing neighbours together.
+/// (the unnormalised far field ended 77% too dense at this size, the
+/// `spread` rule up to 15%), without pressing neighbours together: the median
+/// nearest neighbour stays at 0.85 dbar or more (`spread` left it at 0.83).
 #[test]
 fn default_far_field_packs_a_swarm_of_fifty() {
     for seed in [1, 2] {
@@ -259,12 +260,12 @@ fn default_far_field_packs_a_swarm_of_fifty() {
         );
         let (mu_p, opt) = (f(&s, "mu_p"), f(&s, "mu_p_opt"));
         assert!(
-            (mu_p - opt).abs() <= 0.15 * opt,
+            (mu_p - opt).abs() <= 0.10 * opt,
             "seed {seed}: mu_p {mu_p} vs mu_p_opt {opt}"
         );
         let nn = f(&s, "nn_distance_median_m") / 0.7875;
         assert!(
-            (0.8..=1.1).contains(&nn),
+            (0.85..=1.1).contains(&nn),
             "seed {seed}: median NN {nn} dbar"
         );
     }
@@ -461,6 +462,101 @@ fn invalid_bench_flags_exit_2_naming_the_value_and_run_nothing() {
             "{argv:?}: does not name {needle}: {err}"
         );
         assert!(!out.exists(), "{argv:?}: a run was started");
+    }
+    let _ = std::fs::remove_dir_all(&base);
+}
+
+/// Issue 16, item 8: every `--set` is checked. A key also given by its own
+/// flag (`--set agents=0 -n 5`: the flag won silently) is refused, naming
+/// both; a key `swarm sim` does not use (`clock`: it was silently ignored)
+/// runs with a warning that says so.
+#[test]
+fn sim_refuses_a_key_set_twice_and_warns_that_it_ignores_the_clock() {
+    let base = scratch("set-checks");
+    let out = base.join("twice");
+    let o = swarm(&[
+        "sim",
+        "--set",
+        "agents=0",
+        "-n",
+        "5",
+        "--duration",
+        "0.1",
+        "--out",
+        &out.to_string_lossy(),
+        "--quiet",
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("agents=0") && err.contains("--agents 5"),
+        "{err}"
+    );
+    assert!(!out.exists());
+    let out = base.join("clock");
+    let o = swarm(&[
+        "sim",
+        "-n",
+        "3",
+        "--duration",
+        "0.1",
+        "--set",
+        "clock=realtime",
+        "--out",
+        &out.to_string_lossy(),
+        "--no-plots",
+        "--quiet",
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(
+        err.contains("warning") && err.contains("clock") && err.contains("ignored"),
+        "{err}"
+    );
+    assert!(out.join("summary.json").is_file());
+    let _ = std::fs::remove_dir_all(&base);
+}
+
+/// Issue 16, item 15: `swarm solve` on a dump with a finite but invalid
+/// model value said "model parameter is not finite"; it names the field
+/// and the value now.
+#[test]
+fn solve_names_an_invalid_model_field() {
+    let base = scratch("solve-model");
+    let dir = base.join("run");
+    let d = dir.to_string_lossy().into_owned();
+    swarm_ok(&[
+        "sim",
+        "-n",
+        "4",
+        "--duration",
+        "0.1",
+        "--dump-agent",
+        "1",
+        "--dump-step",
+        "3",
+        "--out",
+        &d,
+        "--no-plots",
+        "--quiet",
+    ]);
+    let dump: serde_json::Value = serde_json::from_slice(
+        &std::fs::read(dir.join("problem-agent1-step3.json")).expect("dump"),
+    )
+    .expect("dump parses");
+    for (field, value, needle) in [
+        ("dt", serde_json::json!(-0.01), "model.dt = -0.01"),
+        ("vbar", serde_json::json!(0.0), "model.vbar = 0"),
+    ] {
+        let mut bad = dump.clone();
+        bad["problem"]["model"][field] = value;
+        let f = base.join(format!("bad-{field}.json"));
+        std::fs::write(&f, serde_json::to_string(&bad).unwrap()).unwrap();
+        let o = swarm(&["solve", &f.to_string_lossy()]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{field}: {err}");
+        assert!(err.contains(needle), "{field}: {err}");
+        assert!(!err.contains("not finite"), "{field}: {err}");
     }
     let _ = std::fs::remove_dir_all(&base);
 }

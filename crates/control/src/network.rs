@@ -186,9 +186,11 @@ mod tests {
     use super::*;
 
     fn net(delay: usize, loss: f64) -> Network {
-        let mut c = Config::default();
-        c.plan_delay_steps = delay;
-        c.plan_loss = loss;
+        let c = Config {
+            plan_delay_steps: delay,
+            plan_loss: loss,
+            ..Config::default()
+        };
         c.validate().unwrap();
         Network::new(&c).unwrap()
     }

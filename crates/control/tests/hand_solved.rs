@@ -49,6 +49,7 @@ fn problem(horizon: usize, members: &[[f64; 3]]) -> LocalProblem {
             })
             .collect(),
         far: FarFieldSummary::empty([0.0; 3]),
+        obstacles: Vec::new(),
     }
 }
 

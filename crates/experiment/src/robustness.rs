@@ -399,7 +399,7 @@ pub fn run_with(args: &RobustnessArgs, ctl: &Control) -> Result<(), ExperimentEr
         .map(|(k, var)| {
             let r = k * per..(k + 1) * per;
             Row {
-                var: *var,
+                var,
                 runs: plan.planned[r.clone()].iter().zip(&summaries[r]).collect(),
             }
         })

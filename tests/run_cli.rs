@@ -161,12 +161,14 @@ fn lockstep_equality_holds_with_every_perturbation_enabled() {
         "--set",
         "noise_magnitude=0.01",
     ];
-    // A fixed sphere inside the swarm and one crossing it (n = 6, seed 4).
+    // A fixed sphere in agent 2's way (it starts at (0, 0, 1), n = 6, seed
+    // 4: the constraint binds within the 3 s, and the disturbance and the
+    // noise push it into the infeasible fallback) and one crossing the swarm.
     let base = scratch("obstacles-cfg");
     let obstacles = base.join("obstacles.toml");
     std::fs::write(
         &obstacles,
-        "[[obstacle]]\ncentre = [0.5, 0.5, 0.5]\nradius = 0.3\n\n\
+        "[[obstacle]]\ncentre = [0.0, -0.1, 1.5]\nradius = 0.2\n\n\
          [[obstacle]]\ncentre = [-3.5, 0.5, -0.5]\nradius = 0.4\nvelocity = [0.6, 0.0, 0.0]\n",
     )
     .expect("obstacle config");
@@ -197,6 +199,12 @@ fn lockstep_equality_holds_with_every_perturbation_enabled() {
         flags.extend_from_slice(extra);
         let (r, s) = run_and_sim(&format!("net{k}"), &flags);
         assert_identical(&r, &s);
+        if k == 1 {
+            // The obstacle was pressed against, not merely carried along.
+            let sum = summary(&s);
+            assert!(f(&sum, "min_obstacle_clearance_m") < 0.23, "{sum}");
+            assert!(sum["infeasible_solves"].as_u64() > Some(0), "{sum}");
+        }
     }
 }
 

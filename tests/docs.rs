@@ -378,7 +378,7 @@ fn the_message_contract_page_matches_the_ipc_crate_tables() {
         page_fields.push([ty.clone(), c[1].clone(), c[2].clone(), c[3].clone()]);
     }
     assert!(
-        crate_fields.len() >= 20 && crate_sizes.len() == 3 && crate_services.len() >= 2,
+        crate_fields.len() >= 20 && crate_sizes.len() == 4 && crate_services.len() >= 2,
         "the crate's tables were not found: {crate_fields:?} {crate_sizes:?} {crate_services:?}"
     );
     assert_eq!(page_fields, crate_fields, "field layout");

@@ -60,8 +60,8 @@
 //! | type | iceoryx2 type name | size | align |
 //! |---|---|---|---|
 //! | `AgentStateMsg` | `swarm::AgentStateMsg` | 96 | 8 |
-//! | `ObstacleMsg` | `swarm::ObstacleMsg` | 64 | 8 |
 //! | `SwarmStateMsg` | `swarm::SwarmStateMsg` | 25112 | 8 |
+//! | `ObstacleMsg` | `swarm::ObstacleMsg` | 64 | 8 |
 //! | `PlanMsg` | `swarm::PlanMsg` | 480 | 8 |
 //!
 //! ## Fields

@@ -39,6 +39,7 @@ pub use policy::SwitchingPolicy;
 pub use problem::{
     exact_far_field, FarFieldSummary, FarMoments, FarWeight, LocalProblem, NeighbourTrack,
     ObstacleState, ObstacleTrack, Plan, PlanRecord, ProblemDump, ProblemError, DUMP_FORMAT,
+    RADIAL_CORE_KAPPA,
 };
 pub use schedule::Schedule;
 pub use swarm_clf::SolveStatus;

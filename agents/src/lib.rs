@@ -25,9 +25,9 @@
 use clap::Parser;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
-use swarm_config::{Config, LowerIndex};
+use swarm_config::{Config, LowerIndex, MissingPlan};
 use swarm_control::{
-    Controller, Plan, PlanRecord, ProblemDump, Ranker, SolveStatus, StepView, DUMP_FORMAT,
+    Controller, Network, Plan, PlanRecord, ProblemDump, Ranker, SolveStatus, StepView, DUMP_FORMAT,
 };
 use swarm_ipc::{
     AgentPorts, AgentTransport, PlanMsg, RunNamespace, SwarmStateMsg, TransportArgs, TransportKind,
@@ -204,6 +204,8 @@ pub struct Decoded {
     pub wake_coordinator: bool,
     /// Per agent: its entry's spin flag (a serial stretch of the graph).
     pub spins: Vec<bool>,
+    /// The obstacles at this step.
+    pub obstacles: Vec<swarm_control::ObstacleState>,
 }
 
 /// Decode a state broadcast for agent `me` into `d`, reusing its
@@ -262,6 +264,16 @@ pub fn decode_state_into(
             }
         }
     }
+    d.obstacles.clear();
+    d.obstacles.extend(
+        msg.active_obstacles()
+            .iter()
+            .map(|o| swarm_control::ObstacleState {
+                centre: o.centre,
+                velocity: o.velocity,
+                radius: o.radius,
+            }),
+    );
     let own = msg.agents[..n].get(me);
     d.wake.clear();
     if let Some(a) = own {
@@ -387,6 +399,9 @@ pub struct Agent<T: AgentTransport> {
     view: Decoded,
     scratch: Scratch,
     previous_within: Option<f64>,
+    /// The imperfect network's rule, applied to the members' plans
+    /// (`swarm_control::network`); None for a perfect network.
+    net: Option<Network>,
 }
 
 impl<T: AgentTransport> Agent<T> {
@@ -411,7 +426,11 @@ impl<T: AgentTransport> Agent<T> {
             )));
         }
         let ctl = Controller::new(cfg);
-        let previous_within = (ctl.lower_index == LowerIndex::ShiftedPlan).then_some(ctl.r_cl);
+        let net = Network::new(cfg);
+        // Members' previous plans are needed by the shifted assumptions only.
+        let shifted_stand_in = net.is_some_and(|n| n.missing == MissingPlan::Shifted);
+        let previous_within =
+            (ctl.lower_index == LowerIndex::ShiftedPlan || shifted_stand_in).then_some(ctl.r_cl);
         Ok(Agent {
             t,
             ctl,
@@ -423,6 +442,7 @@ impl<T: AgentTransport> Agent<T> {
             view: Decoded::default(),
             scratch: Scratch::default(),
             previous_within,
+            net,
         })
     }
 
@@ -499,6 +519,7 @@ impl<T: AgentTransport> Agent<T> {
         self.newer = plan_step(
             &mut self.t,
             &self.ctl,
+            self.net.as_ref(),
             &self.params,
             &self.view,
             &mut self.times,
@@ -636,6 +657,7 @@ fn drive<T: AgentTransport>(cfg: &Config, params: AgentParams, t: T) -> Result<(
 fn plan_step<T: AgentTransport>(
     ports: &mut T,
     ctl: &Controller,
+    net: Option<&Network>,
     args: &AgentParams,
     d: &Decoded,
     times: &mut StepTimes,
@@ -769,14 +791,19 @@ fn plan_step<T: AgentTransport>(
     }
     let t_build = Instant::now();
     let plans: &[PlanMsg] = plans;
-    let plan_of =
-        |j: usize, out: &mut Vec<[f64; 3]>| match plans.iter().find(|p| p.agent as usize == j) {
+    let plan_of = |j: usize, out: &mut Vec<[f64; 3]>| {
+        // A plan the network delays or loses is not used (`docs/robustness.md`).
+        if let Some(net) = net.filter(|n| !n.on_time(j, d.step)) {
+            return net.stand_in(&view, j, &ctl.model, ctl.horizon, out);
+        }
+        match plans.iter().find(|p| p.agent as usize == j) {
             Some(p) => {
                 plan_positions_into(p, out);
                 true
             }
             None => false,
-        };
+        }
+    };
     let pb = match problem {
         Some(pb) => {
             ctl.build_problem_into(&view, me, &plan_of, pb);
@@ -787,6 +814,9 @@ fn plan_step<T: AgentTransport>(
             plan_of(j, &mut out).then_some(out)
         })),
     };
+    if !d.obstacles.is_empty() {
+        ctl.add_obstacles(pb, &d.obstacles);
+    }
     let t0 = Instant::now();
     times.build += t0 - t_build;
     let plan = ctl.solve(pb);

@@ -214,8 +214,7 @@ pub fn run(args: &CoordinatorArgs) -> Result<Summary, CoordinatorError> {
         .map_err(|e| CoordinatorError::Invalid(e.to_string()))?;
     let cfg = Config::from_toml_str(&text, &args.config.display().to_string())
         .map_err(|e| CoordinatorError::Invalid(e.to_string()))?;
-    cfg.validate()
-        .map_err(|e| CoordinatorError::Invalid(e.to_string()))?;
+    swarm_sim::validate(&cfg).map_err(|e| CoordinatorError::Invalid(e.to_string()))?;
     if cfg.strategy == Strategy::Csmpc {
         return Err(CoordinatorError::Invalid(
             "strategy csmpc is centralised: run it with `swarm sim`".into(),

@@ -60,7 +60,8 @@
 //! | type | iceoryx2 type name | size | align |
 //! |---|---|---|---|
 //! | `AgentStateMsg` | `swarm::AgentStateMsg` | 96 | 8 |
-//! | `SwarmStateMsg` | `swarm::SwarmStateMsg` | 24600 | 8 |
+//! | `SwarmStateMsg` | `swarm::SwarmStateMsg` | 25112 | 8 |
+//! | `ObstacleMsg` | `swarm::ObstacleMsg` | 64 | 8 |
 //! | `PlanMsg` | `swarm::PlanMsg` | 480 | 8 |
 //!
 //! ## Fields
@@ -77,8 +78,13 @@
 //! | `SwarmStateMsg` | `n_agents` | `u32` | 8 | 4 | number of agents n |
 //! | `SwarmStateMsg` | `horizon` | `u32` | 12 | 4 | prediction horizon N |
 //! | `SwarmStateMsg` | `command` | `u32` | 16 | 4 | 0 plan this step, 1 stop |
-//! | `SwarmStateMsg` | `_pad` | `u32` | 20 | 4 | zero |
+//! | `SwarmStateMsg` | `n_obstacles` | `u32` | 20 | 4 | number of obstacles m (0 = none) |
 //! | `SwarmStateMsg` | `agents` | `[AgentStateMsg; 256]` | 24 | 24576 | entry i = agent i; entries ≥ n zero |
+//! | `SwarmStateMsg` | `obstacles` | `[ObstacleMsg; 8]` | 24600 | 512 | obstacle j at step k; entries ≥ m zero |
+//! | `ObstacleMsg` | `centre` | `[f64; 3]` | 0 | 24 | centre, m |
+//! | `ObstacleMsg` | `velocity` | `[f64; 3]` | 24 | 24 | velocity of the centre, m/s |
+//! | `ObstacleMsg` | `radius` | `f64` | 48 | 8 | radius, m (> 0) |
+//! | `ObstacleMsg` | `_pad` | `u64` | 56 | 8 | zero |
 //! | `PlanMsg` | `step` | `u64` | 0 | 8 | step k planned for (`u64::MAX` = hello) |
 //! | `PlanMsg` | `agent` | `u32` | 8 | 4 | planning agent i |
 //! | `PlanMsg` | `horizon` | `u32` | 12 | 4 | meaningful entries of `modes` / `predicted` |
@@ -221,8 +227,13 @@ mod layout_tests {
         field!(SwarmStateMsg, n_agents);
         field!(SwarmStateMsg, horizon);
         field!(SwarmStateMsg, command);
-        field!(SwarmStateMsg, _pad);
+        field!(SwarmStateMsg, n_obstacles);
         field!(SwarmStateMsg, agents);
+        field!(SwarmStateMsg, obstacles);
+        field!(ObstacleMsg, centre);
+        field!(ObstacleMsg, velocity);
+        field!(ObstacleMsg, radius);
+        field!(ObstacleMsg, _pad);
         field!(PlanMsg, step);
         field!(PlanMsg, agent);
         field!(PlanMsg, horizon);
@@ -243,6 +254,14 @@ mod layout_tests {
                     msg::type_name_of::<AgentStateMsg>(),
                     size_of::<AgentStateMsg>(),
                     align_of::<AgentStateMsg>(),
+                ),
+            ),
+            (
+                "ObstacleMsg",
+                (
+                    msg::type_name_of::<ObstacleMsg>(),
+                    size_of::<ObstacleMsg>(),
+                    align_of::<ObstacleMsg>(),
                 ),
             ),
             (

@@ -135,6 +135,8 @@ pub struct ZenohCoordinator {
     newest: NewestBroadcast,
     state_key: String,
     state_pub: Publisher<'static>,
+    /// The obstacles every broadcast carries.
+    obstacles: Vec<swarm_ipc::ObstacleMsg>,
     // Declarations live as long as the transport (dropped before the session).
     _token: LivelinessToken,
     _claim: LivelinessToken,
@@ -329,6 +331,7 @@ impl ZenohCoordinator {
             newest,
             state_key,
             state_pub,
+            obstacles: Vec::new(),
             _token: token,
             _claim: claim,
             _plans: plans,
@@ -380,7 +383,7 @@ impl CoordinatorTransport for ZenohCoordinator {
         if agents.len() > MAX_AGENTS {
             return Err(PublishError::TooManyAgents { len: agents.len() });
         }
-        let payload = wire::state_payload(step, horizon, command, agents);
+        let payload = wire::state_payload(step, horizon, command, agents, &self.obstacles);
         let tag = self.key.tag(&self.state_key, &payload);
         if let Ok(mut g) = self.newest.lock() {
             *g = Some((payload.clone(), tag));
@@ -393,6 +396,12 @@ impl CoordinatorTransport for ZenohCoordinator {
                 service: self.state_key.clone(),
                 cause: e.to_string(),
             })
+    }
+
+    fn set_obstacles(&mut self, obstacles: &[swarm_ipc::ObstacleMsg]) {
+        self.obstacles.clear();
+        self.obstacles
+            .extend_from_slice(&obstacles[..obstacles.len().min(swarm_ipc::MAX_OBSTACLES)]);
     }
 
     fn wake_all(&mut self) -> Result<usize, NotifyError> {

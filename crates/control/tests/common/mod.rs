@@ -122,6 +122,7 @@ pub fn problem(seed: u64, horizon: usize, policy: Policy) -> (LocalProblem, Vec<
         dlow: DLOW,
         neighbours,
         far,
+        obstacles: Vec::new(),
     };
     (pb, far_points)
 }
@@ -179,6 +180,7 @@ pub fn aggregated(seed: u64, n: usize) -> LocalProblem {
         dlow: DLOW,
         neighbours,
         far: farf,
+        obstacles: Vec::new(),
     }
 }
 
@@ -327,5 +329,6 @@ pub fn equilibrium(seed: u64, horizon: usize, policy: Policy) -> LocalProblem {
         dlow: DLOW,
         neighbours,
         far,
+        obstacles: Vec::new(),
     }
 }

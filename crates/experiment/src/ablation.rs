@@ -15,8 +15,9 @@
 //! | `ablation.md` | the same as a table, with the settings, the machine and the command |
 //! | `ablation_{variant}` (`.png`, `.svg`) | μa/μp bands of each variant, the baseline faint behind |
 
+use crate::report;
 use crate::runner::{self, Control, Job, Planned};
-use crate::util::{self, g, go, mean};
+use crate::util::{self, go, mean};
 use crate::{figures, ExperimentError};
 use std::fmt::Write as _;
 use std::path::PathBuf;
@@ -239,12 +240,7 @@ fn plan(args: &AblationArgs) -> Result<Plan, ExperimentError> {
 
 /// Run the study with Ctrl-C handling and progress bars.
 pub fn run(args: &AblationArgs) -> Result<(), ExperimentError> {
-    let ctl = Control {
-        stop: runner::ctrlc_stop_flag(),
-        progress: true,
-        on_step: None,
-    };
-    run_with(args, &ctl)
+    run_with(args, &Control::interactive())
 }
 
 /// Run the study under the given control (stop flag, progress, step hook).
@@ -293,7 +289,6 @@ pub fn run_with(args: &AblationArgs, ctl: &Control) -> Result<(), ExperimentErro
          runs_aggregated,time_to_aggregate_mean_s,solve_time_mean_s,cost_j_mean,collisions,\
          infeasible_solves,min_distance_m\n",
     );
-    let o = |x: Option<f64>| x.map(|v| v.to_string()).unwrap_or_default();
     for (v, rs) in &groups {
         let s: Vec<&Summary> = rs.iter().map(|(_, s)| *s).collect();
         let tta: Vec<f64> = s.iter().filter_map(|x| x.time_to_aggregate_s).collect();
@@ -303,15 +298,15 @@ pub fn run_with(args: &AblationArgs, ctl: &Control) -> Result<(), ExperimentErro
             v.name,
             util::csv_text(&changes(v)),
             s.len(),
-            o(mean(s.iter().map(|x| x.mu_a))),
-            o(mean(s.iter().map(|x| x.mu_p))),
-            o(mean(s.iter().map(|x| x.mu_p_time_mean))),
-            o(mean(s.iter().filter_map(|x| x.mu_delta))),
-            o(mean(s.iter().filter_map(|x| x.mu_delta_time_mean))),
+            util::csv_opt(mean(s.iter().map(|x| x.mu_a))),
+            util::csv_opt(mean(s.iter().map(|x| x.mu_p))),
+            util::csv_opt(mean(s.iter().map(|x| x.mu_p_time_mean))),
+            util::csv_opt(mean(s.iter().filter_map(|x| x.mu_delta))),
+            util::csv_opt(mean(s.iter().filter_map(|x| x.mu_delta_time_mean))),
             tta.len(),
-            o(mean(tta.iter().copied())),
-            o(mean(s.iter().map(|x| x.solve_time_mean_s))),
-            o(mean(s.iter().map(|x| x.cost_j))),
+            util::csv_opt(mean(tta.iter().copied())),
+            util::csv_opt(mean(s.iter().map(|x| x.solve_time_mean_s))),
+            util::csv_opt(mean(s.iter().map(|x| x.cost_j))),
             s.iter().map(|x| x.collisions).sum::<u64>(),
             s.iter().map(|x| x.infeasible_solves).sum::<u64>(),
             s.iter()
@@ -322,7 +317,7 @@ pub fn run_with(args: &AblationArgs, ctl: &Control) -> Result<(), ExperimentErro
     util::write_atomic(&out.join("ablation.csv"), &csv)?;
 
     let (fig_lines, fig_err) = if args.no_figures {
-        (vec!["(figures not drawn: --no-figures)".to_string()], None)
+        report::not_drawn("figures")
     } else {
         let v: Vec<(String, Vec<PathBuf>)> = groups
             .iter()
@@ -338,13 +333,7 @@ pub fn run_with(args: &AblationArgs, ctl: &Control) -> Result<(), ExperimentErro
     };
 
     let md = markdown(args, &plan, &groups, &summaries, &stats, &fig_lines);
-    util::write_atomic(&out.join("ablation.md"), &md)?;
-    if let Some(e) = fig_err {
-        return Err(ExperimentError::Failed(format!(
-            "tables written, but a figure failed: {e}"
-        )));
-    }
-    Ok(())
+    report::finish(out, "ablation.md", &md, fig_err, "a figure")
 }
 
 fn changes(v: &Variant) -> String {
@@ -411,7 +400,7 @@ fn markdown(
     let _ = writeln!(
         md,
         "Packing reference: {}. μδ = |μp − μp_opt| / μp_opt (a fraction).\n",
-        util::mu_p_opt_line(&refs)
+        report::mu_p_opt_line(&refs)
     );
 
     md.push_str("## Reading\n\n");
@@ -459,30 +448,14 @@ fn markdown(
         args.duration,
         plan.planned.first().map(|p| p.job.cfg.steps()).unwrap_or(0)
     );
-    let _ = writeln!(
-        md,
-        "- configuration overrides: {}",
-        util::sets_line(&args.set)
-    );
-    if let Some(n) = &args.note {
-        let _ = writeln!(md, "- note: {n}");
-    }
+    report::push_overrides(&mut md, &args.set, args.note.as_deref());
     let _ = writeln!(
         md,
         "- solve time measured around the solver call in the single-process simulation, {} run(s) in parallel",
         plan.workers
     );
-    let total_wall: f64 = all.iter().map(|s| s.wall_time_s).sum();
-    let _ = writeln!(
-        md,
-        "- compute: sum of the runs' wall times {} s; this invocation computed {} run(s) in {} s \
-         ({} reused)",
-        g(total_wall),
-        stats.ran,
-        g(stats.wall_s),
-        stats.skipped
-    );
-    util::push_provenance(
+    report::push_compute(&mut md, all, stats, None, "reused");
+    report::push_provenance(
         &mut md,
         "Per-variant values: `ablation.csv`; per run: `ablation_runs.csv`.",
         fig_lines,
@@ -493,18 +466,10 @@ fn markdown(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use clap::Parser;
-
-    #[derive(Parser)]
-    struct Cli {
-        #[command(flatten)]
-        a: AblationArgs,
-    }
 
     #[test]
     fn defaults_match_flags() {
-        let c = Cli::try_parse_from(["x"]).unwrap();
-        assert_eq!(c.a, AblationArgs::default());
+        util::assert_defaults_match_flags::<AblationArgs>();
     }
 
     #[test]

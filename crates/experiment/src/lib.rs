@@ -24,6 +24,7 @@
 pub mod ablation;
 pub mod figures;
 pub mod packing;
+mod report;
 pub mod runner;
 pub mod scaling;
 pub mod table2;

@@ -16,6 +16,7 @@
 //! | `packing_mu_delta` (`.png`, `.svg`) | mean final μδ against n, one line per rule |
 //! | `packing_nn` (`.png`, `.svg`) | median nearest-neighbour distance over dbar against n, one line per rule |
 
+use crate::report;
 use crate::runner::{self, Control, Job, Planned};
 use crate::util::{self, g, go, mean};
 use crate::ExperimentError;
@@ -152,32 +153,11 @@ struct Plan {
     workers: usize,
 }
 
-fn parse_sizes(s: &str) -> Result<Vec<usize>, ExperimentError> {
-    let mut sizes = Vec::new();
-    for x in util::split_list(s) {
-        let n: usize = x
-            .parse()
-            .map_err(|_| ExperimentError::Invalid(format!("--sizes: {x:?} is not a swarm size")))?;
-        if sizes.contains(&n) {
-            return Err(ExperimentError::Invalid(format!(
-                "--sizes: {n} is listed twice"
-            )));
-        }
-        sizes.push(n);
-    }
-    if sizes.is_empty() {
-        return Err(ExperimentError::Invalid(format!(
-            "--sizes {s:?}: no size given"
-        )));
-    }
-    Ok(sizes)
-}
-
 fn plan(args: &PackingArgs) -> Result<Plan, ExperimentError> {
     util::check_seeds(args.seeds)?;
     util::check_duration(args.duration)?;
     let workers = util::resolve_jobs(args.jobs)?;
-    let sizes = parse_sizes(&args.sizes)?;
+    let sizes = util::parse_sizes(&args.sizes)?;
     let mut rules: Vec<Rule> = Vec::new();
     for r in util::split_list(&args.rules) {
         let rule = Rule::parse(r)?;
@@ -293,12 +273,7 @@ pub fn cell(sums: &[&Summary]) -> Cell {
 
 /// Run the study with Ctrl-C handling and progress bars.
 pub fn run(args: &PackingArgs) -> Result<(), ExperimentError> {
-    let ctl = Control {
-        stop: runner::ctrlc_stop_flag(),
-        progress: true,
-        on_step: None,
-    };
-    run_with(args, &ctl)
+    run_with(args, &Control::interactive())
 }
 
 /// Run the study under the given control (stop flag, progress, step hook).
@@ -351,18 +326,12 @@ pub fn run_with(args: &PackingArgs, ctl: &Control) -> Result<(), ExperimentError
     util::write_atomic(&out.join("packing.csv"), &csv(&plan, &cells))?;
 
     let (fig_lines, fig_err) = if args.no_figures {
-        (vec!["(figures not drawn: --no-figures)".to_string()], None)
+        report::not_drawn("figures")
     } else {
         figures(out, &plan, &cells)
     };
     let md = markdown(args, &plan, &cells, &summaries, &stats, &fig_lines);
-    util::write_atomic(&out.join("packing.md"), &md)?;
-    if let Some(e) = fig_err {
-        return Err(ExperimentError::Failed(format!(
-            "tables written, but a figure failed: {e}"
-        )));
-    }
-    Ok(())
+    report::finish(out, "packing.md", &md, fig_err, "a figure")
 }
 
 fn csv(plan: &Plan, cells: &[Vec<Cell>]) -> String {
@@ -371,7 +340,6 @@ fn csv(plan: &Plan, cells: &[Vec<Cell>]) -> String {
          nn_distance_median_over_dbar,runs_aggregated,time_to_aggregate_mean_s,collisions,\
          min_distance_m,solve_time_mean_s\n",
     );
-    let o = |x: Option<f64>| x.map(|v| v.to_string()).unwrap_or_default();
     for (rule, row) in plan.rules.iter().zip(cells) {
         for (&n, c) in plan.sizes.iter().zip(row) {
             let _ = writeln!(
@@ -381,16 +349,16 @@ fn csv(plan: &Plan, cells: &[Vec<Cell>]) -> String {
                 rule.norm,
                 rule.value,
                 c.runs,
-                o(c.mu_delta_mean),
-                o(c.mu_delta_max),
+                util::csv_opt(c.mu_delta_mean),
+                util::csv_opt(c.mu_delta_max),
                 c.over,
-                o(c.mu_p_mean),
-                o(c.nn_over_dbar),
+                util::csv_opt(c.mu_p_mean),
+                util::csv_opt(c.nn_over_dbar),
                 c.aggregated,
-                o(c.time_to_aggregate),
+                util::csv_opt(c.time_to_aggregate),
                 c.collisions,
                 c.min_distance,
-                o(c.solve_time_mean),
+                util::csv_opt(c.solve_time_mean),
             );
         }
     }
@@ -525,7 +493,7 @@ fn markdown(
     let _ = writeln!(
         md,
         "\nPacking references: {}.\n",
-        util::mu_p_opt_line(&refs)
+        report::mu_p_opt_line(&refs)
     );
     md.push_str("## Settings\n\n");
     let _ = writeln!(
@@ -540,26 +508,9 @@ fn markdown(
             .collect::<Vec<_>>()
             .join(", ")
     );
-    let _ = writeln!(
-        md,
-        "- configuration overrides: {}",
-        util::sets_line(&args.set)
-    );
-    if let Some(n) = &args.note {
-        let _ = writeln!(md, "- note: {n}");
-    }
-    let total_wall: f64 = all.iter().map(|s| s.wall_time_s).sum();
-    let _ = writeln!(
-        md,
-        "- compute: sum of the runs' wall times {} s, {} run(s) in parallel; this invocation \
-         computed {} run(s) in {} s ({} reused)",
-        g(total_wall),
-        plan.workers,
-        stats.ran,
-        g(stats.wall_s),
-        stats.skipped
-    );
-    util::push_provenance(
+    report::push_overrides(&mut md, &args.set, args.note.as_deref());
+    report::push_compute(&mut md, all, stats, Some(plan.workers), "reused");
+    report::push_provenance(
         &mut md,
         "Per rule and size: `packing.csv`; per run: `packing_runs.csv`.",
         fig_lines,
@@ -570,18 +521,10 @@ fn markdown(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use clap::Parser;
-
-    #[derive(Parser)]
-    struct Cli {
-        #[command(flatten)]
-        a: PackingArgs,
-    }
 
     #[test]
     fn defaults_match_flags() {
-        let c = Cli::try_parse_from(["x"]).unwrap();
-        assert_eq!(c.a, PackingArgs::default());
+        util::assert_defaults_match_flags::<PackingArgs>();
     }
 
     #[test]

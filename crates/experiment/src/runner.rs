@@ -35,6 +35,18 @@ pub struct Control<'a> {
     pub on_step: Option<&'a StepHook<'a>>,
 }
 
+impl Control<'static> {
+    /// How the `swarm experiment` commands drive a study: stopped by Ctrl-C
+    /// ([`ctrlc_stop_flag`]), with progress, no step hook.
+    pub fn interactive() -> Self {
+        Control {
+            stop: ctrlc_stop_flag(),
+            progress: true,
+            on_step: None,
+        }
+    }
+}
+
 /// The process-wide stop flag, set by Ctrl-C (the handler is installed once).
 /// A second Ctrl-C exits at once with status 130.
 pub fn ctrlc_stop_flag() -> &'static AtomicBool {

@@ -10,6 +10,7 @@
 //! | `scaling.md` | the table, the ratio mean(largest n)/mean(smallest n) next to the paper's growth, the settings, the machine and the command |
 //! | `fig7_solve_times` (`.png`, `.svg`) | box plot per n of at most ~20 000 solve times subsampled evenly from all that n's solves |
 
+use crate::report;
 use crate::runner::{self, Control, Job, Planned};
 use crate::util::{self, g, go, mean};
 use crate::{figures, ExperimentError};
@@ -166,24 +167,7 @@ fn plan(args: &ScalingArgs) -> Result<Plan, ExperimentError> {
     } else {
         util::resolve_jobs(args.jobs)?
     };
-    let mut sizes = Vec::new();
-    for s in util::split_list(&args.sizes) {
-        let n: usize = s
-            .parse()
-            .map_err(|_| ExperimentError::Invalid(format!("--sizes: {s:?} is not a swarm size")))?;
-        if sizes.contains(&n) {
-            return Err(ExperimentError::Invalid(format!(
-                "--sizes: {n} is listed twice"
-            )));
-        }
-        sizes.push(n);
-    }
-    if sizes.is_empty() {
-        return Err(ExperimentError::Invalid(format!(
-            "--sizes {:?}: no size given",
-            args.sizes
-        )));
-    }
+    let sizes = util::parse_sizes(&args.sizes)?;
     let base = util::base_config(&args.set)?;
     let mut jobs = Vec::new();
     // Seed-major order: an interrupted study has whole seeds of every size
@@ -221,12 +205,7 @@ fn plan(args: &ScalingArgs) -> Result<Plan, ExperimentError> {
 
 /// Run the study with Ctrl-C handling and progress bars.
 pub fn run(args: &ScalingArgs) -> Result<(), ExperimentError> {
-    let ctl = Control {
-        stop: runner::ctrlc_stop_flag(),
-        progress: true,
-        on_step: None,
-    };
-    run_with(args, &ctl)
+    run_with(args, &Control::interactive())
 }
 
 /// Run the study under the given control (stop flag, progress, step hook).
@@ -270,7 +249,6 @@ pub fn run_with(args: &ScalingArgs, ctl: &Control) -> Result<(), ExperimentError
          mu_a_mean,mu_p_mean,mu_delta_mean,mu_delta_time_mean,runs_aggregated,time_to_aggregate_mean_s,\
          collisions,infeasible_solves,wall_time_per_step_s\n",
     );
-    let o = |x: Option<f64>| x.map(|v| v.to_string()).unwrap_or_default();
     for (st, sums) in &per {
         let tta: Vec<f64> = sums.iter().filter_map(|s| s.time_to_aggregate_s).collect();
         let _ = writeln!(
@@ -283,21 +261,21 @@ pub fn run_with(args: &ScalingArgs, ctl: &Control) -> Result<(), ExperimentError
             st.p50,
             st.p99,
             st.max,
-            o(mean(sums.iter().map(|s| s.mu_a))),
-            o(mean(sums.iter().map(|s| s.mu_p))),
-            o(mean(sums.iter().filter_map(|s| s.mu_delta))),
-            o(mean(sums.iter().filter_map(|s| s.mu_delta_time_mean))),
+            util::csv_opt(mean(sums.iter().map(|s| s.mu_a))),
+            util::csv_opt(mean(sums.iter().map(|s| s.mu_p))),
+            util::csv_opt(mean(sums.iter().filter_map(|s| s.mu_delta))),
+            util::csv_opt(mean(sums.iter().filter_map(|s| s.mu_delta_time_mean))),
             tta.len(),
-            o(mean(tta.iter().copied())),
+            util::csv_opt(mean(tta.iter().copied())),
             sums.iter().map(|s| s.collisions).sum::<u64>(),
             sums.iter().map(|s| s.infeasible_solves).sum::<u64>(),
-            o(mean(sums.iter().map(|s| s.wall_time_per_step_s))),
+            util::csv_opt(mean(sums.iter().map(|s| s.wall_time_per_step_s))),
         );
     }
     util::write_atomic(&out.join("scaling.csv"), &csv)?;
 
     let (fig_lines, fig_err) = if args.no_figures {
-        (vec!["(figure not drawn: --no-figures)".to_string()], None)
+        report::not_drawn("figure")
     } else {
         let groups: Vec<(usize, Vec<f64>)> =
             per.iter().map(|(s, _)| (s.n, s.sample.clone())).collect();
@@ -305,13 +283,7 @@ pub fn run_with(args: &ScalingArgs, ctl: &Control) -> Result<(), ExperimentError
     };
 
     let md = markdown(args, &plan, &per, &summaries, &stats, &fig_lines);
-    util::write_atomic(&out.join("scaling.md"), &md)?;
-    if let Some(e) = fig_err {
-        return Err(ExperimentError::Failed(format!(
-            "tables written, but the figure failed: {e}"
-        )));
-    }
-    Ok(())
+    report::finish(out, "scaling.md", &md, fig_err, "the figure")
 }
 
 fn markdown(
@@ -393,7 +365,11 @@ fn markdown(
         g(PAPER_MEAN_150)
     );
     let refs: Vec<&Summary> = all.iter().collect();
-    let _ = writeln!(md, "Packing references: {}.\n", util::mu_p_opt_line(&refs));
+    let _ = writeln!(
+        md,
+        "Packing references: {}.\n",
+        report::mu_p_opt_line(&refs)
+    );
     let bad: Vec<String> = per
         .iter()
         .flat_map(|(_, sums)| sums.iter())
@@ -432,14 +408,7 @@ fn markdown(
             " — **reduced settings, not the paper's protocol** (n = 10..150, 25 seeds, 100 s)"
         }
     );
-    let _ = writeln!(
-        md,
-        "- configuration overrides: {}",
-        util::sets_line(&args.set)
-    );
-    if let Some(n) = &args.note {
-        let _ = writeln!(md, "- note: {n}");
-    }
+    report::push_overrides(&mut md, &args.set, args.note.as_deref());
     let _ = writeln!(
         md,
         "- solve time measured around the solver call {}, {} run(s) in parallel on {} core(s)",
@@ -451,17 +420,8 @@ fn markdown(
         plan.workers,
         util::nproc()
     );
-    let total_wall: f64 = all.iter().map(|s| s.wall_time_s).sum();
-    let _ = writeln!(
-        md,
-        "- compute: sum of the runs' wall times {} s; this invocation computed {} run(s) in {} s \
-         ({} reused)",
-        g(total_wall),
-        stats.ran,
-        g(stats.wall_s),
-        stats.skipped
-    );
-    util::push_provenance(
+    report::push_compute(&mut md, all, stats, None, "reused");
+    report::push_provenance(
         &mut md,
         "Per-size values: `scaling.csv`; per run: `scaling_runs.csv`.",
         fig_lines,
@@ -472,18 +432,10 @@ fn markdown(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use clap::Parser;
-
-    #[derive(Parser)]
-    struct Cli {
-        #[command(flatten)]
-        a: ScalingArgs,
-    }
 
     #[test]
     fn defaults_match_flags() {
-        let c = Cli::try_parse_from(["x"]).unwrap();
-        assert_eq!(c.a, ScalingArgs::default());
+        util::assert_defaults_match_flags::<ScalingArgs>();
     }
 
     #[test]

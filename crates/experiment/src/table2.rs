@@ -13,6 +13,7 @@
 //! | `table2.md` | means per strategy next to the paper's values, the μp_opt reference, an account of every run that did not aggregate or collided, the machine and the command |
 //! | `fig3_dsmpc`, `fig4_trajectories`, `fig5_csmpc`, `fig6_dclf` (`.png`, `.svg`) | the paper's figures, for the strategies that ran |
 
+use crate::report;
 use crate::runner::{self, Control, Job, Planned};
 use crate::util::{self, g, go, mean};
 use crate::{figures, ExperimentError};
@@ -266,13 +267,7 @@ fn k_of(plan: &Plan, p: &Planned) -> usize {
 
 /// Run the study with Ctrl-C handling and progress bars.
 pub fn run(args: &Table2Args) -> Result<(), ExperimentError> {
-    let stop = runner::ctrlc_stop_flag();
-    let ctl = Control {
-        stop,
-        progress: true,
-        on_step: None,
-    };
-    run_with(args, &ctl)
+    run_with(args, &Control::interactive())
 }
 
 /// Run the study under the given control (stop flag, progress, step hook).
@@ -313,7 +308,7 @@ pub fn run_with(args: &Table2Args, ctl: &Control) -> Result<(), ExperimentError>
         .collect();
 
     let (fig_lines, fig_err) = if args.no_figures {
-        (vec!["(figures not drawn: --no-figures)".to_string()], None)
+        report::not_drawn("figures")
     } else {
         // The paper's figures: one per strategy, its paper row.
         let fg: Vec<(Strategy, Vec<PathBuf>, Vec<&Summary>)> = groups
@@ -331,13 +326,7 @@ pub fn run_with(args: &Table2Args, ctl: &Control) -> Result<(), ExperimentError>
     };
 
     let md = markdown(args, &plan, &groups, &summaries, &stats, &fig_lines);
-    util::write_atomic(&out.join("table2.md"), &md)?;
-    if let Some(e) = fig_err {
-        return Err(ExperimentError::Failed(format!(
-            "tables written, but a figure failed: {e}"
-        )));
-    }
-    Ok(())
+    report::finish(out, "table2.md", &md, fig_err, "a figure")
 }
 
 fn markdown(
@@ -398,7 +387,7 @@ fn markdown(
     let _ = writeln!(
         md,
         "Packing reference: {}. μδ = |μp − μp_opt| / μp_opt (a fraction).\n",
-        util::mu_p_opt_line(&refs)
+        report::mu_p_opt_line(&refs)
     );
 
     md.push_str("## Other metrics\n\n");
@@ -500,14 +489,7 @@ fn markdown(
             "- **not the paper's protocol** (n = 20, 25 seeds, 100 s): see the values above\n",
         );
     }
-    let _ = writeln!(
-        md,
-        "- configuration overrides: {}",
-        util::sets_line(&args.set)
-    );
-    if let Some(n) = &args.note {
-        let _ = writeln!(md, "- note: {n}");
-    }
+    report::push_overrides(&mut md, &args.set, args.note.as_deref());
     let _ = writeln!(
         md,
         "- solve time: wall time of one local solve (cSMPC: of the central solve), measured around \
@@ -518,17 +500,8 @@ fn markdown(
         "- μp, μδ \"end\": at t = duration; \"time-mean\": mean over every recorded state x_0..x_K \
          (SPEC §4); μJ: swarm cost V summed over the last N states\n",
     );
-    let total_wall: f64 = all.iter().map(|s| s.wall_time_s).sum();
-    let _ = writeln!(
-        md,
-        "- compute: sum of the runs' wall times {} s; this invocation computed {} run(s) in {} s \
-         ({} already finished and reused)",
-        g(total_wall),
-        stats.ran,
-        g(stats.wall_s),
-        stats.skipped
-    );
-    util::push_provenance(
+    report::push_compute(&mut md, all, stats, None, "already finished and reused");
+    report::push_provenance(
         &mut md,
         "Per-run values: `table2_runs.csv`; run directories: `runs/`.",
         fig_lines,
@@ -539,17 +512,9 @@ fn markdown(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use clap::Parser;
-
-    #[derive(Parser)]
-    struct Cli {
-        #[command(flatten)]
-        a: Table2Args,
-    }
 
     #[test]
     fn defaults_match_flags() {
-        let c = Cli::try_parse_from(["x"]).unwrap();
-        assert_eq!(c.a, Table2Args::default());
+        util::assert_defaults_match_flags::<Table2Args>();
     }
 }

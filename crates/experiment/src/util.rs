@@ -1,4 +1,4 @@
-//! Shared helpers: flag parsing, configurations, tables, machine facts.
+//! Shared helpers: flag parsing, configurations, CSV tables, numbers.
 
 use crate::ExperimentError;
 use std::fmt::Write as _;
@@ -89,87 +89,33 @@ pub(crate) fn split_list(s: &str) -> Vec<&str> {
         .collect()
 }
 
+/// `--sizes`: a comma-separated list of distinct swarm sizes, at least one.
+pub(crate) fn parse_sizes(s: &str) -> Result<Vec<usize>, ExperimentError> {
+    let mut sizes = Vec::new();
+    for x in split_list(s) {
+        let n: usize = x
+            .parse()
+            .map_err(|_| ExperimentError::Invalid(format!("--sizes: {x:?} is not a swarm size")))?;
+        if sizes.contains(&n) {
+            return Err(ExperimentError::Invalid(format!(
+                "--sizes: {n} is listed twice"
+            )));
+        }
+        sizes.push(n);
+    }
+    if sizes.is_empty() {
+        return Err(ExperimentError::Invalid(format!(
+            "--sizes {s:?}: no size given"
+        )));
+    }
+    Ok(sizes)
+}
+
 /// Number of cores this process may use.
 pub(crate) fn nproc() -> usize {
     std::thread::available_parallelism()
         .map(|n| n.get())
         .unwrap_or(1)
-}
-
-/// CPU model from /proc/cpuinfo.
-pub(crate) fn cpu_model() -> String {
-    fs::read_to_string("/proc/cpuinfo")
-        .ok()
-        .and_then(|t| {
-            t.lines()
-                .find(|l| l.starts_with("model name"))
-                .and_then(|l| l.split_once(':'))
-                .map(|(_, v)| v.trim().to_string())
-        })
-        .unwrap_or_else(|| "unknown".into())
-}
-
-/// The command line of this process, shell-quoted.
-pub(crate) fn command_line() -> String {
-    std::env::args()
-        .map(|a| shell_quote(&a))
-        .collect::<Vec<_>>()
-        .join(" ")
-}
-
-fn shell_quote(a: &str) -> String {
-    let plain = !a.is_empty()
-        && a.chars()
-            .all(|c| c.is_ascii_alphanumeric() || "-_./=,:+@%".contains(c));
-    if plain {
-        a.to_string()
-    } else {
-        format!("'{}'", a.replace('\'', "'\\''"))
-    }
-}
-
-/// UTC date and time now, `YYYY-MM-DD HH:MM UTC`.
-pub(crate) fn utc_now() -> String {
-    let secs = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map(|d| d.as_secs() as i64)
-        .unwrap_or(0);
-    let (days, rem) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
-    // Civil date from days since 1970-01-01 (H. Hinnant's algorithm).
-    let z = days + 719_468;
-    let era = z.div_euclid(146_097);
-    let doe = z - era * 146_097;
-    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
-    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-    let mp = (5 * doy + 2) / 153;
-    let d = doy - (153 * mp + 2) / 5 + 1;
-    let m = if mp < 10 { mp + 3 } else { mp - 9 };
-    let y = yoe + era * 400 + i64::from(m <= 2);
-    format!(
-        "{y:04}-{m:02}-{d:02} {:02}:{:02} UTC",
-        rem / 3600,
-        (rem % 3600) / 60
-    )
-}
-
-/// The end every experiment's `README.md` shares: where and when it ran
-/// and the command, then `files` (which files hold the values) and the
-/// figures' lines under `## Figures`.
-pub(crate) fn push_provenance(md: &mut String, files: &str, fig_lines: &[String]) {
-    let _ = writeln!(md, "- machine: {}", machine_line());
-    let _ = writeln!(md, "- written: {}", utc_now());
-    let _ = writeln!(md, "- command: `{}`\n", command_line());
-    md.push_str(files);
-    md.push_str("\n\n## Figures\n\n");
-    for l in fig_lines {
-        md.push_str(l);
-        md.push('\n');
-    }
-}
-
-/// The machine, one line for the reports.
-pub(crate) fn machine_line() -> String {
-    format!("{} cores (nproc), CPU: {}", nproc(), cpu_model())
 }
 
 /// Write a file atomically (temporary file, then rename).
@@ -256,6 +202,11 @@ pub(crate) fn runs_csv(lead: &[&str], rows: &[(Vec<String>, &Summary)]) -> Strin
     out
 }
 
+/// An optional number for a CSV cell: empty when absent.
+pub(crate) fn csv_opt(x: Option<f64>) -> String {
+    x.map(|v| v.to_string()).unwrap_or_default()
+}
+
 /// Arithmetic mean; `None` when empty.
 pub(crate) fn mean(xs: impl IntoIterator<Item = f64>) -> Option<f64> {
     let (mut s, mut n) = (0.0, 0usize);
@@ -311,31 +262,16 @@ pub(crate) fn time_to_aggregate_cell(ts: &[Option<f64>]) -> String {
     s
 }
 
-/// The `--set` overrides, for the reports.
-pub(crate) fn sets_line(sets: &[String]) -> String {
-    if sets.is_empty() {
-        "none (paper Table I parameters, SPEC defaults)".into()
-    } else {
-        sets.iter()
-            .map(|s| format!("`{s}`"))
-            .collect::<Vec<_>>()
-            .join(", ")
-    }
-}
-
-/// The mu_p_opt of a set of summaries with its provenance, for the reports.
-pub(crate) fn mu_p_opt_line(summaries: &[&Summary]) -> String {
-    let mut seen: Vec<(usize, Option<f64>, String)> = Vec::new();
-    for s in summaries {
-        let key = (s.n_agents, s.mu_p_opt, s.mu_p_opt_source.clone());
-        if !seen.contains(&key) {
-            seen.push(key);
-        }
-    }
-    seen.iter()
-        .map(|(n, v, src)| format!("n = {n}: μp_opt = {} ({src})", go(*v)))
-        .collect::<Vec<_>>()
-        .join("; ")
+/// Every study's test that its `Default` is what its flags default to.
+#[cfg(test)]
+pub(crate) fn assert_defaults_match_flags<A>()
+where
+    A: clap::Args + clap::FromArgMatches + Default + PartialEq + std::fmt::Debug,
+{
+    let m = A::augment_args(clap::Command::new("x"))
+        .try_get_matches_from(["x"])
+        .unwrap();
+    assert_eq!(A::from_arg_matches(&m).unwrap(), A::default());
 }
 
 #[cfg(test)]
@@ -353,16 +289,7 @@ mod tests {
 
     #[test]
     fn quoting() {
-        assert_eq!(shell_quote("--set"), "--set");
-        assert_eq!(shell_quote("a b"), "'a b'");
         assert_eq!(csv_text("a,b"), "\"a,b\"");
-    }
-
-    #[test]
-    fn date_is_plausible() {
-        let d = utc_now();
-        assert!(d.starts_with("20"), "{d}");
-        assert!(d.ends_with("UTC"));
     }
 
     #[test]

@@ -2,7 +2,7 @@
 
 use crate::common::CliError;
 use clap::{Args, Subcommand};
-use swarm_experiment::ExperimentError;
+use swarm_experiment::{Control, ExperimentError};
 
 /// Flags of `swarm experiment`.
 #[derive(Args, Debug)]
@@ -33,11 +33,12 @@ fn map(e: ExperimentError) -> CliError {
 
 /// Run `swarm experiment`.
 pub fn run(args: &ExperimentArgs) -> Result<(), CliError> {
+    let ctl = Control::interactive();
     match &args.which {
-        Study::Table2(a) => swarm_experiment::table2::run(a),
-        Study::Scaling(a) => swarm_experiment::scaling::run(a),
-        Study::Ablation(a) => swarm_experiment::ablation::run(a),
-        Study::Packing(a) => swarm_experiment::packing::run(a),
+        Study::Table2(a) => swarm_experiment::table2::run(a, &ctl),
+        Study::Scaling(a) => swarm_experiment::scaling::run(a, &ctl),
+        Study::Ablation(a) => swarm_experiment::ablation::run(a, &ctl),
+        Study::Packing(a) => swarm_experiment::packing::run(a, &ctl),
     }
     .map_err(map)
 }

@@ -450,3 +450,14 @@ pub fn summaries(planned: &[Planned]) -> Result<Vec<Summary>, ExperimentError> {
         })
         .collect()
 }
+
+/// A study's batch from start to the tables' input: [`execute`] the runs
+/// not done yet, then read every run's summary, in plan order.
+pub fn execute_and_read(
+    planned: &[Planned],
+    workers: usize,
+    ctl: &Control,
+) -> Result<(ExecStats, Vec<Summary>), ExperimentError> {
+    let stats = execute(planned, workers, ctl)?;
+    Ok((stats, summaries(planned)?))
+}

@@ -203,16 +203,11 @@ fn plan(args: &ScalingArgs) -> Result<Plan, ExperimentError> {
     })
 }
 
-/// Run the study with Ctrl-C handling and progress bars.
-pub fn run(args: &ScalingArgs) -> Result<(), ExperimentError> {
-    run_with(args, &Control::interactive())
-}
-
-/// Run the study under the given control (stop flag, progress, step hook).
-pub fn run_with(args: &ScalingArgs, ctl: &Control) -> Result<(), ExperimentError> {
+/// Run the study under the given control (stop flag, progress, step hook;
+/// the `swarm experiment` commands pass [`Control::interactive`]).
+pub fn run(args: &ScalingArgs, ctl: &Control) -> Result<(), ExperimentError> {
     let plan = plan(args)?;
-    let stats = runner::execute(&plan.planned, plan.workers, ctl)?;
-    let summaries = runner::summaries(&plan.planned)?;
+    let (stats, summaries) = runner::execute_and_read(&plan.planned, plan.workers, ctl)?;
     let out = &args.out;
 
     let mut order: Vec<usize> = (0..plan.planned.len()).collect();

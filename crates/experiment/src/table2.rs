@@ -265,16 +265,11 @@ fn k_of(plan: &Plan, p: &Planned) -> usize {
         .unwrap_or(0)
 }
 
-/// Run the study with Ctrl-C handling and progress bars.
-pub fn run(args: &Table2Args) -> Result<(), ExperimentError> {
-    run_with(args, &Control::interactive())
-}
-
-/// Run the study under the given control (stop flag, progress, step hook).
-pub fn run_with(args: &Table2Args, ctl: &Control) -> Result<(), ExperimentError> {
+/// Run the study under the given control (stop flag, progress, step hook;
+/// the `swarm experiment` commands pass [`Control::interactive`]).
+pub fn run(args: &Table2Args, ctl: &Control) -> Result<(), ExperimentError> {
     let plan = plan(args)?;
-    let stats = runner::execute(&plan.planned, plan.workers, ctl)?;
-    let summaries = runner::summaries(&plan.planned)?;
+    let (stats, summaries) = runner::execute_and_read(&plan.planned, plan.workers, ctl)?;
     let out = &args.out;
 
     // One row per run.

@@ -94,7 +94,7 @@ fn table2_files_resume_and_figures() {
     let out = tmp.path().join("t2");
     let args = tiny(&out);
     let stop = AtomicBool::new(false);
-    table2::run_with(&args, &quiet(&stop)).unwrap();
+    table2::run(&args, &quiet(&stop)).unwrap();
 
     for f in ["table2_runs.csv", "table2.md"] {
         non_empty(&out.join(f));
@@ -150,7 +150,7 @@ fn table2_files_resume_and_figures() {
         .collect();
     fs::remove_dir_all(runs.join("dsmpc-seed2")).unwrap();
     std::thread::sleep(std::time::Duration::from_millis(20));
-    table2::run_with(&args, &quiet(&stop)).unwrap();
+    table2::run(&args, &quiet(&stop)).unwrap();
     let after: Vec<SystemTime> = keep
         .iter()
         .map(|r| mtime(&runs.join(r).join("summary.json")))
@@ -166,7 +166,7 @@ fn table2_files_resume_and_figures() {
     // A finished run of another configuration is refused, nothing is touched.
     let mut other = args.clone();
     other.set = vec!["far_field_weight=0.5".into()];
-    let e = table2::run_with(&other, &quiet(&stop)).unwrap_err();
+    let e = table2::run(&other, &quiet(&stop)).unwrap_err();
     assert!(
         matches!(e, ExperimentError::Invalid(ref m) if m.contains("different configuration")),
         "{e}"
@@ -183,7 +183,7 @@ fn table2_files_resume_and_figures() {
         .collect();
     assert_ne!(old, text, "config.toml has no far_field_norm line");
     fs::write(&cfg_path, old).unwrap();
-    let e = table2::run_with(&args, &quiet(&stop)).unwrap_err();
+    let e = table2::run(&args, &quiet(&stop)).unwrap_err();
     assert!(
         matches!(e, ExperimentError::Invalid(ref m) if m.contains("older version") && m.contains("far_field_norm")),
         "{e}"
@@ -212,7 +212,7 @@ fn interrupted_run_leaves_nothing_half_written() {
         progress: false,
         on_step: Some(&hook),
     };
-    let e = table2::run_with(&args, &ctl).unwrap_err();
+    let e = table2::run(&args, &ctl).unwrap_err();
     assert!(
         matches!(e, ExperimentError::Failed(ref m) if m.contains("interrupted")),
         "{e}"
@@ -224,7 +224,7 @@ fn interrupted_run_leaves_nothing_half_written() {
     assert!(!out.join("table2_runs.csv").exists());
 
     let stop2 = AtomicBool::new(false);
-    table2::run_with(&args, &quiet(&stop2)).unwrap();
+    table2::run(&args, &quiet(&stop2)).unwrap();
     assert_eq!(list(&runs), ["dsmpc-seed1"]);
     assert!(runs.join("dsmpc-seed1/summary.json").is_file());
     non_empty(&out.join("table2.md"));
@@ -249,7 +249,7 @@ fn invalid_flags_are_refused_before_writing() {
     let t = |f: &dyn Fn(&mut Table2Args)| {
         let mut a = tiny(&out);
         f(&mut a);
-        table2::run_with(&a, &c)
+        table2::run(&a, &c)
     };
     assert_invalid_writes_nothing(t(&|a| a.strategies = "dsmpc,foo".into()), &out, "foo");
     assert_invalid_writes_nothing(t(&|a| a.seeds = 0), &out, "--seeds 0");
@@ -273,27 +273,27 @@ fn invalid_flags_are_refused_before_writing() {
         sizes: "10,x".into(),
         ..Default::default()
     };
-    assert_invalid_writes_nothing(scaling::run_with(&s, &c), &out, "\"x\"");
+    assert_invalid_writes_nothing(scaling::run(&s, &c), &out, "\"x\"");
     let s = ScalingArgs {
         out: out.clone(),
         processes: true,
         sizes: "1".into(),
         ..Default::default()
     };
-    assert_invalid_writes_nothing(scaling::run_with(&s, &c), &out, "--sizes 1");
+    assert_invalid_writes_nothing(scaling::run(&s, &c), &out, "--sizes 1");
     let a = AblationArgs {
         out: out.clone(),
         variants: "nope".into(),
         ..Default::default()
     };
-    assert_invalid_writes_nothing(ablation::run_with(&a, &c), &out, "nope");
+    assert_invalid_writes_nothing(ablation::run(&a, &c), &out, "nope");
 
     // An --out that is a file.
     let file = tmp.path().join("a-file");
     fs::write(&file, "x").unwrap();
     let mut a = tiny(&file);
     a.seeds = 1;
-    let r = table2::run_with(&a, &c);
+    let r = table2::run(&a, &c);
     assert!(
         matches!(r, Err(ExperimentError::Invalid(ref m)) if m.contains("a-file")),
         "{r:?}"
@@ -314,7 +314,7 @@ fn scaling_and_ablation_tiny() {
         jobs: Some(2),
         ..Default::default()
     };
-    scaling::run_with(&s, &quiet(&stop)).unwrap();
+    scaling::run(&s, &quiet(&stop)).unwrap();
     for f in [
         "scaling.csv",
         "scaling.md",
@@ -344,7 +344,7 @@ fn scaling_and_ablation_tiny() {
         jobs: Some(2),
         ..Default::default()
     };
-    ablation::run_with(&a, &quiet(&stop)).unwrap();
+    ablation::run(&a, &quiet(&stop)).unwrap();
     for f in [
         "ablation.csv",
         "ablation.md",

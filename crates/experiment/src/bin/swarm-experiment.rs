@@ -3,7 +3,7 @@
 //! Exit status: 0 done, 2 invalid input (nothing written), 1 failure or interruption.
 
 use clap::{Parser, Subcommand};
-use swarm_experiment::{ablation, scaling, table2};
+use swarm_experiment::{ablation, scaling, table2, Control};
 
 #[derive(Parser)]
 #[command(
@@ -27,10 +27,11 @@ enum Cmd {
 
 fn main() {
     let cli = Cli::parse();
+    let ctl = Control::interactive();
     let r = match &cli.cmd {
-        Cmd::Table2(a) => table2::run(a),
-        Cmd::Scaling(a) => scaling::run(a),
-        Cmd::Ablation(a) => ablation::run(a),
+        Cmd::Table2(a) => table2::run(a, &ctl),
+        Cmd::Scaling(a) => scaling::run(a, &ctl),
+        Cmd::Ablation(a) => ablation::run(a, &ctl),
     };
     if let Err(e) = r {
         eprintln!("swarm-experiment: {e}");

@@ -14,7 +14,7 @@
 //! the token goes, and the agent stops within one wait slice.
 
 use core::time::Duration;
-use std::sync::{Arc, Condvar, Mutex, MutexGuard};
+use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 use swarm_ipc::{
@@ -28,6 +28,8 @@ use zenoh::query::Queryable;
 use zenoh::sample::{Sample, SampleKind};
 use zenoh::{Session, Wait};
 
+use crate::error::declare_err;
+use crate::shared::{time_left, Pending, Shared};
 use crate::{wire, Keys, RunKey, Settings, ZenohError, TAG_LEN, WAIT_SLICE};
 
 /// How often an agent repeats its hello until the first broadcast comes
@@ -53,23 +55,13 @@ struct Board {
     dropped: u64,
 }
 
-#[derive(Debug)]
-struct Shared {
-    board: Mutex<Board>,
-    cv: Condvar,
+impl Pending for Board {
+    fn pending(&mut self) -> &mut bool {
+        &mut self.pending
+    }
 }
 
-impl Shared {
-    fn lock(&self) -> MutexGuard<'_, Board> {
-        self.board.lock().unwrap_or_else(|e| e.into_inner())
-    }
-
-    fn wake(&self, mut b: MutexGuard<'_, Board>) {
-        b.pending = true;
-        drop(b);
-        self.cv.notify_all();
-    }
-
+impl Shared<Board> {
     fn on_state(&self, m: Box<SwarmStateMsg>) {
         let mut b = self.lock();
         // Only a newer step (or the stop) replaces what is held: an older
@@ -120,7 +112,7 @@ pub struct ZenohAgent {
     keys: Keys,
     key: RunKey,
     pid: u32,
-    shared: Arc<Shared>,
+    shared: Arc<Shared<Board>>,
     plan_key: String,
     /// The newest own plan (payload, tag), for the plan queryable.
     own: Newest,
@@ -142,17 +134,6 @@ impl core::fmt::Debug for ZenohAgent {
             .field("agent", &self.agent)
             .field("n", &self.n)
             .finish_non_exhaustive()
-    }
-}
-
-fn declare_err<'a>(
-    what: &'static str,
-    key: &'a str,
-) -> impl FnOnce(zenoh::Error) -> ZenohError + 'a {
-    move |e| ZenohError::Declare {
-        what,
-        key: key.to_string(),
-        why: e.to_string(),
     }
 }
 
@@ -204,17 +185,14 @@ impl ZenohAgent {
             }
         };
         swarm_ipc::signal::install_handler();
-        let shared = Arc::new(Shared {
-            board: Mutex::new(Board {
-                state: None,
-                newest_step: None,
-                plans: vec![None; n],
-                pending: false,
-                coordinator: Presence::Unknown,
-                dropped: 0,
-            }),
-            cv: Condvar::new(),
-        });
+        let shared = Arc::new(Shared::new(Board {
+            state: None,
+            newest_step: None,
+            plans: vec![None; n],
+            pending: false,
+            coordinator: Presence::Unknown,
+            dropped: 0,
+        }));
         let coord_key = keys.coordinator_alive();
         let coordinator = {
             let shared = shared.clone();
@@ -249,11 +227,7 @@ impl ZenohAgent {
                         endpoints: s.connect.join(" "),
                     });
                 }
-                b = shared
-                    .cv
-                    .wait_timeout(b, (deadline - now).min(WAIT_SLICE))
-                    .map(|(g, _)| g)
-                    .unwrap_or_else(|e| e.into_inner().0);
+                b = shared.wait_slice(b, (deadline - now).min(WAIT_SLICE));
             }
         }
         let state_key = keys.state();
@@ -397,21 +371,13 @@ impl AgentTransport for ZenohAgent {
             if b.coordinator == Presence::Gone {
                 return Ok(None);
             }
-            let left = match deadline {
-                Some(d) => d.saturating_duration_since(Instant::now()),
-                None => WAIT_SLICE,
-            };
+            let left = time_left(deadline);
             if left.is_zero() {
                 return Ok(None);
             }
             let slice = left.min(WAIT_SLICE).min(HELLO_REPEAT);
             b.pending = false;
-            drop(
-                self.shared
-                    .cv
-                    .wait_timeout(b, slice)
-                    .unwrap_or_else(|e| e.into_inner()),
-            );
+            drop(self.shared.wait_slice(b, slice));
         }
     }
 
@@ -505,39 +471,18 @@ impl AgentTransport for ZenohAgent {
     }
 
     fn wait_woken(&mut self, timeout: Duration) -> Result<Wake, WaitError> {
-        let deadline = Instant::now().checked_add(timeout);
-        let mut b = self.shared.lock();
-        loop {
-            if let Some(e) = WaitError::termination() {
-                return Err(e);
-            }
-            if b.pending {
-                b.pending = false;
-                return Ok(Wake::Notified);
-            }
-            let left = match deadline {
-                Some(d) => d.saturating_duration_since(Instant::now()),
-                None => WAIT_SLICE,
-            };
-            if left.is_zero() {
-                drop(b);
-                // Nothing came for a whole wait: ask the members for their
-                // newest plans (a subscription still on its way may have
-                // missed one).
-                for j in 0..self.n {
-                    if self.subs[j].is_some() {
-                        self.query_plan(j);
-                    }
+        let w = self.shared.wait_woken(timeout)?;
+        if matches!(w, Wake::TimedOut) {
+            // Nothing came for a whole wait: ask the members for their
+            // newest plans (a subscription still on its way may have
+            // missed one).
+            for j in 0..self.n {
+                if self.subs[j].is_some() {
+                    self.query_plan(j);
                 }
-                return Ok(Wake::TimedOut);
             }
-            b = self
-                .shared
-                .cv
-                .wait_timeout(b, left.min(WAIT_SLICE))
-                .map(|(g, _)| g)
-                .unwrap_or_else(|e| e.into_inner().0);
         }
+        Ok(w)
     }
 
     fn coordinator_alive(&mut self) -> bool {
@@ -549,18 +494,15 @@ impl AgentTransport for ZenohAgent {
 mod tests {
     use super::*;
 
-    fn shared(n: usize) -> Shared {
-        Shared {
-            board: Mutex::new(Board {
-                state: None,
-                newest_step: None,
-                plans: vec![None; n],
-                pending: false,
-                coordinator: Presence::Alive,
-                dropped: 0,
-            }),
-            cv: Condvar::new(),
-        }
+    fn shared(n: usize) -> Shared<Board> {
+        Shared::new(Board {
+            state: None,
+            newest_step: None,
+            plans: vec![None; n],
+            pending: false,
+            coordinator: Presence::Alive,
+            dropped: 0,
+        })
     }
 
     fn plan(step: u64) -> PlanMsg {
@@ -571,7 +513,7 @@ mod tests {
         p
     }
 
-    fn held(s: &Shared) -> Option<u64> {
+    fn held(s: &Shared<Board>) -> Option<u64> {
         s.lock().plans[1].map(|p| p.step)
     }
 

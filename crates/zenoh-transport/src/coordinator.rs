@@ -11,7 +11,7 @@
 //! down) is dead, and the coordinator is woken to find out at once.
 
 use core::time::Duration;
-use std::sync::{Arc, Condvar, Mutex, MutexGuard};
+use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 use swarm_ipc::{
@@ -25,7 +25,9 @@ use zenoh::query::Queryable;
 use zenoh::sample::{Sample, SampleKind};
 use zenoh::{Session, Wait};
 
-use crate::{wire, Keys, RunKey, Settings, ZenohError, WAIT_SLICE};
+use crate::error::declare_err;
+use crate::shared::{Pending, Shared};
+use crate::{wire, Keys, RunKey, Settings, ZenohError};
 
 /// The newest broadcast (payload and tag), shared with the query handler.
 type NewestBroadcast = Arc<Mutex<Option<(Vec<u8>, [u8; crate::TAG_LEN])>>>;
@@ -51,23 +53,13 @@ struct Board {
     rejected: Vec<String>,
 }
 
-#[derive(Debug)]
-struct Shared {
-    board: Mutex<Board>,
-    cv: Condvar,
+impl Pending for Board {
+    fn pending(&mut self) -> &mut bool {
+        &mut self.pending
+    }
 }
 
-impl Shared {
-    fn lock(&self) -> MutexGuard<'_, Board> {
-        self.board.lock().unwrap_or_else(|e| e.into_inner())
-    }
-
-    fn wake(&self, mut b: MutexGuard<'_, Board>) {
-        b.pending = true;
-        drop(b);
-        self.cv.notify_all();
-    }
-
+impl Shared<Board> {
     fn on_plan(&self, i: usize, p: PlanMsg) {
         let mut b = self.lock();
         if p.pid != b.seen_pid[i] {
@@ -130,7 +122,7 @@ pub struct ZenohCoordinator {
     n: usize,
     keys: Keys,
     key: RunKey,
-    shared: Arc<Shared>,
+    shared: Arc<Shared<Board>>,
     /// The newest broadcast (payload, tag), for the state queryable.
     newest: NewestBroadcast,
     state_key: String,
@@ -150,17 +142,6 @@ impl core::fmt::Debug for ZenohCoordinator {
             .field("n", &self.n)
             .field("keys", &self.keys)
             .finish_non_exhaustive()
-    }
-}
-
-fn declare_err<'a>(
-    what: &'static str,
-    key: &'a str,
-) -> impl FnOnce(zenoh::Error) -> ZenohError + 'a {
-    move |e| ZenohError::Declare {
-        what,
-        key: key.to_string(),
-        why: e.to_string(),
     }
 }
 
@@ -236,25 +217,22 @@ impl ZenohCoordinator {
             .map_err(|e| ZenohError::Open(e.to_string()))?;
         let claim = claim_the_run(&session, &keys, run_id)?;
         let me = keys.coordinator_alive();
-        let shared = Arc::new(Shared {
-            board: Mutex::new(Board {
-                n,
-                plans: vec![None; n],
-                woken_list: Vec::new(),
-                woken_flag: vec![false; n],
-                pending: false,
-                seen_pid: vec![0; n],
-                hellos: vec![0; n],
-                alive: vec![false; n],
-                ever: vec![false; n],
-                deaths_noticed: false,
-                expect_step: u64::MAX,
-                expect: usize::MAX,
-                arrived: 0,
-                rejected: Vec::new(),
-            }),
-            cv: Condvar::new(),
-        });
+        let shared = Arc::new(Shared::new(Board {
+            n,
+            plans: vec![None; n],
+            woken_list: Vec::new(),
+            woken_flag: vec![false; n],
+            pending: false,
+            seen_pid: vec![0; n],
+            hellos: vec![0; n],
+            alive: vec![false; n],
+            ever: vec![false; n],
+            deaths_noticed: false,
+            expect_step: u64::MAX,
+            expect: usize::MAX,
+            arrived: 0,
+            rejected: Vec::new(),
+        }));
         let plans_key = keys.plans();
         let plans = {
             let (shared, keys, key) = (shared.clone(), keys.clone(), s.key.clone());
@@ -417,30 +395,7 @@ impl CoordinatorTransport for ZenohCoordinator {
     }
 
     fn wait_woken(&mut self, timeout: Duration) -> Result<Wake, WaitError> {
-        let deadline = Instant::now().checked_add(timeout);
-        let mut b = self.shared.lock();
-        loop {
-            if let Some(e) = WaitError::termination() {
-                return Err(e);
-            }
-            if b.pending {
-                b.pending = false;
-                return Ok(Wake::Notified);
-            }
-            let left = match deadline {
-                Some(d) => d.saturating_duration_since(Instant::now()),
-                None => WAIT_SLICE,
-            };
-            if left.is_zero() {
-                return Ok(Wake::TimedOut);
-            }
-            b = self
-                .shared
-                .cv
-                .wait_timeout(b, left.min(WAIT_SLICE))
-                .map(|(g, _)| g)
-                .unwrap_or_else(|e| e.into_inner().0);
-        }
+        self.shared.wait_woken(timeout)
     }
 
     fn drain_plans(&mut self, out: &mut Vec<PlanMsg>) -> Result<usize, ReceiveError> {

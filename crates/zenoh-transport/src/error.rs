@@ -85,3 +85,15 @@ impl ZenohError {
         )
     }
 }
+
+/// Maps Zenoh's failure to declare `what` on `key` to [`ZenohError::Declare`].
+pub(crate) fn declare_err<'a>(
+    what: &'static str,
+    key: &'a str,
+) -> impl FnOnce(zenoh::Error) -> ZenohError + 'a {
+    move |e| ZenohError::Declare {
+        what,
+        key: key.to_string(),
+        why: e.to_string(),
+    }
+}

@@ -41,6 +41,7 @@ mod error;
 pub mod key;
 pub mod keys;
 pub mod settings;
+mod shared;
 pub mod wire;
 
 pub use agent::ZenohAgent;

@@ -1,37 +1,35 @@
 //! One small error enum per operation (iceoryx2 style). Variants name the
 //! service involved and carry iceoryx2's own reason as text, so that a
 //! message is actionable without a debugger; no iceoryx2 type leaks out.
-
-use core::fmt;
+//! A variant that wraps another error is that error (`transparent`), or
+//! shows its message in its own (`OpenError::Hello`).
 
 use crate::signal::TerminationSignal;
 
-macro_rules! impl_error {
-    ($t:ty) => {
-        impl std::error::Error for $t {}
-    };
-}
-
 /// [`crate::CoordinatorPorts::create`] failed.
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum CreateError {
     /// `n` is 0 or larger than [`crate::MAX_AGENTS`].
+    #[error("invalid agent count {n}: must be 1..={}", crate::MAX_AGENTS)]
     InvalidAgentCount {
         /// The rejected count.
         n: usize,
     },
     /// The iceoryx2 node could not be created.
+    #[error("cannot create iceoryx2 node: {cause}")]
     Node {
         /// iceoryx2's reason.
         cause: String,
     },
     /// The service already exists in this namespace: another coordinator
     /// runs (or ran and was killed without cleanup) with the same run id.
+    #[error("service \"{service}\" already exists: another coordinator uses this run id")]
     AlreadyExists {
         /// Service name.
         service: String,
     },
     /// A service could not be created.
+    #[error("cannot create service \"{service}\": {cause}")]
     Service {
         /// Service name.
         service: String,
@@ -40,6 +38,7 @@ pub enum CreateError {
     },
     /// A port of a created service could not be created (with
     /// `UnableToCreatePortTag` usually the fd limit: see [`crate::raise_fd_limit`]).
+    #[error("cannot create a port of \"{service}\": {cause}")]
     Port {
         /// Service name.
         service: String,
@@ -48,34 +47,11 @@ pub enum CreateError {
     },
 }
 
-impl fmt::Display for CreateError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            CreateError::InvalidAgentCount { n } => write!(
-                f,
-                "invalid agent count {n}: must be 1..={}",
-                crate::MAX_AGENTS
-            ),
-            CreateError::Node { cause } => write!(f, "cannot create iceoryx2 node: {cause}"),
-            CreateError::AlreadyExists { service } => write!(
-                f,
-                "service \"{service}\" already exists: another coordinator uses this run id"
-            ),
-            CreateError::Service { service, cause } => {
-                write!(f, "cannot create service \"{service}\": {cause}")
-            }
-            CreateError::Port { service, cause } => {
-                write!(f, "cannot create a port of \"{service}\": {cause}")
-            }
-        }
-    }
-}
-impl_error!(CreateError);
-
 /// [`crate::AgentPorts::open`] failed.
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum OpenError {
     /// `agent >= n`, or `n` is 0 or larger than [`crate::MAX_AGENTS`].
+    #[error("invalid agent index {agent} for {n} agents")]
     InvalidAgent {
         /// The agent index.
         agent: usize,
@@ -83,18 +59,21 @@ pub enum OpenError {
         n: usize,
     },
     /// The iceoryx2 node could not be created.
+    #[error("cannot create iceoryx2 node: {cause}")]
     Node {
         /// iceoryx2's reason.
         cause: String,
     },
     /// A service does not exist (yet): the coordinator has not created the
     /// run, or the namespace is wrong. [`crate::AgentPorts::open_timeout`] retries this.
+    #[error("service \"{service}\" does not exist: is the coordinator of this run id up?")]
     ServiceMissing {
         /// Service name.
         service: String,
     },
     /// The service exists but is incompatible (payload type, version or
     /// sizing: e.g. created for fewer agents).
+    #[error("service \"{service}\" is incompatible: {cause}")]
     Incompatible {
         /// Service name.
         service: String,
@@ -103,6 +82,9 @@ pub enum OpenError {
     },
     /// Another process already owns this agent's plan publisher or wake
     /// listener (a second agent `i`, or a dead one not yet cleaned up).
+    #[error(
+        "agent {agent} is already attached by another process (or a dead one not yet cleaned up)"
+    )]
     AgentAlreadyAttached {
         /// The agent index.
         agent: usize,
@@ -111,6 +93,7 @@ pub enum OpenError {
     /// predecessor (iceoryx2 0.10 never gives a dead writer's entry back,
     /// so each restart after a SIGKILL takes the next of
     /// [`crate::PLAN_SLOTS`] slots): the agent cannot rejoin this run.
+    #[error("agent {agent}: all {slots} plan slots are held by killed predecessors; it cannot rejoin this run")]
     NoPlanSlot {
         /// The agent index.
         agent: usize,
@@ -118,6 +101,7 @@ pub enum OpenError {
         slots: usize,
     },
     /// Any other failure to open a service.
+    #[error("cannot open service \"{service}\": {cause}")]
     Service {
         /// Service name.
         service: String,
@@ -125,6 +109,7 @@ pub enum OpenError {
         cause: String,
     },
     /// A port could not be created.
+    #[error("cannot create a port of \"{service}\": {cause}")]
     Port {
         /// Service name.
         service: String,
@@ -132,52 +117,24 @@ pub enum OpenError {
         cause: String,
     },
     /// The hello could not be sent.
+    #[error("cannot send hello: {0}")]
     Hello(PublishError),
 }
 
-impl fmt::Display for OpenError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            OpenError::InvalidAgent { agent, n } => {
-                write!(f, "invalid agent index {agent} for {n} agents")
-            }
-            OpenError::Node { cause } => write!(f, "cannot create iceoryx2 node: {cause}"),
-            OpenError::ServiceMissing { service } => write!(
-                f,
-                "service \"{service}\" does not exist: is the coordinator of this run id up?"
-            ),
-            OpenError::Incompatible { service, cause } => {
-                write!(f, "service \"{service}\" is incompatible: {cause}")
-            }
-            OpenError::AgentAlreadyAttached { agent } => write!(
-                f,
-                "agent {agent} is already attached by another process (or a dead one not yet cleaned up)"
-            ),
-            OpenError::NoPlanSlot { agent, slots } => write!(
-                f,
-                "agent {agent}: all {slots} plan slots are held by killed predecessors; it cannot rejoin this run"
-            ),
-            OpenError::Service { service, cause } => {
-                write!(f, "cannot open service \"{service}\": {cause}")
-            }
-            OpenError::Port { service, cause } => {
-                write!(f, "cannot create a port of \"{service}\": {cause}")
-            }
-            OpenError::Hello(e) => write!(f, "cannot send hello: {e}"),
-        }
-    }
-}
-impl_error!(OpenError);
-
 /// Publishing a state broadcast or a plan failed.
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum PublishError {
     /// More agent entries than [`crate::MAX_AGENTS`] were given.
+    #[error(
+        "{len} agent entries do not fit a broadcast of at most {}",
+        crate::MAX_AGENTS
+    )]
     TooManyAgents {
         /// The given count.
         len: usize,
     },
     /// No sample could be loaned (all loaned or the data segment is exhausted).
+    #[error("cannot loan a sample on \"{service}\": {cause}")]
     Loan {
         /// Service name.
         service: String,
@@ -185,6 +142,7 @@ pub enum PublishError {
         cause: String,
     },
     /// The sample could not be delivered.
+    #[error("cannot send on \"{service}\": {cause}")]
     Send {
         /// Service name.
         service: String,
@@ -193,34 +151,17 @@ pub enum PublishError {
     },
 }
 
-impl fmt::Display for PublishError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            PublishError::TooManyAgents { len } => write!(
-                f,
-                "{len} agent entries do not fit a broadcast of at most {}",
-                crate::MAX_AGENTS
-            ),
-            PublishError::Loan { service, cause } => {
-                write!(f, "cannot loan a sample on \"{service}\": {cause}")
-            }
-            PublishError::Send { service, cause } => {
-                write!(f, "cannot send on \"{service}\": {cause}")
-            }
-        }
-    }
-}
-impl_error!(PublishError);
-
 /// Waking a process failed.
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum NotifyError {
     /// The agent index is out of range (`>= n`) or is the caller itself.
+    #[error("cannot wake agent {agent}")]
     InvalidAgent {
         /// The agent index.
         agent: usize,
     },
     /// The notification could not be sent.
+    #[error("cannot notify \"{service}\": {cause}")]
     Notify {
         /// Service name.
         service: String,
@@ -229,28 +170,20 @@ pub enum NotifyError {
     },
 }
 
-impl fmt::Display for NotifyError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            NotifyError::InvalidAgent { agent } => write!(f, "cannot wake agent {agent}"),
-            NotifyError::Notify { service, cause } => {
-                write!(f, "cannot notify \"{service}\": {cause}")
-            }
-        }
-    }
-}
-impl_error!(NotifyError);
-
 /// A blocking wait ended without data or timeout.
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum WaitError {
     /// SIGINT was received (now or earlier: the request is sticky). Exit the loop.
+    #[error("interrupted (SIGINT)")]
     Interrupt,
     /// SIGTERM was received (now or earlier: the request is sticky). Exit the loop.
+    #[error("termination requested (SIGTERM)")]
     TerminationRequest,
     /// Reading the state broadcast failed.
+    #[error(transparent)]
     Receive(ReceiveError),
     /// The underlying event wait failed.
+    #[error("waiting on \"{service}\" failed: {cause}")]
     Internal {
         /// Service name.
         service: String,
@@ -280,30 +213,18 @@ impl WaitError {
     }
 }
 
-impl fmt::Display for WaitError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            WaitError::Interrupt => write!(f, "interrupted (SIGINT)"),
-            WaitError::TerminationRequest => write!(f, "termination requested (SIGTERM)"),
-            WaitError::Receive(e) => write!(f, "{e}"),
-            WaitError::Internal { service, cause } => {
-                write!(f, "waiting on \"{service}\" failed: {cause}")
-            }
-        }
-    }
-}
-impl_error!(WaitError);
-
 /// Receiving samples failed.
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum ReceiveError {
     /// The agent is not subscribed to that plan service (see
     /// [`crate::AgentPorts::subscribe_plans_of`]).
+    #[error("not subscribed to the plans of agent {agent}")]
     NotSubscribed {
         /// The agent index.
         agent: usize,
     },
     /// iceoryx2 failed to receive (e.g. too many samples held).
+    #[error("cannot receive on \"{service}\": {cause}")]
     Receive {
         /// Service name.
         service: String,
@@ -312,29 +233,17 @@ pub enum ReceiveError {
     },
 }
 
-impl fmt::Display for ReceiveError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            ReceiveError::NotSubscribed { agent } => {
-                write!(f, "not subscribed to the plans of agent {agent}")
-            }
-            ReceiveError::Receive { service, cause } => {
-                write!(f, "cannot receive on \"{service}\": {cause}")
-            }
-        }
-    }
-}
-impl_error!(ReceiveError);
-
 /// [`crate::AgentPorts::subscribe_plans_of`] failed.
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum SubscribeError {
     /// The agent index is out of range (`>= n`) or is the caller itself.
+    #[error("cannot subscribe to the plans of agent {agent}")]
     InvalidAgent {
         /// The agent index.
         agent: usize,
     },
     /// The plan service could not be opened.
+    #[error("cannot open \"{service}\": {cause}")]
     Service {
         /// Service name.
         service: String,
@@ -342,6 +251,7 @@ pub enum SubscribeError {
         cause: String,
     },
     /// The subscriber could not be created (e.g. the service's subscriber limit).
+    #[error("cannot subscribe to \"{service}\": {cause}")]
     Port {
         /// Service name.
         service: String,
@@ -350,27 +260,11 @@ pub enum SubscribeError {
     },
 }
 
-impl fmt::Display for SubscribeError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            SubscribeError::InvalidAgent { agent } => {
-                write!(f, "cannot subscribe to the plans of agent {agent}")
-            }
-            SubscribeError::Service { service, cause } => {
-                write!(f, "cannot open \"{service}\": {cause}")
-            }
-            SubscribeError::Port { service, cause } => {
-                write!(f, "cannot subscribe to \"{service}\": {cause}")
-            }
-        }
-    }
-}
-impl_error!(SubscribeError);
-
 /// [`crate::CoordinatorPorts::wait_for_agents`] failed.
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum HelloError {
     /// Not every agent said hello before the timeout.
+    #[error("only {attached} of {expected} agents attached before the timeout (missing e.g. {missing:?})")]
     Timeout {
         /// Agents attached.
         attached: usize,
@@ -380,25 +274,37 @@ pub enum HelloError {
         missing: Vec<usize>,
     },
     /// The wait ended (signal or internal failure).
+    #[error(transparent)]
     Wait(WaitError),
     /// Receiving the hellos failed.
+    #[error(transparent)]
     Receive(ReceiveError),
 }
 
-impl fmt::Display for HelloError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            HelloError::Timeout {
-                attached,
-                expected,
-                missing,
-            } => write!(
-                f,
-                "only {attached} of {expected} agents attached before the timeout (missing e.g. {missing:?})"
-            ),
-            HelloError::Wait(e) => write!(f, "{e}"),
-            HelloError::Receive(e) => write!(f, "{e}"),
-        }
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn messages_name_the_values_and_wrapped_errors_read_as_themselves() {
+        let r = ReceiveError::Receive {
+            service: "s".into(),
+            cause: "c".into(),
+        };
+        assert_eq!(r.to_string(), "cannot receive on \"s\": c");
+        assert_eq!(WaitError::Receive(r.clone()).to_string(), r.to_string());
+        assert_eq!(HelloError::Receive(r.clone()).to_string(), r.to_string());
+        assert_eq!(
+            CreateError::InvalidAgentCount { n: 0 }.to_string(),
+            format!("invalid agent count 0: must be 1..={}", crate::MAX_AGENTS)
+        );
+        let hello = OpenError::Hello(PublishError::TooManyAgents { len: 9 });
+        assert_eq!(
+            hello.to_string(),
+            format!(
+                "cannot send hello: 9 agent entries do not fit a broadcast of at most {}",
+                crate::MAX_AGENTS
+            )
+        );
     }
 }
-impl_error!(HelloError);

@@ -13,6 +13,7 @@ use crate::namespace::RunNamespace;
 use crate::services::*;
 use crate::signal;
 use crate::wake_board::{SliceEnd, WakeBoard};
+use crate::woken::WokenSet;
 
 /// Everything the coordinator talks through. It **creates** (never opens)
 /// and sizes every service of the run for `n` agents ([`Sizing`]), so it must
@@ -29,8 +30,7 @@ pub struct CoordinatorPorts {
     plan_boards: Vec<PlanBoard>,
     board: WakeBoard,
     pending: Vec<PlanMsg>,
-    woken_flags: Vec<bool>,
-    woken_list: Vec<usize>,
+    woken: WokenSet,
     last_refresh: Instant,
     /// The run's namespace (dead agents, clean-up).
     ns: RunNamespace,
@@ -202,8 +202,7 @@ impl CoordinatorPorts {
             plan_boards,
             board,
             pending: Vec::new(),
-            woken_flags: vec![false; n],
-            woken_list: Vec::new(),
+            woken: WokenSet::new(n),
             last_refresh: Instant::now(),
             ns: ns.clone(),
             _state_service: state_service,
@@ -300,7 +299,7 @@ impl CoordinatorPorts {
     }
 
     /// Moves the agents that woke the coordinator (ids `< n`) from the
-    /// board into `woken_list`. Returns whether any id was set.
+    /// board into `woken`. Returns whether any id was set.
     fn take_board_wakes(&mut self) -> bool {
         let mut words = [0u64; MAX_AGENTS / 64];
         if !self.board.take_coordinator_wakes(&mut words) {
@@ -311,10 +310,7 @@ impl CoordinatorPorts {
             while bits != 0 {
                 let id = w * 64 + bits.trailing_zeros() as usize;
                 bits &= bits - 1;
-                if id < self.woken_flags.len() && !self.woken_flags[id] {
-                    self.woken_flags[id] = true;
-                    self.woken_list.push(id);
-                }
+                self.woken.insert(id);
             }
         }
         true
@@ -369,8 +365,7 @@ impl CoordinatorPorts {
     /// many plans were appended; reading a blackboard cannot fail, the
     /// `Result` is the transport contract's.
     pub fn drain_plans(&mut self, out: &mut Vec<PlanMsg>) -> Result<usize, ReceiveError> {
-        self.woken_list.clear();
-        self.woken_flags.iter_mut().for_each(|f| *f = false);
+        self.woken.clear();
         let all: Vec<usize> = (0..self.plan_boards.len()).collect();
         self.drain_from(&all, out)
     }
@@ -378,10 +373,7 @@ impl CoordinatorPorts {
     /// Moves the ids of the agents that woke the coordinator since the last
     /// drain or call into `out` (appended, each once) and forgets them.
     pub fn take_woken(&mut self, out: &mut Vec<usize>) {
-        for &i in &self.woken_list {
-            self.woken_flags[i] = false;
-        }
-        out.append(&mut self.woken_list);
+        self.woken.take_into(out);
     }
 
     /// Like [`Self::drain_plans`], but only from the given agents (ids out of

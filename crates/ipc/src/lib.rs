@@ -151,6 +151,7 @@ pub mod testing;
 pub mod transport;
 pub mod validate;
 pub mod wake_board;
+pub mod woken;
 
 pub use agent::{AgentPorts, StateSample};
 pub use common::Wake;
@@ -167,6 +168,7 @@ pub use transport::{
     AgentTransport, CoordinatorTransport, DeathProbe, TransportArgs, TransportKind, ZenohMode,
 };
 pub use wake_board::WakeBoard;
+pub use woken::WokenSet;
 
 /// Silences iceoryx2's own console log below `Fatal` (it prints whole
 /// internal structs: ~300 KB of them when a descriptor limit is hit),

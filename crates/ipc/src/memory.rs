@@ -32,7 +32,7 @@ use std::time::Instant;
 use crate::error::*;
 use crate::msg::*;
 use crate::transport::{AgentTransport, CoordinatorTransport, DeathProbe};
-use crate::Wake;
+use crate::{Wake, WokenSet};
 
 /// What a run on the bus holds.
 #[derive(Debug)]
@@ -53,8 +53,7 @@ struct Bus {
     hellos: Vec<u32>,
     taken: Vec<u64>,
     /// Who woke the coordinator (each once) and whether a wake-up is pending.
-    woken_list: Vec<usize>,
-    woken_flag: Vec<bool>,
+    woken: WokenSet,
     coordinator_pending: bool,
     agent_pending: Vec<bool>,
     dead: Vec<bool>,
@@ -107,8 +106,7 @@ impl MemoryBus {
                     seen_pid: vec![0; n],
                     hellos: vec![0; n],
                     taken: vec![0; n],
-                    woken_list: Vec::new(),
-                    woken_flag: vec![false; n],
+                    woken: WokenSet::new(n),
                     coordinator_pending: false,
                     agent_pending: vec![false; n],
                     dead: vec![false; n],
@@ -198,10 +196,7 @@ impl MemoryBus {
     fn wake_coordinator(&self, agent: usize) {
         let mut b = self.shared.lock();
         let i = agent.min(b.n - 1);
-        if !b.woken_flag[i] {
-            b.woken_flag[i] = true;
-            b.woken_list.push(i);
-        }
+        b.woken.insert(i);
         b.coordinator_pending = true;
         drop(b);
         self.shared.coordinator.notify_all();
@@ -401,10 +396,7 @@ impl CoordinatorTransport for MemoryCoordinator {
             let i = (p.agent as usize).min(b.n - 1);
             b.plans[i] = p;
             b.written[i] += 1;
-            if !b.woken_flag[i] {
-                b.woken_flag[i] = true;
-                b.woken_list.push(i);
-            }
+            b.woken.insert(i);
             b.coordinator_pending = true;
         }
         let (mut b, ready) = wait_until(&shared.coordinator, b, timeout, |b| b.coordinator_pending);
@@ -419,19 +411,13 @@ impl CoordinatorTransport for MemoryCoordinator {
     fn drain_plans(&mut self, out: &mut Vec<PlanMsg>) -> Result<usize, ReceiveError> {
         {
             let mut b = self.bus.shared.lock();
-            b.woken_list.clear();
-            b.woken_flag.iter_mut().for_each(|f| *f = false);
+            b.woken.clear();
         }
         Ok(self.drain_from(None, out))
     }
 
     fn take_woken(&mut self, out: &mut Vec<usize>) {
-        let mut b = self.bus.shared.lock();
-        let list = std::mem::take(&mut b.woken_list);
-        for &i in &list {
-            b.woken_flag[i] = false;
-        }
-        out.extend(list);
+        self.bus.shared.lock().woken.take_into(out);
     }
 
     fn drain_plans_of(

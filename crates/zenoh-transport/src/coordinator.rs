@@ -16,7 +16,7 @@ use std::time::Instant;
 
 use swarm_ipc::{
     AgentStateMsg, Command, CoordinatorTransport, DeathProbe, HelloError, NotifyError, PlanMsg,
-    PublishError, ReceiveError, WaitError, Wake, MAX_AGENTS,
+    PublishError, ReceiveError, WaitError, Wake, WokenSet, MAX_AGENTS,
 };
 use zenoh::liveliness::LivelinessToken;
 use zenoh::pubsub::{Publisher, Subscriber};
@@ -37,8 +37,7 @@ struct Board {
     n: usize,
     /// Per agent: its newest plan not yet drained.
     plans: Vec<Option<PlanMsg>>,
-    woken_list: Vec<usize>,
-    woken_flag: Vec<bool>,
+    woken: WokenSet,
     pending: bool,
     seen_pid: Vec<u32>,
     hellos: Vec<u32>,
@@ -66,10 +65,7 @@ impl Shared<Board> {
             b.seen_pid[i] = p.pid;
             b.hellos[i] = b.hellos[i].saturating_add(1);
         }
-        if !b.woken_flag[i] {
-            b.woken_flag[i] = true;
-            b.woken_list.push(i);
-        }
+        b.woken.insert(i);
         if p.is_hello() {
             return self.wake(b);
         }
@@ -220,8 +216,7 @@ impl ZenohCoordinator {
         let shared = Arc::new(Shared::new(Board {
             n,
             plans: vec![None; n],
-            woken_list: Vec::new(),
-            woken_flag: vec![false; n],
+            woken: WokenSet::new(n),
             pending: false,
             seen_pid: vec![0; n],
             hellos: vec![0; n],
@@ -401,19 +396,13 @@ impl CoordinatorTransport for ZenohCoordinator {
     fn drain_plans(&mut self, out: &mut Vec<PlanMsg>) -> Result<usize, ReceiveError> {
         {
             let mut b = self.shared.lock();
-            b.woken_list.clear();
-            b.woken_flag.iter_mut().for_each(|f| *f = false);
+            b.woken.clear();
         }
         Ok(self.take(None, out))
     }
 
     fn take_woken(&mut self, out: &mut Vec<usize>) {
-        let mut b = self.shared.lock();
-        let list = std::mem::take(&mut b.woken_list);
-        for &i in &list {
-            b.woken_flag[i] = false;
-        }
-        out.extend(list);
+        self.shared.lock().woken.take_into(out);
     }
 
     fn drain_plans_of(
@@ -437,12 +426,7 @@ impl CoordinatorTransport for ZenohCoordinator {
         loop {
             if self.attached_agents() == self.n {
                 // Plans that came with the hellos stay for the first drain.
-                self.shared.lock().woken_list.clear();
-                self.shared
-                    .lock()
-                    .woken_flag
-                    .iter_mut()
-                    .for_each(|f| *f = false);
+                self.shared.lock().woken.clear();
                 return Ok(());
             }
             let now = Instant::now();

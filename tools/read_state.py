@@ -12,38 +12,7 @@ import sys
 
 import iceoryx2 as iox2
 
-MAX_AGENTS = 256
-MAX_HORIZON = 8
-
-
-class AgentStateMsg(ctypes.Structure):
-    _fields_ = [
-        ("state", ctypes.c_double * 6),
-        ("last_modes", ctypes.c_uint8 * MAX_HORIZON),
-        ("status", ctypes.c_uint8),
-        ("flags", ctypes.c_uint8),
-        ("_pad", ctypes.c_uint8 * 6),
-        ("wake", ctypes.c_uint64 * 4),
-    ]
-
-    @staticmethod
-    def type_name() -> str:
-        return "swarm::AgentStateMsg"
-
-
-class SwarmStateMsg(ctypes.Structure):
-    _fields_ = [
-        ("step", ctypes.c_uint64),
-        ("n_agents", ctypes.c_uint32),
-        ("horizon", ctypes.c_uint32),
-        ("command", ctypes.c_uint32),
-        ("_pad", ctypes.c_uint32),
-        ("agents", AgentStateMsg * MAX_AGENTS),
-    ]
-
-    @staticmethod
-    def type_name() -> str:
-        return "swarm::SwarmStateMsg"
+from swarm_msg import SwarmStateMsg
 
 
 def main() -> None:

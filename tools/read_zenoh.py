@@ -28,32 +28,10 @@ import sys
 
 import zenoh
 
-MAX_AGENTS = 256
-MAX_HORIZON = 8
+from swarm_msg import MAX_AGENTS, SwarmStateMsg
+
 HEADER = 24
 ENTRY = 96
-
-
-class AgentStateMsg(ctypes.Structure):
-    _fields_ = [
-        ("state", ctypes.c_double * 6),
-        ("last_modes", ctypes.c_uint8 * MAX_HORIZON),
-        ("status", ctypes.c_uint8),
-        ("flags", ctypes.c_uint8),
-        ("_pad", ctypes.c_uint8 * 6),
-        ("wake", ctypes.c_uint64 * 4),
-    ]
-
-
-class SwarmStateMsg(ctypes.Structure):
-    _fields_ = [
-        ("step", ctypes.c_uint64),
-        ("n_agents", ctypes.c_uint32),
-        ("horizon", ctypes.c_uint32),
-        ("command", ctypes.c_uint32),
-        ("_pad", ctypes.c_uint32),
-        ("agents", AgentStateMsg * MAX_AGENTS),
-    ]
 
 
 def decode_state(payload: bytes):

@@ -542,12 +542,7 @@ pub fn switch_scheduling(scheduling: Scheduling) {
 pub fn run(args: &AgentArgs) -> Result<(), AgentError> {
     swarm_ipc::quiet_iceoryx2_log();
     // Read only if no other user could have written or replaced it.
-    let text = swarm_ipc::private_file::read(&args.config, swarm_config::MAX_CONFIG_BYTES)
-        .map_err(|e| AgentError::Invalid(e.to_string()))?;
-    let cfg = Config::from_toml_str(&text, &args.config.display().to_string())
-        .map_err(|e| AgentError::Invalid(e.to_string()))?;
-    cfg.validate()
-        .map_err(|e| AgentError::Invalid(e.to_string()))?;
+    let cfg = swarm_ipc::private_file::read_config(&args.config).map_err(AgentError::Invalid)?;
     if args.agent >= cfg.agents {
         return Err(AgentError::Invalid(format!(
             "invalid --agent {}: the swarm has agents 0..{}",
@@ -556,13 +551,8 @@ pub fn run(args: &AgentArgs) -> Result<(), AgentError> {
         )));
     }
     args.transport.check().map_err(AgentError::Invalid)?;
-    let ns = RunNamespace::with_base(
-        &args.run_id,
-        args.ipc_base
-            .as_deref()
-            .unwrap_or(swarm_ipc::namespace::FAST_ROOT_BASE),
-    )
-    .map_err(|e| AgentError::Invalid(e.to_string()))?;
+    let ns = RunNamespace::of_process(&args.run_id, args.ipc_base.as_deref())
+        .map_err(|e| AgentError::Invalid(e.to_string()))?;
     let me = args.agent;
     let n = cfg.agents;
     let span = tracing::info_span!("agent", agent = me);
@@ -949,14 +939,7 @@ fn keep_subscriptions<T: AgentTransport>(
 /// Entry point of the `swarm-agent` binary.
 pub fn main_entry() -> std::process::ExitCode {
     let args = AgentArgs::parse();
-    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
-        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(&args.log_level));
-    let _ = tracing_subscriber::fmt()
-        .with_env_filter(filter)
-        .with_writer(std::io::stderr)
-        // Colour only on a terminal: `--log-dir` files stay plain text.
-        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
-        .try_init();
+    swarm_ipc::init_process_logging(&args.log_level);
     match run(&args) {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(AgentError::Terminated) => {

@@ -210,12 +210,8 @@ pub fn run(args: &CoordinatorArgs) -> Result<Summary, CoordinatorError> {
     let started = Instant::now();
     swarm_ipc::quiet_iceoryx2_log();
     // Read only if no other user could have written or replaced it.
-    let text = swarm_ipc::private_file::read(&args.config, swarm_config::MAX_CONFIG_BYTES)
-        .map_err(|e| CoordinatorError::Invalid(e.to_string()))?;
-    let cfg = Config::from_toml_str(&text, &args.config.display().to_string())
-        .map_err(|e| CoordinatorError::Invalid(e.to_string()))?;
-    cfg.validate()
-        .map_err(|e| CoordinatorError::Invalid(e.to_string()))?;
+    let cfg =
+        swarm_ipc::private_file::read_config(&args.config).map_err(CoordinatorError::Invalid)?;
     if cfg.strategy == Strategy::Csmpc {
         return Err(CoordinatorError::Invalid(
             "strategy csmpc is centralised: run it with `swarm sim`".into(),
@@ -231,13 +227,8 @@ pub fn run(args: &CoordinatorArgs) -> Result<Summary, CoordinatorError> {
         run_id: args.run_id.clone(),
     };
     // Validated before anything is created.
-    let ns = RunNamespace::with_base(
-        &args.run_id,
-        args.ipc_base
-            .as_deref()
-            .unwrap_or(swarm_ipc::namespace::FAST_ROOT_BASE),
-    )
-    .map_err(|e| CoordinatorError::Invalid(e.to_string()))?;
+    let ns = RunNamespace::of_process(&args.run_id, args.ipc_base.as_deref())
+        .map_err(|e| CoordinatorError::Invalid(e.to_string()))?;
     // From the start: agents under SCHED_FIFO must not starve the set-up.
     if fifo {
         swarm_sched::set_own_fifo_priority(swarm_sched::COORDINATOR_PRIORITY).map_err(|e| {
@@ -316,14 +307,7 @@ fn drive<T: CoordinatorTransport>(
 /// Entry point of the `swarm-coordinator` binary.
 pub fn main_entry() -> std::process::ExitCode {
     let args = CoordinatorArgs::parse();
-    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
-        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(&args.log_level));
-    let _ = tracing_subscriber::fmt()
-        .with_env_filter(filter)
-        .with_writer(std::io::stderr)
-        // Colour only on a terminal: `--log-dir` files stay plain text.
-        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
-        .try_init();
+    swarm_ipc::init_process_logging(&args.log_level);
     match run(&args) {
         Ok(s) => {
             println!("DONE steps={} wall_time_s={:.3}", s.steps, s.wall_time_s);

@@ -8,42 +8,37 @@ use std::io;
 /// soft limit of 1024 (creation then fails with `UnableToCreatePortTag`).
 /// Call it at the start of every process of a large run. Never lowers the limit.
 pub fn raise_fd_limit() -> io::Result<u64> {
-    // SAFETY: getrlimit/setrlimit only read/write the struct we pass.
-    unsafe {
-        let mut lim = libc::rlimit {
-            rlim_cur: 0,
-            rlim_max: 0,
-        };
-        if libc::getrlimit(libc::RLIMIT_NOFILE, &mut lim) != 0 {
-            return Err(io::Error::last_os_error());
-        }
-        if lim.rlim_cur < lim.rlim_max {
-            let want = libc::rlimit {
-                rlim_cur: lim.rlim_max,
-                rlim_max: lim.rlim_max,
-            };
-            if libc::setrlimit(libc::RLIMIT_NOFILE, &want) != 0 {
-                return Err(io::Error::last_os_error());
-            }
-            lim.rlim_cur = lim.rlim_max;
-        }
-        Ok(lim.rlim_cur)
+    let lim = nofile()?;
+    if lim.rlim_cur >= lim.rlim_max {
+        return Ok(lim.rlim_cur);
     }
+    let want = libc::rlimit {
+        rlim_cur: lim.rlim_max,
+        rlim_max: lim.rlim_max,
+    };
+    // SAFETY: setrlimit only reads the struct we pass.
+    if unsafe { libc::setrlimit(libc::RLIMIT_NOFILE, &want) } != 0 {
+        return Err(io::Error::last_os_error());
+    }
+    Ok(lim.rlim_max)
+}
+
+/// This process's `RLIMIT_NOFILE` (soft and hard).
+fn nofile() -> io::Result<libc::rlimit> {
+    let mut lim = libc::rlimit {
+        rlim_cur: 0,
+        rlim_max: 0,
+    };
+    // SAFETY: getrlimit only writes the struct we pass.
+    if unsafe { libc::getrlimit(libc::RLIMIT_NOFILE, &mut lim) } != 0 {
+        return Err(io::Error::last_os_error());
+    }
+    Ok(lim)
 }
 
 /// The current soft `RLIMIT_NOFILE`.
 pub fn fd_limit() -> io::Result<u64> {
-    // SAFETY: as above.
-    unsafe {
-        let mut lim = libc::rlimit {
-            rlim_cur: 0,
-            rlim_max: 0,
-        };
-        if libc::getrlimit(libc::RLIMIT_NOFILE, &mut lim) != 0 {
-            return Err(io::Error::last_os_error());
-        }
-        Ok(lim.rlim_cur)
-    }
+    Ok(nofile()?.rlim_cur)
 }
 
 /// File descriptors the coordinator of `n` agents needs: measured 17 + 6 n
@@ -60,17 +55,7 @@ pub const fn coordinator_fd_need(n: usize) -> u64 {
 /// The hard `RLIMIT_NOFILE` (what [`raise_fd_limit`] can raise the soft
 /// limit to).
 pub fn fd_hard_limit() -> io::Result<u64> {
-    // SAFETY: as above.
-    unsafe {
-        let mut lim = libc::rlimit {
-            rlim_cur: 0,
-            rlim_max: 0,
-        };
-        if libc::getrlimit(libc::RLIMIT_NOFILE, &mut lim) != 0 {
-            return Err(io::Error::last_os_error());
-        }
-        Ok(lim.rlim_max)
-    }
+    Ok(nofile()?.rlim_max)
 }
 
 /// Whether a run of `n` agents fits this process's descriptor limit (its

@@ -171,6 +171,12 @@ impl RunNamespace {
         Self::with_base(run_id, ROOT_BASE)
     }
 
+    /// The namespace of a run's process (`--run-id`, `--ipc-base`): under
+    /// `base`, or under [`FAST_ROOT_BASE`] without one.
+    pub fn of_process(run_id: &str, base: Option<&str>) -> Result<Self, NamespaceError> {
+        Self::with_base(run_id, base.unwrap_or(FAST_ROOT_BASE))
+    }
+
     /// Like [`Self::new`] with the root path under `base` instead of
     /// [`ROOT_BASE`] (e.g. `/dev/shm/swarm-iox2`: a tmpfs makes iceoryx2's
     /// fsyncs free, see the crate doc). `base` must be an absolute path of

@@ -55,6 +55,17 @@ fn writable_by_others(meta: &std::fs::Metadata) -> bool {
     meta.mode() & 0o002 != 0 || (meta.mode() & 0o020 != 0 && meta.gid() != egid())
 }
 
+/// Reads and validates the run's configuration `path` (`--config` of
+/// `swarm-agent` and `swarm-coordinator`) after the checks of the module
+/// doc; the error is the message of the first check that failed.
+pub fn read_config(path: &Path) -> Result<swarm_config::Config, String> {
+    let text = read(path, swarm_config::MAX_CONFIG_BYTES).map_err(|e| e.to_string())?;
+    let cfg = swarm_config::Config::from_toml_str(&text, &path.display().to_string())
+        .map_err(|e| e.to_string())?;
+    cfg.validate().map_err(|e| e.to_string())?;
+    Ok(cfg)
+}
+
 /// Reads `path` as UTF-8 text of at most `max_bytes` bytes after the
 /// checks of the module doc.
 pub fn read(path: &Path, max_bytes: u64) -> Result<String, PrivateFileError> {

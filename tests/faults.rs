@@ -55,23 +55,24 @@ fn start(args: &[&str], out: &std::path::Path, n: usize) -> (Child, Vec<u32>) {
     }
 }
 
-/// [`start`] a 3 s realtime run of 4 agents with `extra` arguments.
-fn start_realtime_4(id: &str, extra: &[&str], out: &std::path::Path) -> (Child, Vec<u32>) {
-    let mut args = vec![
-        "run",
-        "--run-id",
+/// [`start`] `swarm run --run-id ID -n N FLAGS --no-plots --quiet`
+/// (`flags` split at white space).
+fn start_run(id: &str, n: usize, flags: &str, out: &std::path::Path) -> (Child, Vec<u32>) {
+    let n_text = n.to_string();
+    let mut args = vec!["run", "--run-id", id, "-n", &n_text];
+    args.extend(flags.split_whitespace());
+    args.extend(["--no-plots", "--quiet"]);
+    start(&args, out, n)
+}
+
+/// [`start_run`] a 3 s realtime run of 4 agents with `extra` flags.
+fn start_realtime_4(id: &str, extra: &str, out: &std::path::Path) -> (Child, Vec<u32>) {
+    start_run(
         id,
-        "-n",
-        "4",
-        "--duration",
-        "3",
-        "--clock",
-        "realtime",
-        "--no-plots",
-        "--quiet",
-    ];
-    args.extend_from_slice(extra);
-    start(&args, out, 4)
+        4,
+        &format!("--duration 3 --clock realtime {extra}"),
+        out,
+    )
 }
 
 fn find(kids: &[u32], needle: &str) -> u32 {
@@ -121,32 +122,33 @@ fn check_complete_after_fault(out: &std::path::Path, n: usize, agent: usize) -> 
     s
 }
 
-#[test]
-fn sigkill_of_an_agent_in_lockstep_run_completes() {
-    let base = scratch("kill-lockstep");
-    let out = base.join("r");
-    let id = run_id("kl");
-    let (mut child, kids) = start(
-        &[
-            "run",
-            "--run-id",
-            &id,
-            "-n",
-            "6",
-            "--seed",
-            "2",
-            "--duration",
-            "100",
-            "--no-plots",
-            "--quiet",
-        ],
-        &out,
-        6,
-    );
-    kill9(find(&kids, "--agent 2 "));
+/// Runs `swarm run` of `n` agents with `flags` (in scratch directory
+/// `scratch_name`, run id tagged `id_tag`), sends `sig` to agent `agent`
+/// once it steps, and returns the summary of the completed run
+/// ([`check_complete_after_fault`]).
+fn run_with_agent_signalled(
+    scratch_name: &str,
+    id_tag: &str,
+    n: usize,
+    flags: &str,
+    agent: usize,
+    sig: libc::c_int,
+) -> serde_json::Value {
+    let out = scratch(scratch_name).join("r");
+    let id = run_id(id_tag);
+    let (mut child, kids) = start_run(&id, n, flags, &out);
+    let pid = find(&kids, &format!("--agent {agent} "));
+    // SAFETY: a signal to a process this test started (a child of its launcher).
+    unsafe { libc::kill(pid as i32, sig) };
     let st = child.wait().expect("launcher");
     assert!(st.success(), "run did not complete: {st:?}");
-    let s = check_complete_after_fault(&out, 6, 2);
+    check_complete_after_fault(&out, n, agent)
+}
+
+#[test]
+fn sigkill_of_an_agent_in_lockstep_run_completes() {
+    let flags = "--seed 2 --duration 100";
+    let s = run_with_agent_signalled("kill-lockstep", "kl", 6, flags, 2, libc::SIGKILL);
     assert_eq!(s["steps"].as_u64(), Some(10_000));
 }
 
@@ -157,34 +159,8 @@ fn sigkill_of_an_agent_in_lockstep_run_completes() {
 /// the coordinator waited for it, the fault would say so.)
 #[test]
 fn sigterm_of_an_agent_is_a_death_not_a_timeout() {
-    let base = scratch("term-lockstep");
-    let out = base.join("r");
-    let id = run_id("kt");
-    let (mut child, kids) = start(
-        &[
-            "run",
-            "--run-id",
-            &id,
-            "-n",
-            "6",
-            "--seed",
-            "2",
-            "--duration",
-            "200",
-            "--agent-timeout-s",
-            "60",
-            "--no-plots",
-            "--quiet",
-        ],
-        &out,
-        6,
-    );
-    let agent = find(&kids, "--agent 2 ");
-    // SAFETY: SIGTERM to a process this test started (a child of its launcher).
-    unsafe { libc::kill(agent as i32, libc::SIGTERM) };
-    let st = child.wait().expect("launcher");
-    assert!(st.success(), "run did not complete: {st:?}");
-    let s = check_complete_after_fault(&out, 6, 2);
+    let flags = "--seed 2 --duration 200 --agent-timeout-s 60";
+    let s = run_with_agent_signalled("term-lockstep", "kt", 6, flags, 2, libc::SIGTERM);
     let causes: Vec<&str> = s["faults"]
         .as_array()
         .map(|f| {
@@ -199,32 +175,8 @@ fn sigterm_of_an_agent_is_a_death_not_a_timeout() {
 
 #[test]
 fn sigkill_of_an_agent_in_realtime_run_completes() {
-    let base = scratch("kill-realtime");
-    let out = base.join("r");
-    let id = run_id("kr");
-    let (mut child, kids) = start(
-        &[
-            "run",
-            "--run-id",
-            &id,
-            "-n",
-            "6",
-            "--seed",
-            "3",
-            "--duration",
-            "4",
-            "--clock",
-            "realtime",
-            "--no-plots",
-            "--quiet",
-        ],
-        &out,
-        6,
-    );
-    kill9(find(&kids, "--agent 4 "));
-    let st = child.wait().expect("launcher");
-    assert!(st.success(), "run did not complete: {st:?}");
-    let s = check_complete_after_fault(&out, 6, 4);
+    let flags = "--seed 3 --duration 4 --clock realtime";
+    let s = run_with_agent_signalled("kill-realtime", "kr", 6, flags, 4, libc::SIGKILL);
     assert_eq!(s["steps"].as_u64(), Some(400));
 }
 
@@ -233,25 +185,11 @@ fn restarted_agent_rejoins_and_plans_again() {
     let base = scratch("restart");
     let out = base.join("r");
     let id = run_id("rs");
-    let (mut child, kids) = start(
-        &[
-            "run",
-            "--run-id",
-            &id,
-            "-n",
-            "5",
-            "--seed",
-            "4",
-            "--duration",
-            "6",
-            "--clock",
-            "realtime",
-            "--restart-failed",
-            "--no-plots",
-            "--quiet",
-        ],
-        &out,
+    let (mut child, kids) = start_run(
+        &id,
         5,
+        "--seed 4 --duration 6 --clock realtime --restart-failed",
+        &out,
     );
     kill9(find(&kids, "--agent 1 "));
     let st = child.wait().expect("launcher");
@@ -279,23 +217,7 @@ fn sigkill_of_the_coordinator_leaves_no_agent_behind() {
     let base = scratch("kill-coord");
     let out = base.join("r");
     let id = run_id("kc");
-    let (mut child, kids) = start(
-        &[
-            "run",
-            "--run-id",
-            &id,
-            "-n",
-            "5",
-            "--duration",
-            "600",
-            "--clock",
-            "realtime",
-            "--no-plots",
-            "--quiet",
-        ],
-        &out,
-        5,
-    );
+    let (mut child, kids) = start_run(&id, 5, "--duration 600 --clock realtime", &out);
     let coord = find(&kids, "swarm-coordinator");
     kill9(coord);
     let t = Instant::now();
@@ -349,7 +271,7 @@ fn a_rogue_process_changes_nothing() {
     let out = base.join("r");
     let id = run_id("rg");
     // A realtime run, so the rogue acts while the swarm is flying.
-    let (mut child, _) = start_realtime_4(&id, &["--seed", "6"], &out);
+    let (mut child, _) = start_realtime_4(&id, "--seed 6", &out);
     let rogue = Command::new(env!("CARGO_BIN_EXE_swarm-rogue"))
         .args(["--run-id", &id, "--agents", "4", "--seconds", "1"])
         .output()
@@ -420,7 +342,7 @@ fn every_agent_stalled_at_once_fails_and_rejoins_in_realtime() {
     let out = base.join("r");
     let id = run_id("sa");
     let n = 4;
-    let (child, kids) = start_realtime_4(&id, &[], &out);
+    let (child, kids) = start_realtime_4(&id, "", &out);
     let agents: Vec<u32> = kids
         .iter()
         .copied()
@@ -501,16 +423,7 @@ fn an_observer_hogging_every_reader_degrades_plans_and_kills_no_agent() {
         .stderr(Stdio::null())
         .spawn()
         .expect("start swarm run");
-    let stdout = child.stdout.take().expect("stdout");
-    let mut lines = BufReader::new(stdout).lines();
-    let mut cmdline = None;
-    while let Some(Ok(line)) = lines.next() {
-        if line.starts_with("MANUAL AGENT 1") {
-            cmdline = lines.next().and_then(Result::ok);
-            break;
-        }
-    }
-    let cmdline = cmdline.expect("the manual agent's command");
+    let (cmdline, _launcher_stdout) = manual_agent_command(&mut child, 1);
     // Every plan board exists once the launcher printed it (the coordinator created them).
     let mut hog = Command::new(env!("CARGO_BIN_EXE_swarm-rogue"))
         .args([
@@ -593,24 +506,11 @@ fn scribbled_plan_boards_are_rejected_and_every_agent_rejoins() {
     let out = base.join("r");
     let id = run_id("scr");
     let n = 4;
-    let (child, kids) = start(
-        &[
-            "run",
-            "--run-id",
-            &id,
-            "-n",
-            "4",
-            "--seed",
-            "2",
-            "--duration",
-            "200",
-            "--agent-timeout-s",
-            "0.2",
-            "--no-plots",
-            "--quiet",
-        ],
-        &out,
+    let (child, kids) = start_run(
+        &id,
         n,
+        "--seed 2 --duration 200 --agent-timeout-s 0.2",
+        &out,
     );
     let coord = find(&kids, "swarm-coordinator");
     // SAFETY: SIGSTOP/SIGCONT to the coordinator this test's launcher started.

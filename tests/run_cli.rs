@@ -3,7 +3,6 @@
 
 mod common;
 use common::*;
-use std::io::{BufRead, BufReader};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
@@ -447,16 +446,7 @@ fn manual_agent_end_to_end() {
         .stderr(Stdio::inherit())
         .spawn()
         .expect("start swarm run");
-    let stdout = child.stdout.take().expect("stdout");
-    let mut lines = BufReader::new(stdout).lines();
-    let mut cmdline = None;
-    while let Some(Ok(line)) = lines.next() {
-        if line.starts_with("MANUAL AGENT 2") {
-            cmdline = lines.next().and_then(Result::ok);
-            break;
-        }
-    }
-    let cmdline = cmdline.expect("the launcher printed the manual agent's command");
+    let (cmdline, _launcher_stdout) = manual_agent_command(&mut child, 2);
     let parts: Vec<&str> = cmdline.split_whitespace().collect();
     assert!(parts[0].ends_with("swarm-agent"), "{cmdline}");
     let mut agent = Command::new(parts[0])

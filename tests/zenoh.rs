@@ -118,6 +118,19 @@ fn zenoh_run_and_sim(tag: &str, flags: &[&str], run_only: &[&str]) {
     );
 }
 
+/// Waits until the run of `base/r` steps (its `metrics.csv` exists), at most 30 s.
+fn wait_until_stepping(base: &Path) {
+    let partial = base.join("r.partial").join("metrics.csv");
+    let t = Instant::now();
+    while !partial.is_file() {
+        assert!(
+            t.elapsed() < Duration::from_secs(30),
+            "the run never started"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
 #[test]
 fn lockstep_over_zenoh_is_byte_identical_to_sim() {
     let _turn = one_at_a_time();
@@ -283,15 +296,7 @@ fn hand_started_agents_exit_within_2_s_of_the_coordinators_sigkill() {
         procs.push("agent", a);
     }
     // Stepping: the run directory exists once every agent said hello.
-    let partial = base.join("r.partial").join("metrics.csv");
-    let t = Instant::now();
-    while !partial.is_file() {
-        assert!(
-            t.elapsed() < Duration::from_secs(30),
-            "the run never started"
-        );
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    wait_until_stepping(&base);
     std::thread::sleep(Duration::from_millis(500));
     // SAFETY: SIGKILL to the coordinator this test started.
     unsafe { libc::kill(coord as i32, libc::SIGKILL) };
@@ -553,15 +558,7 @@ fn a_forger_and_a_second_coordinator_change_nothing() {
     // A second coordinator of the same run, with the run's own key, once
     // the first is stepping (two started at the same moment may both
     // refuse: crates/zenoh-transport/tests/coordinators.rs).
-    let partial = base.join("r.partial").join("metrics.csv");
-    let t = Instant::now();
-    while !partial.is_file() {
-        assert!(
-            t.elapsed() < Duration::from_secs(30),
-            "the run never started"
-        );
-        std::thread::sleep(Duration::from_millis(10));
-    }
+    wait_until_stepping(&base);
     let cfg_path = config_file(&base, 4, 6, 30.0, false);
     let second = coordinator(
         &id,
@@ -649,16 +646,7 @@ fn manual_agent_over_zenoh_end_to_end() {
         .stdout(Stdio::piped())
         .spawn()
         .expect("start swarm run");
-    let stdout = child.stdout.take().expect("stdout");
-    let mut lines = BufReader::new(stdout).lines();
-    let mut cmdline = None;
-    while let Some(Ok(line)) = lines.next() {
-        if line.starts_with("MANUAL AGENT 1") {
-            cmdline = lines.next().and_then(Result::ok);
-            break;
-        }
-    }
-    let cmdline = cmdline.expect("the launcher printed the manual agent's command");
+    let (cmdline, _launcher_stdout) = manual_agent_command(&mut child, 1);
     assert!(
         cmdline.contains("--transport zenoh") && cmdline.contains("--zenoh-connect"),
         "{cmdline}"

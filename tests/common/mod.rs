@@ -3,8 +3,9 @@
 //! multi-process runs, its own iceoryx2 namespace via a unique run id).
 #![allow(dead_code)]
 
+use std::io::{BufRead, BufReader, Lines};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::{Child, ChildStdout, Command, Output};
 use std::sync::atomic::{AtomicU64, Ordering};
 
 pub fn swarm_bin() -> &'static str {
@@ -70,4 +71,26 @@ pub fn alive(pid: u32) -> bool {
     std::fs::read_to_string(format!("/proc/{pid}/stat"))
         .map(|s| !s.contains(") Z "))
         .unwrap_or(false)
+}
+
+/// The command `swarm run --manual-agent I` prints for agent `i` to start
+/// by hand (the line after `MANUAL AGENT i`), read from the launcher's
+/// piped stdout. The rest of that stdout comes with it: keep it open while
+/// the run goes on (the launcher may still write).
+pub fn manual_agent_command(
+    child: &mut Child,
+    i: usize,
+) -> (String, Lines<BufReader<ChildStdout>>) {
+    let stdout = child.stdout.take().expect("stdout");
+    let mut lines = BufReader::new(stdout).lines();
+    let mut cmdline = None;
+    let mark = format!("MANUAL AGENT {i}");
+    while let Some(Ok(line)) = lines.next() {
+        if line.starts_with(&mark) {
+            cmdline = lines.next().and_then(Result::ok);
+            break;
+        }
+    }
+    let cmdline = cmdline.expect("the launcher printed the manual agent's command");
+    (cmdline, lines)
 }

@@ -14,7 +14,7 @@
 //! the token goes, and the agent stops within one wait slice.
 
 use core::time::Duration;
-use std::sync::{Arc, Mutex};
+use std::sync::Arc;
 use std::time::Instant;
 
 use swarm_ipc::{
@@ -22,15 +22,15 @@ use swarm_ipc::{
     SwarmStateMsg, WaitError, Wake, COMMAND_STOP, MAX_AGENTS,
 };
 use zenoh::liveliness::LivelinessToken;
-use zenoh::pubsub::{Publisher, Subscriber};
-use zenoh::qos::CongestionControl;
+use zenoh::pubsub::Subscriber;
 use zenoh::query::Queryable;
 use zenoh::sample::{Sample, SampleKind};
 use zenoh::{Session, Wait};
 
 use crate::error::declare_err;
+use crate::latest::Latest;
 use crate::shared::{time_left, Pending, Shared};
-use crate::{wire, Keys, RunKey, Settings, ZenohError, TAG_LEN, WAIT_SLICE};
+use crate::{wire, Keys, RunKey, Settings, ZenohError, WAIT_SLICE};
 
 /// How often an agent repeats its hello until the first broadcast comes
 /// (a hello is a plain publication: one sent before the coordinator's
@@ -103,8 +103,6 @@ fn answer_is_newer(held: Option<&PlanMsg>, p: &PlanMsg) -> bool {
     }
 }
 
-type Newest = Arc<Mutex<Option<(Vec<u8>, [u8; TAG_LEN])>>>;
-
 /// One agent's side of a run over Zenoh.
 pub struct ZenohAgent {
     agent: usize,
@@ -113,14 +111,12 @@ pub struct ZenohAgent {
     key: RunKey,
     pid: u32,
     shared: Arc<Shared<Board>>,
-    plan_key: String,
-    /// The newest own plan (payload, tag), for the plan queryable.
-    own: Newest,
     got_state: bool,
     last_hello: Instant,
     // Declarations live as long as the transport (dropped before the session).
     subs: Vec<Option<Subscriber<()>>>,
-    plan_pub: Publisher<'static>,
+    /// The own plan's publisher; its queryable answers with the newest.
+    plan: Latest,
     _token: LivelinessToken,
     _plan_query: Queryable<()>,
     _state: Subscriber<()>,
@@ -254,27 +250,7 @@ impl ZenohAgent {
                 .wait()
                 .map_err(declare_err("a subscriber", &state_key))?
         };
-        let plan_key = keys.plan(agent);
-        let own: Newest = Arc::new(Mutex::new(None));
-        let plan_query = {
-            let (own, pk) = (own.clone(), plan_key.clone());
-            session
-                .declare_queryable(&plan_key)
-                .callback(move |q| {
-                    let held = own.lock().map(|g| g.clone()).unwrap_or(None);
-                    if let Some((payload, tag)) = held {
-                        let _ = q.reply(&pk, payload).attachment(tag.to_vec()).wait();
-                    }
-                })
-                .wait()
-                .map_err(declare_err("a queryable", &plan_key))?
-        };
-        let plan_pub = session
-            .declare_publisher(plan_key.clone())
-            .congestion_control(CongestionControl::Block)
-            .express(true)
-            .wait()
-            .map_err(declare_err("a publisher", &plan_key))?;
+        let (plan, plan_query) = Latest::declare(&session, keys.plan(agent))?;
         let token_key = keys.agent_alive(agent);
         let token = session
             .liveliness()
@@ -288,12 +264,10 @@ impl ZenohAgent {
             key: s.key.clone(),
             pid: std::process::id(),
             shared,
-            plan_key,
-            own,
             got_state: false,
             last_hello: Instant::now(),
             subs: (0..n).map(|_| None).collect(),
-            plan_pub,
+            plan,
             _token: token,
             _plan_query: plan_query,
             _state: state,
@@ -439,19 +413,7 @@ impl AgentTransport for ZenohAgent {
     fn publish_plan(&mut self, plan: &PlanMsg) -> Result<(), PublishError> {
         let mut p = *plan;
         p.pid = self.pid;
-        let payload = wire::plan_bytes(&p).to_vec();
-        let tag = self.key.tag(&self.plan_key, &payload);
-        if let Ok(mut g) = self.own.lock() {
-            *g = Some((payload.clone(), tag));
-        }
-        self.plan_pub
-            .put(payload)
-            .attachment(tag.to_vec())
-            .wait()
-            .map_err(|e| PublishError::Send {
-                service: self.plan_key.clone(),
-                cause: e.to_string(),
-            })
+        self.plan.put(&self.key, wire::plan_bytes(&p).to_vec())
     }
 
     fn wake_agents(&mut self, agents: &[usize]) -> Result<(), NotifyError> {

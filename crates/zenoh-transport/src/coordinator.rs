@@ -11,7 +11,7 @@
 //! down) is dead, and the coordinator is woken to find out at once.
 
 use core::time::Duration;
-use std::sync::{Arc, Mutex};
+use std::sync::Arc;
 use std::time::Instant;
 
 use swarm_ipc::{
@@ -19,18 +19,15 @@ use swarm_ipc::{
     PublishError, ReceiveError, WaitError, Wake, WokenSet, MAX_AGENTS,
 };
 use zenoh::liveliness::LivelinessToken;
-use zenoh::pubsub::{Publisher, Subscriber};
-use zenoh::qos::CongestionControl;
+use zenoh::pubsub::Subscriber;
 use zenoh::query::Queryable;
 use zenoh::sample::{Sample, SampleKind};
 use zenoh::{Session, Wait};
 
 use crate::error::declare_err;
+use crate::latest::Latest;
 use crate::shared::{Pending, Shared};
 use crate::{wire, Keys, RunKey, Settings, ZenohError};
-
-/// The newest broadcast (payload and tag), shared with the query handler.
-type NewestBroadcast = Arc<Mutex<Option<(Vec<u8>, [u8; crate::TAG_LEN])>>>;
 
 #[derive(Debug)]
 struct Board {
@@ -119,10 +116,8 @@ pub struct ZenohCoordinator {
     keys: Keys,
     key: RunKey,
     shared: Arc<Shared<Board>>,
-    /// The newest broadcast (payload, tag), for the state queryable.
-    newest: NewestBroadcast,
-    state_key: String,
-    state_pub: Publisher<'static>,
+    /// The broadcast's publisher; its queryable answers with the newest.
+    state: Latest,
     // Declarations live as long as the transport (dropped before the session).
     _token: LivelinessToken,
     _claim: LivelinessToken,
@@ -267,27 +262,7 @@ impl ZenohCoordinator {
                 .wait()
                 .map_err(declare_err("a liveliness subscriber", &alive_key))?
         };
-        let state_key = keys.state();
-        let newest: NewestBroadcast = Arc::new(Mutex::new(None));
-        let state_query = {
-            let (newest, sk) = (newest.clone(), state_key.clone());
-            session
-                .declare_queryable(&state_key)
-                .callback(move |q| {
-                    let held = newest.lock().map(|g| g.clone()).unwrap_or(None);
-                    if let Some((payload, tag)) = held {
-                        let _ = q.reply(&sk, payload).attachment(tag.to_vec()).wait();
-                    }
-                })
-                .wait()
-                .map_err(declare_err("a queryable", &state_key))?
-        };
-        let state_pub = session
-            .declare_publisher(state_key.clone())
-            .congestion_control(CongestionControl::Block)
-            .express(true)
-            .wait()
-            .map_err(declare_err("a publisher", &state_key))?;
+        let (state, state_query) = Latest::declare(&session, keys.state())?;
         let token = session
             .liveliness()
             .declare_token(&me)
@@ -299,9 +274,7 @@ impl ZenohCoordinator {
             keys,
             key: s.key.clone(),
             shared,
-            newest,
-            state_key,
-            state_pub,
+            state,
             _token: token,
             _claim: claim,
             _plans: plans,
@@ -353,19 +326,10 @@ impl CoordinatorTransport for ZenohCoordinator {
         if agents.len() > MAX_AGENTS {
             return Err(PublishError::TooManyAgents { len: agents.len() });
         }
-        let payload = wire::state_payload(step, horizon, command, agents);
-        let tag = self.key.tag(&self.state_key, &payload);
-        if let Ok(mut g) = self.newest.lock() {
-            *g = Some((payload.clone(), tag));
-        }
-        self.state_pub
-            .put(payload)
-            .attachment(tag.to_vec())
-            .wait()
-            .map_err(|e| PublishError::Send {
-                service: self.state_key.clone(),
-                cause: e.to_string(),
-            })
+        self.state.put(
+            &self.key,
+            wire::state_payload(step, horizon, command, agents),
+        )
     }
 
     fn wake_all(&mut self) -> Result<usize, NotifyError> {

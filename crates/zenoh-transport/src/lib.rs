@@ -40,6 +40,7 @@ pub mod coordinator;
 mod error;
 pub mod key;
 pub mod keys;
+mod latest;
 pub mod settings;
 mod shared;
 pub mod wire;

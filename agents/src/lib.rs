@@ -939,7 +939,7 @@ fn keep_subscriptions<T: AgentTransport>(
 /// Entry point of the `swarm-agent` binary.
 pub fn main_entry() -> std::process::ExitCode {
     let args = AgentArgs::parse();
-    swarm_ipc::init_process_logging(&args.log_level);
+    swarm_ipc::init_logging(&args.log_level, true);
     match run(&args) {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(AgentError::Terminated) => {

@@ -307,7 +307,7 @@ fn drive<T: CoordinatorTransport>(
 /// Entry point of the `swarm-coordinator` binary.
 pub fn main_entry() -> std::process::ExitCode {
     let args = CoordinatorArgs::parse();
-    swarm_ipc::init_process_logging(&args.log_level);
+    swarm_ipc::init_logging(&args.log_level, true);
     match run(&args) {
         Ok(s) => {
             println!("DONE steps={} wall_time_s={:.3}", s.steps, s.wall_time_s);

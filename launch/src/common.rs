@@ -168,12 +168,5 @@ pub fn default_out(kind: &str, cfg: &Config) -> PathBuf {
 
 /// Set up logging to stderr; `RUST_LOG` overrides `level`.
 pub fn init_logging(level: &str) {
-    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
-        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(level));
-    let _ = tracing_subscriber::fmt()
-        .with_env_filter(filter)
-        .with_writer(std::io::stderr)
-        .with_target(false)
-        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
-        .try_init();
+    swarm_ipc::init_logging(level, false);
 }

@@ -179,15 +179,17 @@ pub fn quiet_iceoryx2_log() {
     iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Fatal);
 }
 
-/// Logging of a run's processes (`swarm-agent`, `swarm-coordinator`) to
-/// stderr at `level`, which `RUST_LOG` overrides; in colour only on a
-/// terminal, so that the files of `--log-dir` stay plain text.
-pub fn init_process_logging(level: &str) {
+/// Logging of every binary (`swarm`, `swarm-agent`, `swarm-coordinator`)
+/// to stderr at `level`, which `RUST_LOG` overrides; `targets` prefixes
+/// each line with its module. In colour only on a terminal, so that the
+/// files of `--log-dir` stay plain text.
+pub fn init_logging(level: &str, targets: bool) {
     let filter = tracing_subscriber::EnvFilter::try_from_default_env()
         .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(level));
     let _ = tracing_subscriber::fmt()
         .with_env_filter(filter)
         .with_writer(std::io::stderr)
+        .with_target(targets)
         .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
         .try_init();
 }

@@ -25,6 +25,7 @@
 pub mod ablation;
 pub mod figures;
 pub mod packing;
+mod report;
 pub mod robustness;
 pub mod runner;
 pub mod scaling;

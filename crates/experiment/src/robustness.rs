@@ -15,6 +15,7 @@
 //! | `robustness.md` | the same as a table, each knob's envelope (the largest level with no collision of either kind in any run), the settings and the command |
 //! | `robustness_{variant}` (`.png`, `.svg`) | μa/μp bands of each variant, the baseline faint behind |
 
+use crate::report;
 use crate::runner::{self, Control, Job, Planned};
 use crate::util::{self, g, go, mean};
 use crate::ExperimentError;
@@ -319,16 +320,6 @@ fn plan(args: &RobustnessArgs) -> Result<Plan, ExperimentError> {
     })
 }
 
-/// Run the study with Ctrl-C handling and progress bars.
-pub fn run(args: &RobustnessArgs) -> Result<(), ExperimentError> {
-    let ctl = Control {
-        stop: runner::ctrlc_stop_flag(),
-        progress: true,
-        on_step: None,
-    };
-    run_with(args, &ctl)
-}
-
 /// What a group of runs (one variant) adds up to.
 struct Row<'a> {
     var: &'a Variant,
@@ -367,10 +358,9 @@ impl Row<'_> {
 }
 
 /// Run the study under the given control (stop flag, progress, step hook).
-pub fn run_with(args: &RobustnessArgs, ctl: &Control) -> Result<(), ExperimentError> {
+pub fn run(args: &RobustnessArgs, ctl: &Control) -> Result<(), ExperimentError> {
     let plan = plan(args)?;
-    let stats = runner::execute(&plan.planned, plan.workers, ctl)?;
-    let summaries = runner::summaries(&plan.planned)?;
+    let (stats, summaries) = runner::execute_and_read(&plan.planned, plan.workers, ctl)?;
     let out = &args.out;
     let per = args.seeds;
     let rows_csv: Vec<(Vec<String>, &Summary)> = plan
@@ -570,7 +560,7 @@ fn markdown(
     let _ = writeln!(
         md,
         "- configuration overrides: {}",
-        util::sets_line(&args.set)
+        report::sets_line(&args.set)
     );
     let total_wall: f64 = all.iter().map(|s| s.wall_time_s).sum();
     let _ = writeln!(
@@ -583,7 +573,7 @@ fn markdown(
         stats.skipped,
         plan.workers
     );
-    util::push_provenance(
+    report::push_provenance(
         &mut md,
         "Per-variant values: `robustness.csv`; per run: `robustness_runs.csv`.",
         fig_lines,

@@ -157,6 +157,7 @@ pub mod testing;
 pub mod transport;
 pub mod validate;
 pub mod wake_board;
+pub mod woken;
 
 pub use agent::{AgentPorts, StateSample};
 pub use common::Wake;
@@ -173,6 +174,7 @@ pub use transport::{
     AgentTransport, CoordinatorTransport, DeathProbe, TransportArgs, TransportKind, ZenohMode,
 };
 pub use wake_board::WakeBoard;
+pub use woken::WokenSet;
 
 /// Silences iceoryx2's own console log below `Fatal` (it prints whole
 /// internal structs: ~300 KB of them when a descriptor limit is hit),
@@ -181,6 +183,21 @@ pub use wake_board::WakeBoard;
 /// every process of a run.
 pub fn quiet_iceoryx2_log() {
     iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Fatal);
+}
+
+/// Logging of every binary (`swarm`, `swarm-agent`, `swarm-coordinator`)
+/// to stderr at `level`, which `RUST_LOG` overrides; `targets` prefixes
+/// each line with its module. In colour only on a terminal, so that the
+/// files of `--log-dir` stay plain text.
+pub fn init_logging(level: &str, targets: bool) {
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(level));
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .with_target(targets)
+        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
+        .try_init();
 }
 
 #[cfg(test)]

@@ -14,7 +14,7 @@
 //! the token goes, and the agent stops within one wait slice.
 
 use core::time::Duration;
-use std::sync::{Arc, Condvar, Mutex, MutexGuard};
+use std::sync::Arc;
 use std::time::Instant;
 
 use swarm_ipc::{
@@ -22,13 +22,15 @@ use swarm_ipc::{
     SwarmStateMsg, WaitError, Wake, COMMAND_STOP, MAX_AGENTS,
 };
 use zenoh::liveliness::LivelinessToken;
-use zenoh::pubsub::{Publisher, Subscriber};
-use zenoh::qos::CongestionControl;
+use zenoh::pubsub::Subscriber;
 use zenoh::query::Queryable;
 use zenoh::sample::{Sample, SampleKind};
 use zenoh::{Session, Wait};
 
-use crate::{wire, Keys, RunKey, Settings, ZenohError, TAG_LEN, WAIT_SLICE};
+use crate::error::declare_err;
+use crate::latest::Latest;
+use crate::shared::{time_left, Pending, Shared};
+use crate::{wire, Keys, RunKey, Settings, ZenohError, WAIT_SLICE};
 
 /// How often an agent repeats its hello until the first broadcast comes
 /// (a hello is a plain publication: one sent before the coordinator's
@@ -53,23 +55,13 @@ struct Board {
     dropped: u64,
 }
 
-#[derive(Debug)]
-struct Shared {
-    board: Mutex<Board>,
-    cv: Condvar,
+impl Pending for Board {
+    fn pending(&mut self) -> &mut bool {
+        &mut self.pending
+    }
 }
 
-impl Shared {
-    fn lock(&self) -> MutexGuard<'_, Board> {
-        self.board.lock().unwrap_or_else(|e| e.into_inner())
-    }
-
-    fn wake(&self, mut b: MutexGuard<'_, Board>) {
-        b.pending = true;
-        drop(b);
-        self.cv.notify_all();
-    }
-
+impl Shared<Board> {
     fn on_state(&self, m: Box<SwarmStateMsg>) {
         let mut b = self.lock();
         // Only a newer step (or the stop) replaces what is held: an older
@@ -111,8 +103,6 @@ fn answer_is_newer(held: Option<&PlanMsg>, p: &PlanMsg) -> bool {
     }
 }
 
-type Newest = Arc<Mutex<Option<(Vec<u8>, [u8; TAG_LEN])>>>;
-
 /// One agent's side of a run over Zenoh.
 pub struct ZenohAgent {
     agent: usize,
@@ -120,15 +110,13 @@ pub struct ZenohAgent {
     keys: Keys,
     key: RunKey,
     pid: u32,
-    shared: Arc<Shared>,
-    plan_key: String,
-    /// The newest own plan (payload, tag), for the plan queryable.
-    own: Newest,
+    shared: Arc<Shared<Board>>,
     got_state: bool,
     last_hello: Instant,
     // Declarations live as long as the transport (dropped before the session).
     subs: Vec<Option<Subscriber<()>>>,
-    plan_pub: Publisher<'static>,
+    /// The own plan's publisher; its queryable answers with the newest.
+    plan: Latest,
     _token: LivelinessToken,
     _plan_query: Queryable<()>,
     _state: Subscriber<()>,
@@ -142,17 +130,6 @@ impl core::fmt::Debug for ZenohAgent {
             .field("agent", &self.agent)
             .field("n", &self.n)
             .finish_non_exhaustive()
-    }
-}
-
-fn declare_err<'a>(
-    what: &'static str,
-    key: &'a str,
-) -> impl FnOnce(zenoh::Error) -> ZenohError + 'a {
-    move |e| ZenohError::Declare {
-        what,
-        key: key.to_string(),
-        why: e.to_string(),
     }
 }
 
@@ -204,17 +181,14 @@ impl ZenohAgent {
             }
         };
         swarm_ipc::signal::install_handler();
-        let shared = Arc::new(Shared {
-            board: Mutex::new(Board {
-                state: None,
-                newest_step: None,
-                plans: vec![None; n],
-                pending: false,
-                coordinator: Presence::Unknown,
-                dropped: 0,
-            }),
-            cv: Condvar::new(),
-        });
+        let shared = Arc::new(Shared::new(Board {
+            state: None,
+            newest_step: None,
+            plans: vec![None; n],
+            pending: false,
+            coordinator: Presence::Unknown,
+            dropped: 0,
+        }));
         let coord_key = keys.coordinator_alive();
         let coordinator = {
             let shared = shared.clone();
@@ -249,11 +223,7 @@ impl ZenohAgent {
                         endpoints: s.connect.join(" "),
                     });
                 }
-                b = shared
-                    .cv
-                    .wait_timeout(b, (deadline - now).min(WAIT_SLICE))
-                    .map(|(g, _)| g)
-                    .unwrap_or_else(|e| e.into_inner().0);
+                b = shared.wait_slice(b, (deadline - now).min(WAIT_SLICE));
             }
         }
         let state_key = keys.state();
@@ -280,27 +250,7 @@ impl ZenohAgent {
                 .wait()
                 .map_err(declare_err("a subscriber", &state_key))?
         };
-        let plan_key = keys.plan(agent);
-        let own: Newest = Arc::new(Mutex::new(None));
-        let plan_query = {
-            let (own, pk) = (own.clone(), plan_key.clone());
-            session
-                .declare_queryable(&plan_key)
-                .callback(move |q| {
-                    let held = own.lock().map(|g| g.clone()).unwrap_or(None);
-                    if let Some((payload, tag)) = held {
-                        let _ = q.reply(&pk, payload).attachment(tag.to_vec()).wait();
-                    }
-                })
-                .wait()
-                .map_err(declare_err("a queryable", &plan_key))?
-        };
-        let plan_pub = session
-            .declare_publisher(plan_key.clone())
-            .congestion_control(CongestionControl::Block)
-            .express(true)
-            .wait()
-            .map_err(declare_err("a publisher", &plan_key))?;
+        let (plan, plan_query) = Latest::declare(&session, keys.plan(agent))?;
         let token_key = keys.agent_alive(agent);
         let token = session
             .liveliness()
@@ -314,12 +264,10 @@ impl ZenohAgent {
             key: s.key.clone(),
             pid: std::process::id(),
             shared,
-            plan_key,
-            own,
             got_state: false,
             last_hello: Instant::now(),
             subs: (0..n).map(|_| None).collect(),
-            plan_pub,
+            plan,
             _token: token,
             _plan_query: plan_query,
             _state: state,
@@ -397,21 +345,13 @@ impl AgentTransport for ZenohAgent {
             if b.coordinator == Presence::Gone {
                 return Ok(None);
             }
-            let left = match deadline {
-                Some(d) => d.saturating_duration_since(Instant::now()),
-                None => WAIT_SLICE,
-            };
+            let left = time_left(deadline);
             if left.is_zero() {
                 return Ok(None);
             }
             let slice = left.min(WAIT_SLICE).min(HELLO_REPEAT);
             b.pending = false;
-            drop(
-                self.shared
-                    .cv
-                    .wait_timeout(b, slice)
-                    .unwrap_or_else(|e| e.into_inner()),
-            );
+            drop(self.shared.wait_slice(b, slice));
         }
     }
 
@@ -473,19 +413,7 @@ impl AgentTransport for ZenohAgent {
     fn publish_plan(&mut self, plan: &PlanMsg) -> Result<(), PublishError> {
         let mut p = *plan;
         p.pid = self.pid;
-        let payload = wire::plan_bytes(&p).to_vec();
-        let tag = self.key.tag(&self.plan_key, &payload);
-        if let Ok(mut g) = self.own.lock() {
-            *g = Some((payload.clone(), tag));
-        }
-        self.plan_pub
-            .put(payload)
-            .attachment(tag.to_vec())
-            .wait()
-            .map_err(|e| PublishError::Send {
-                service: self.plan_key.clone(),
-                cause: e.to_string(),
-            })
+        self.plan.put(&self.key, wire::plan_bytes(&p).to_vec())
     }
 
     fn wake_agents(&mut self, agents: &[usize]) -> Result<(), NotifyError> {
@@ -505,39 +433,18 @@ impl AgentTransport for ZenohAgent {
     }
 
     fn wait_woken(&mut self, timeout: Duration) -> Result<Wake, WaitError> {
-        let deadline = Instant::now().checked_add(timeout);
-        let mut b = self.shared.lock();
-        loop {
-            if let Some(e) = WaitError::termination() {
-                return Err(e);
-            }
-            if b.pending {
-                b.pending = false;
-                return Ok(Wake::Notified);
-            }
-            let left = match deadline {
-                Some(d) => d.saturating_duration_since(Instant::now()),
-                None => WAIT_SLICE,
-            };
-            if left.is_zero() {
-                drop(b);
-                // Nothing came for a whole wait: ask the members for their
-                // newest plans (a subscription still on its way may have
-                // missed one).
-                for j in 0..self.n {
-                    if self.subs[j].is_some() {
-                        self.query_plan(j);
-                    }
+        let w = self.shared.wait_woken(timeout)?;
+        if matches!(w, Wake::TimedOut) {
+            // Nothing came for a whole wait: ask the members for their
+            // newest plans (a subscription still on its way may have
+            // missed one).
+            for j in 0..self.n {
+                if self.subs[j].is_some() {
+                    self.query_plan(j);
                 }
-                return Ok(Wake::TimedOut);
             }
-            b = self
-                .shared
-                .cv
-                .wait_timeout(b, left.min(WAIT_SLICE))
-                .map(|(g, _)| g)
-                .unwrap_or_else(|e| e.into_inner().0);
         }
+        Ok(w)
     }
 
     fn coordinator_alive(&mut self) -> bool {
@@ -549,18 +456,15 @@ impl AgentTransport for ZenohAgent {
 mod tests {
     use super::*;
 
-    fn shared(n: usize) -> Shared {
-        Shared {
-            board: Mutex::new(Board {
-                state: None,
-                newest_step: None,
-                plans: vec![None; n],
-                pending: false,
-                coordinator: Presence::Alive,
-                dropped: 0,
-            }),
-            cv: Condvar::new(),
-        }
+    fn shared(n: usize) -> Shared<Board> {
+        Shared::new(Board {
+            state: None,
+            newest_step: None,
+            plans: vec![None; n],
+            pending: false,
+            coordinator: Presence::Alive,
+            dropped: 0,
+        })
     }
 
     fn plan(step: u64) -> PlanMsg {
@@ -571,7 +475,7 @@ mod tests {
         p
     }
 
-    fn held(s: &Shared) -> Option<u64> {
+    fn held(s: &Shared<Board>) -> Option<u64> {
         s.lock().plans[1].map(|p| p.step)
     }
 

@@ -11,32 +11,30 @@
 //! down) is dead, and the coordinator is woken to find out at once.
 
 use core::time::Duration;
-use std::sync::{Arc, Condvar, Mutex, MutexGuard};
+use std::sync::Arc;
 use std::time::Instant;
 
 use swarm_ipc::{
     AgentStateMsg, Command, CoordinatorTransport, DeathProbe, HelloError, NotifyError, PlanMsg,
-    PublishError, ReceiveError, WaitError, Wake, MAX_AGENTS,
+    PublishError, ReceiveError, WaitError, Wake, WokenSet, MAX_AGENTS,
 };
 use zenoh::liveliness::LivelinessToken;
-use zenoh::pubsub::{Publisher, Subscriber};
-use zenoh::qos::CongestionControl;
+use zenoh::pubsub::Subscriber;
 use zenoh::query::Queryable;
 use zenoh::sample::{Sample, SampleKind};
 use zenoh::{Session, Wait};
 
-use crate::{wire, Keys, RunKey, Settings, ZenohError, WAIT_SLICE};
-
-/// The newest broadcast (payload and tag), shared with the query handler.
-type NewestBroadcast = Arc<Mutex<Option<(Vec<u8>, [u8; crate::TAG_LEN])>>>;
+use crate::error::declare_err;
+use crate::latest::Latest;
+use crate::shared::{Pending, Shared};
+use crate::{wire, Keys, RunKey, Settings, ZenohError};
 
 #[derive(Debug)]
 struct Board {
     n: usize,
     /// Per agent: its newest plan not yet drained.
     plans: Vec<Option<PlanMsg>>,
-    woken_list: Vec<usize>,
-    woken_flag: Vec<bool>,
+    woken: WokenSet,
     pending: bool,
     seen_pid: Vec<u32>,
     hellos: Vec<u32>,
@@ -51,33 +49,20 @@ struct Board {
     rejected: Vec<String>,
 }
 
-#[derive(Debug)]
-struct Shared {
-    board: Mutex<Board>,
-    cv: Condvar,
+impl Pending for Board {
+    fn pending(&mut self) -> &mut bool {
+        &mut self.pending
+    }
 }
 
-impl Shared {
-    fn lock(&self) -> MutexGuard<'_, Board> {
-        self.board.lock().unwrap_or_else(|e| e.into_inner())
-    }
-
-    fn wake(&self, mut b: MutexGuard<'_, Board>) {
-        b.pending = true;
-        drop(b);
-        self.cv.notify_all();
-    }
-
+impl Shared<Board> {
     fn on_plan(&self, i: usize, p: PlanMsg) {
         let mut b = self.lock();
         if p.pid != b.seen_pid[i] {
             b.seen_pid[i] = p.pid;
             b.hellos[i] = b.hellos[i].saturating_add(1);
         }
-        if !b.woken_flag[i] {
-            b.woken_flag[i] = true;
-            b.woken_list.push(i);
-        }
+        b.woken.insert(i);
         if p.is_hello() {
             return self.wake(b);
         }
@@ -130,11 +115,9 @@ pub struct ZenohCoordinator {
     n: usize,
     keys: Keys,
     key: RunKey,
-    shared: Arc<Shared>,
-    /// The newest broadcast (payload, tag), for the state queryable.
-    newest: NewestBroadcast,
-    state_key: String,
-    state_pub: Publisher<'static>,
+    shared: Arc<Shared<Board>>,
+    /// The broadcast's publisher; its queryable answers with the newest.
+    state: Latest,
     /// The obstacles every broadcast carries.
     obstacles: Vec<swarm_ipc::ObstacleMsg>,
     // Declarations live as long as the transport (dropped before the session).
@@ -152,17 +135,6 @@ impl core::fmt::Debug for ZenohCoordinator {
             .field("n", &self.n)
             .field("keys", &self.keys)
             .finish_non_exhaustive()
-    }
-}
-
-fn declare_err<'a>(
-    what: &'static str,
-    key: &'a str,
-) -> impl FnOnce(zenoh::Error) -> ZenohError + 'a {
-    move |e| ZenohError::Declare {
-        what,
-        key: key.to_string(),
-        why: e.to_string(),
     }
 }
 
@@ -238,25 +210,21 @@ impl ZenohCoordinator {
             .map_err(|e| ZenohError::Open(e.to_string()))?;
         let claim = claim_the_run(&session, &keys, run_id)?;
         let me = keys.coordinator_alive();
-        let shared = Arc::new(Shared {
-            board: Mutex::new(Board {
-                n,
-                plans: vec![None; n],
-                woken_list: Vec::new(),
-                woken_flag: vec![false; n],
-                pending: false,
-                seen_pid: vec![0; n],
-                hellos: vec![0; n],
-                alive: vec![false; n],
-                ever: vec![false; n],
-                deaths_noticed: false,
-                expect_step: u64::MAX,
-                expect: usize::MAX,
-                arrived: 0,
-                rejected: Vec::new(),
-            }),
-            cv: Condvar::new(),
-        });
+        let shared = Arc::new(Shared::new(Board {
+            n,
+            plans: vec![None; n],
+            woken: WokenSet::new(n),
+            pending: false,
+            seen_pid: vec![0; n],
+            hellos: vec![0; n],
+            alive: vec![false; n],
+            ever: vec![false; n],
+            deaths_noticed: false,
+            expect_step: u64::MAX,
+            expect: usize::MAX,
+            arrived: 0,
+            rejected: Vec::new(),
+        }));
         let plans_key = keys.plans();
         let plans = {
             let (shared, keys, key) = (shared.clone(), keys.clone(), s.key.clone());
@@ -296,27 +264,7 @@ impl ZenohCoordinator {
                 .wait()
                 .map_err(declare_err("a liveliness subscriber", &alive_key))?
         };
-        let state_key = keys.state();
-        let newest: NewestBroadcast = Arc::new(Mutex::new(None));
-        let state_query = {
-            let (newest, sk) = (newest.clone(), state_key.clone());
-            session
-                .declare_queryable(&state_key)
-                .callback(move |q| {
-                    let held = newest.lock().map(|g| g.clone()).unwrap_or(None);
-                    if let Some((payload, tag)) = held {
-                        let _ = q.reply(&sk, payload).attachment(tag.to_vec()).wait();
-                    }
-                })
-                .wait()
-                .map_err(declare_err("a queryable", &state_key))?
-        };
-        let state_pub = session
-            .declare_publisher(state_key.clone())
-            .congestion_control(CongestionControl::Block)
-            .express(true)
-            .wait()
-            .map_err(declare_err("a publisher", &state_key))?;
+        let (state, state_query) = Latest::declare(&session, keys.state())?;
         let token = session
             .liveliness()
             .declare_token(&me)
@@ -328,9 +276,7 @@ impl ZenohCoordinator {
             keys,
             key: s.key.clone(),
             shared,
-            newest,
-            state_key,
-            state_pub,
+            state,
             obstacles: Vec::new(),
             _token: token,
             _claim: claim,
@@ -383,19 +329,10 @@ impl CoordinatorTransport for ZenohCoordinator {
         if agents.len() > MAX_AGENTS {
             return Err(PublishError::TooManyAgents { len: agents.len() });
         }
-        let payload = wire::state_payload(step, horizon, command, agents, &self.obstacles);
-        let tag = self.key.tag(&self.state_key, &payload);
-        if let Ok(mut g) = self.newest.lock() {
-            *g = Some((payload.clone(), tag));
-        }
-        self.state_pub
-            .put(payload)
-            .attachment(tag.to_vec())
-            .wait()
-            .map_err(|e| PublishError::Send {
-                service: self.state_key.clone(),
-                cause: e.to_string(),
-            })
+        self.state.put(
+            &self.key,
+            wire::state_payload(step, horizon, command, agents, &self.obstacles),
+        )
     }
 
     fn set_obstacles(&mut self, obstacles: &[swarm_ipc::ObstacleMsg]) {
@@ -426,48 +363,19 @@ impl CoordinatorTransport for ZenohCoordinator {
     }
 
     fn wait_woken(&mut self, timeout: Duration) -> Result<Wake, WaitError> {
-        let deadline = Instant::now().checked_add(timeout);
-        let mut b = self.shared.lock();
-        loop {
-            if let Some(e) = WaitError::termination() {
-                return Err(e);
-            }
-            if b.pending {
-                b.pending = false;
-                return Ok(Wake::Notified);
-            }
-            let left = match deadline {
-                Some(d) => d.saturating_duration_since(Instant::now()),
-                None => WAIT_SLICE,
-            };
-            if left.is_zero() {
-                return Ok(Wake::TimedOut);
-            }
-            b = self
-                .shared
-                .cv
-                .wait_timeout(b, left.min(WAIT_SLICE))
-                .map(|(g, _)| g)
-                .unwrap_or_else(|e| e.into_inner().0);
-        }
+        self.shared.wait_woken(timeout)
     }
 
     fn drain_plans(&mut self, out: &mut Vec<PlanMsg>) -> Result<usize, ReceiveError> {
         {
             let mut b = self.shared.lock();
-            b.woken_list.clear();
-            b.woken_flag.iter_mut().for_each(|f| *f = false);
+            b.woken.clear();
         }
         Ok(self.take(None, out))
     }
 
     fn take_woken(&mut self, out: &mut Vec<usize>) {
-        let mut b = self.shared.lock();
-        let list = std::mem::take(&mut b.woken_list);
-        for &i in &list {
-            b.woken_flag[i] = false;
-        }
-        out.extend(list);
+        self.shared.lock().woken.take_into(out);
     }
 
     fn drain_plans_of(
@@ -491,12 +399,7 @@ impl CoordinatorTransport for ZenohCoordinator {
         loop {
             if self.attached_agents() == self.n {
                 // Plans that came with the hellos stay for the first drain.
-                self.shared.lock().woken_list.clear();
-                self.shared
-                    .lock()
-                    .woken_flag
-                    .iter_mut()
-                    .for_each(|f| *f = false);
+                self.shared.lock().woken.clear();
                 return Ok(());
             }
             let now = Instant::now();

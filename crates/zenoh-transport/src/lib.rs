@@ -40,7 +40,9 @@ pub mod coordinator;
 mod error;
 pub mod key;
 pub mod keys;
+mod latest;
 pub mod settings;
+mod shared;
 pub mod wire;
 
 pub use agent::ZenohAgent;

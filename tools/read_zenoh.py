@@ -30,7 +30,7 @@ import sys
 
 import zenoh
 
-from swarm_msg import MAX_AGENTS, SwarmStateMsg
+from swarm_msg import MAX_AGENTS, MAX_OBSTACLES, SwarmStateMsg
 
 HEADER = 24
 ENTRY = 96

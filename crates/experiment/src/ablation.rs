@@ -246,24 +246,13 @@ pub fn run(args: &AblationArgs, ctl: &Control) -> Result<(), ExperimentError> {
     let out = &args.out;
     let per_run = args.seeds;
 
-    let rows: Vec<(Vec<String>, &Summary)> = plan
-        .planned
-        .iter()
-        .zip(&summaries)
-        .enumerate()
-        .map(|(i, (p, s))| {
-            (
-                vec![
-                    plan.variants[i / per_run].name.to_string(),
-                    p.job.cfg.seed.to_string(),
-                ],
-                s,
-            )
-        })
-        .collect();
-    util::write_atomic(
+    let names: Vec<&str> = plan.variants.iter().map(|v| v.name).collect();
+    util::write_variant_runs_csv(
         &out.join("ablation_runs.csv"),
-        &util::runs_csv(&["variant", "seed"], &rows),
+        &names,
+        per_run,
+        &plan.planned,
+        &summaries,
     )?;
 
     let groups: Vec<(&Variant, Vec<(&Planned, &Summary)>)> = plan

@@ -363,24 +363,13 @@ pub fn run(args: &RobustnessArgs, ctl: &Control) -> Result<(), ExperimentError> 
     let (stats, summaries) = runner::execute_and_read(&plan.planned, plan.workers, ctl)?;
     let out = &args.out;
     let per = args.seeds;
-    let rows_csv: Vec<(Vec<String>, &Summary)> = plan
-        .planned
-        .iter()
-        .zip(&summaries)
-        .enumerate()
-        .map(|(i, (p, s))| {
-            (
-                vec![
-                    plan.variants[i / per].name.to_string(),
-                    p.job.cfg.seed.to_string(),
-                ],
-                s,
-            )
-        })
-        .collect();
-    util::write_atomic(
+    let names: Vec<&str> = plan.variants.iter().map(|v| v.name).collect();
+    util::write_variant_runs_csv(
         &out.join("robustness_runs.csv"),
-        &util::runs_csv(&["variant", "seed"], &rows_csv),
+        &names,
+        per,
+        &plan.planned,
+        &summaries,
     )?;
     let rows: Vec<Row> = plan
         .variants

@@ -184,6 +184,30 @@ pub(crate) fn csv_text(s: &str) -> String {
     }
 }
 
+/// `runs_csv` of a study whose runs are `per` seeds of each variant in
+/// turn (`variants[k]` names runs `k * per .. (k + 1) * per`), with the
+/// columns `variant,seed`, written to `path`.
+pub(crate) fn write_variant_runs_csv(
+    path: &Path,
+    variants: &[&str],
+    per: usize,
+    planned: &[crate::runner::Planned],
+    summaries: &[Summary],
+) -> Result<(), ExperimentError> {
+    let rows: Vec<(Vec<String>, &Summary)> = planned
+        .iter()
+        .zip(summaries)
+        .enumerate()
+        .map(|(i, (p, s))| {
+            (
+                vec![variants[i / per].to_string(), p.job.cfg.seed.to_string()],
+                s,
+            )
+        })
+        .collect();
+    write_atomic(path, &runs_csv(&["variant", "seed"], &rows))
+}
+
 /// A per-run CSV: `lead` columns given by the caller, then [`SUMMARY_KEYS`].
 pub(crate) fn runs_csv(lead: &[&str], rows: &[(Vec<String>, &Summary)]) -> String {
     let mut out = String::new();

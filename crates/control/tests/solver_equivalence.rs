@@ -145,17 +145,7 @@ fn fast_equals_exhaustive_with_obstacles() {
                 let p0 = [pb.state[0], pb.state[1], pb.state[2]];
                 let step = pb.model.vbar * pb.model.dt;
                 for _ in 0..rng.gen_range(1..=3) {
-                    let dir = loop {
-                        let v: [f64; 3] = [
-                            rng.gen_range(-1.0..1.0),
-                            rng.gen_range(-1.0..1.0),
-                            rng.gen_range(-1.0..1.0),
-                        ];
-                        let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
-                        if n > 0.1 && n <= 1.0 {
-                            break [v[0] / n, v[1] / n, v[2] / n];
-                        }
-                    };
+                    let dir = random_problems::unit(&mut rng);
                     let clearance = rng.gen_range(0.2..1.0);
                     // At the edge: within a few steps of motion of binding.
                     let d = clearance + rng.gen_range(-0.5..4.0) * step;

@@ -11,7 +11,8 @@ use swarm_model::ModelParams;
 pub const DBAR: f64 = 0.7875;
 pub const DLOW: f64 = 0.45;
 
-fn unit(rng: &mut ChaCha8Rng) -> [f64; 3] {
+/// A random unit vector (uniform on the sphere, by rejection).
+pub fn unit(rng: &mut ChaCha8Rng) -> [f64; 3] {
     loop {
         let v: [f64; 3] = [
             rng.gen_range(-1.0..1.0),

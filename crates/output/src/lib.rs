@@ -13,7 +13,9 @@
 //! leaves a directory that looks finished. The trajectory is streamed to
 //! disk as the run goes ([`RunDir::trajectory_states`],
 //! [`RunDir::trajectory_step`]), not held in memory: a recorder's memory no
-//! longer grows with the length of the run.
+//! longer grows with the length of the run. The streamed files are written
+//! by a background thread (see `stream.rs`), so that the thread recording
+//! the run never waits on the disk.
 //!
 //! Nothing is deleted that a run did not write:
 //!
@@ -34,6 +36,9 @@ use std::collections::BTreeMap;
 use std::fs;
 use std::io::{self, BufWriter, Write};
 use std::path::{Path, PathBuf};
+use stream::{StreamBuf, Streams};
+
+mod stream;
 
 /// A process, told apart from a later one with the same pid: its pid and
 /// its start time (clock ticks since boot, `/proc/PID/stat` field 22).
@@ -410,17 +415,13 @@ pub fn read_summary(path: &Path) -> io::Result<Summary> {
 /// One field of `trajectory.bin` being streamed to a part file.
 struct TrajectoryPart {
     path: PathBuf,
-    out: BufWriter<fs::File>,
+    out: StreamBuf,
     len: u64,
 }
 
-/// Buffer of each trajectory part file: one `write` per ~100 steps of a
-/// 150-agent swarm (the states take ~7 KiB per step).
-const PART_BUFFER: usize = 1 << 20;
-
 impl TrajectoryPart {
-    fn create(path: PathBuf) -> io::Result<TrajectoryPart> {
-        let out = BufWriter::with_capacity(PART_BUFFER, fs::File::create(&path)?);
+    fn create(streams: &mut Streams, path: PathBuf) -> io::Result<TrajectoryPart> {
+        let out = streams.open(path.clone())?;
         Ok(TrajectoryPart { path, out, len: 0 })
     }
 
@@ -435,12 +436,10 @@ impl TrajectoryPart {
     }
 
     /// Writes the `Vec`'s length and then its body into `to`, and removes
-    /// the part file.
-    fn append_to(mut self, to: &mut impl Write) -> io::Result<()> {
-        self.out.flush()?;
+    /// the part file (whose streams must have been closed).
+    fn append_to(self, to: &mut impl Write) -> io::Result<()> {
         encode_into(&self.len, to)?;
         io::copy(&mut io::BufReader::new(fs::File::open(&self.path)?), to)?;
-        drop(self.out);
         fs::remove_file(&self.path)
     }
 }
@@ -467,16 +466,30 @@ struct TrajectoryWriter {
 }
 
 impl TrajectoryWriter {
-    fn create(dir: &Path, n_agents: usize, dt: f64) -> io::Result<TrajectoryWriter> {
+    fn create(
+        streams: &mut Streams,
+        dir: &Path,
+        n_agents: usize,
+        dt: f64,
+    ) -> io::Result<TrajectoryWriter> {
+        let mut part = |name: &str| TrajectoryPart::create(streams, dir.join(name));
         Ok(TrajectoryWriter {
             n_agents,
             dt,
-            states: TrajectoryPart::create(dir.join("trajectory.states.part"))?,
-            modes: TrajectoryPart::create(dir.join("trajectory.modes.part"))?,
-            solve_times: TrajectoryPart::create(dir.join("trajectory.solve_times.part"))?,
+            states: part("trajectory.states.part")?,
+            modes: part("trajectory.modes.part")?,
+            solve_times: part("trajectory.solve_times.part")?,
         })
     }
 
+    /// Hands every buffered byte to the writer thread.
+    fn flush(&mut self) -> io::Result<()> {
+        self.states.out.flush()?;
+        self.modes.out.flush()?;
+        self.solve_times.out.flush()
+    }
+
+    /// Joins the parts into `path` (the streams must have been closed).
     fn finish(self, path: &Path) -> io::Result<()> {
         let mut f = BufWriter::new(fs::File::create(path)?);
         f.write_all(&TRAJECTORY_HEADER)?;
@@ -493,7 +506,8 @@ impl TrajectoryWriter {
 pub struct RunDir {
     target: PathBuf,
     partial: PathBuf,
-    metrics: BufWriter<fs::File>,
+    streams: Streams,
+    metrics: StreamBuf,
     trajectory: Option<TrajectoryWriter>,
     /// Finished or abandoned: nothing left for `Drop` to remove.
     done: bool,
@@ -738,10 +752,24 @@ impl RunDir {
         }
         // Exclusive: a concurrent run creating the same one fails here.
         fs::create_dir(&partial).map_err(io)?;
+        let started = Streams::start().and_then(|mut streams| {
+            let metrics = streams.open(partial.join("metrics.csv"))?;
+            Ok((streams, metrics))
+        });
+        let (streams, metrics) = match started {
+            Ok(s) => s,
+            Err(e) => {
+                // The directory is ours (created just above) and empty.
+                let _ = fs::remove_dir_all(&partial);
+                return Err(io(e));
+            }
+        };
+        // From here on the guard removes the partial directory on failure.
         let mut dir_guard = RunDir {
             target: dir.to_path_buf(),
             partial: partial.clone(),
-            metrics: BufWriter::new(fs::File::create(partial.join("metrics.csv")).map_err(io)?),
+            streams,
+            metrics,
             trajectory: None,
             done: false,
         };
@@ -758,10 +786,17 @@ impl RunDir {
     }
 
     /// Start streaming `trajectory.bin` for `n_agents` agents sampled every
-    /// `dt` seconds (replaces a trajectory started before). Without it the
-    /// finished directory has no `trajectory.bin`.
+    /// `dt` seconds (once per run directory). Without it the finished
+    /// directory has no `trajectory.bin`.
     pub fn start_trajectory(&mut self, n_agents: usize, dt: f64) -> io::Result<()> {
-        self.trajectory = Some(TrajectoryWriter::create(&self.partial, n_agents, dt)?);
+        if self.trajectory.is_some() {
+            return Err(io::Error::new(
+                io::ErrorKind::AlreadyExists,
+                "the trajectory of this run directory has been started already",
+            ));
+        }
+        let t = TrajectoryWriter::create(&mut self.streams, &self.partial, n_agents, dt)?;
+        self.trajectory = Some(t);
         Ok(())
     }
 
@@ -811,6 +846,10 @@ impl RunDir {
         let p = self.partial.clone();
         let io = |e| RunDirError::Io(p.clone(), e);
         self.metrics.flush().map_err(io)?;
+        if let Some(t) = &mut self.trajectory {
+            t.flush().map_err(io)?;
+        }
+        self.streams.close().map_err(io)?;
         let json = serde_json::to_string_pretty(summary)
             .map_err(|e| io(io::Error::other(e.to_string())))?;
         fs::write(p.join("summary.json"), json + "\n").map_err(io)?;
@@ -845,6 +884,8 @@ impl RunDir {
     fn remove_partial(&mut self) {
         if !self.done {
             self.done = true;
+            // Stop the writer before its files go.
+            let _ = self.streams.close();
             let _ = fs::remove_dir_all(&self.partial);
         }
     }
@@ -912,7 +953,8 @@ mod tests {
             let t = sample_trajectory(n, steps);
             let whole = d.join("whole.bin");
             t.write(&whole).unwrap();
-            let mut w = TrajectoryWriter::create(&d, n, t.dt).unwrap();
+            let mut streams = Streams::start().unwrap();
+            let mut w = TrajectoryWriter::create(&mut streams, &d, n, t.dt).unwrap();
             for k in 0..=steps {
                 w.states.extend(&t.states[k * n..(k + 1) * n]).unwrap();
                 if k < steps {
@@ -923,6 +965,8 @@ mod tests {
                 }
             }
             let streamed = d.join("trajectory.bin");
+            w.flush().unwrap();
+            streams.close().unwrap();
             w.finish(&streamed).unwrap();
             assert_eq!(
                 fs::read(&whole).unwrap(),

@@ -119,12 +119,17 @@ pub struct Summary {
     pub mu_p_time_mean: f64,
     pub mu_delta_time_mean: Option<f64>,
     pub time_to_aggregate_s: Option<f64>,
+    /// Infinite (`null` in JSON, which has no infinity) when a state of the
+    /// last N had a pair at or below dlow.
+    #[serde(deserialize_with = "null_is_infinite")]
     pub cost_j: f64,
     pub solve_time_mean_s: f64,
     pub solve_time_p50_s: f64,
     pub solve_time_p99_s: f64,
     pub solve_time_max_s: f64,
     pub solves: usize,
+    /// Infinite (`null` in JSON) with fewer than two agents.
+    #[serde(deserialize_with = "null_is_infinite")]
     pub min_distance_m: f64,
     /// Median nearest-neighbour distance at the end (absent in summaries
     /// written before it existed).
@@ -151,6 +156,13 @@ pub struct Summary {
     pub wall_time_s: f64,
     pub wall_time_per_step_s: f64,
     pub config: serde_json::Value,
+}
+
+/// Reads a number, or `null` as +infinity: serde_json writes every
+/// non-finite `f64` as `null`, and the fields read with this one are
+/// finite or +infinite.
+fn null_is_infinite<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::INFINITY))
 }
 
 /// One row of `metrics.csv`. Solve times are empty on the row of `x_0`

@@ -339,3 +339,36 @@ impl Recorder {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A run that ends in a collision has an infinite cost J, which JSON
+    /// writes as `null`; its summary must still read back (experiments read
+    /// every run's summary: one such run failed a whole study).
+    #[test]
+    fn a_summary_with_an_infinite_cost_reads_back() {
+        let cfg = Config {
+            agents: 2,
+            ..Config::default()
+        };
+        let touching = [[0.0; 6], [0.0; 6]];
+        let rec = Recorder::new(&cfg, "lockstep", &touching, None).unwrap();
+        let s = rec.summary(0.0);
+        assert!(s.cost_j.is_infinite());
+        let json = serde_json::to_string(&s).unwrap();
+        assert!(json.contains("\"cost_j\":null"), "{json}");
+        let back: Summary = serde_json::from_str(&json).unwrap();
+        assert_eq!(back.cost_j, f64::INFINITY);
+        // One agent: no pair, an infinite smallest distance.
+        let alone = Config {
+            agents: 1,
+            ..Config::default()
+        };
+        let rec = Recorder::new(&alone, "lockstep", &[[0.0; 6]], None).unwrap();
+        let json = serde_json::to_string(&rec.summary(0.0)).unwrap();
+        let back: Summary = serde_json::from_str(&json).unwrap();
+        assert_eq!(back.min_distance_m, f64::INFINITY);
+    }
+}

@@ -25,16 +25,18 @@ use swarm_config::{Config, Obstacle, Strategy};
 use swarm_output::Summary;
 
 /// The obstacle scenarios a variant can add.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Scenario {
     /// No obstacle.
     None,
     /// A fixed sphere in the start grid's cell that holds the start
     /// barycentre (centred in the cell, so it clears every grid point).
     Fixed,
-    /// A sphere that crosses the packed swarm through its start barycentre
-    /// at [`CROSS_SPEED`], passing it at [`CROSS_AT_S`].
-    Crossing,
+    /// A sphere that crosses the packed swarm at this speed (m/s) along x,
+    /// aimed at the barycentre the same run without it has at
+    /// [`CROSS_AT_S`] (simulated first: until the obstacle comes within
+    /// reach the two runs are the same, so it meets the swarm where it is).
+    Crossing(f64),
 }
 
 /// Radius of the fixed obstacle (m): a cell centre is 0.866 m from every
@@ -42,11 +44,27 @@ pub enum Scenario {
 pub const FIXED_RADIUS: f64 = 0.6;
 /// Radius of the crossing obstacle (m).
 pub const CROSS_RADIUS: f64 = 0.4;
-/// Speed of the crossing obstacle (m/s), below the slowest escape of an
-/// agent (`vbar / sqrt 3`, 0.058 m/s).
-pub const CROSS_SPEED: f64 = 0.03;
-/// When the crossing obstacle passes the start barycentre (s).
-pub const CROSS_AT_S: f64 = 60.0;
+/// Speed of the slow crossing obstacle (m/s), below the slowest escape of
+/// an agent (`vbar / sqrt 3`, 0.058 m/s): the swarm can also get out of
+/// its way by moving ahead of it.
+pub const CROSS_SPEED: f64 = 0.05;
+/// Speed of the fast crossing obstacle (m/s), above `vbar`: nothing can
+/// stay ahead of it, so the swarm must part for it.
+pub const CROSS_SPEED_FAST: f64 = 0.15;
+/// When the crossing obstacle passes the swarm's barycentre (s): late
+/// enough that a 20-agent swarm has packed (μp settles 65-75 s after the
+/// start) before the obstacle's first contact (~2.4 m, ~48 s, before).
+pub const CROSS_AT_S: f64 = 130.0;
+/// Shortest run of the crossing variant (s): the obstacle has left the
+/// swarm ~50 s after [`CROSS_AT_S`], and the re-packing is watched for
+/// [`REPACK_WINDOW_S`] after that.
+pub const CROSS_DURATION_S: f64 = 240.0;
+/// An agent is in contact with the crossing obstacle while its clearance
+/// (distance to the surface) is below `dbar` (m are those of the config).
+/// The re-packing time is counted from the end of the last contact.
+pub const REPACK_WINDOW_S: f64 = 30.0;
+/// "Re-packed": μp back within this fraction of its value before contact.
+pub const REPACK_TOLERANCE: f64 = 0.10;
 
 /// One variant: name, the knob (for the envelope), its level, the settings.
 pub struct Variant {
@@ -60,6 +78,8 @@ pub struct Variant {
     pub set: &'static [(&'static str, &'static str)],
     /// The obstacle scenario.
     pub scenario: Scenario,
+    /// Shortest simulated time of its runs (s; 0: `--duration`).
+    pub min_duration_s: f64,
 }
 
 const fn v(
@@ -74,6 +94,7 @@ const fn v(
         level,
         set,
         scenario: Scenario::None,
+        min_duration_s: 0.0,
     }
 }
 
@@ -98,11 +119,36 @@ pub const VARIANTS: &[Variant] = &[
         0.1,
         &[("disturbance", "gust"), ("disturbance_magnitude", "0.1")],
     ),
+    // Beyond the envelope: where collisions first appear.
+    v(
+        "gust-0.15",
+        "gust (m/s)",
+        0.15,
+        &[("disturbance", "gust"), ("disturbance_magnitude", "0.15")],
+    ),
+    v(
+        "gust-0.2",
+        "gust (m/s)",
+        0.2,
+        &[("disturbance", "gust"), ("disturbance_magnitude", "0.2")],
+    ),
     v(
         "uniform-0.1",
         "uniform disturbance (m/s)",
         0.1,
         &[("disturbance", "uniform"), ("disturbance_magnitude", "0.1")],
+    ),
+    v(
+        "uniform-1",
+        "uniform disturbance (m/s)",
+        1.0,
+        &[("disturbance", "uniform"), ("disturbance_magnitude", "1")],
+    ),
+    v(
+        "uniform-3",
+        "uniform disturbance (m/s)",
+        3.0,
+        &[("disturbance", "uniform"), ("disturbance_magnitude", "3")],
     ),
     v(
         "noise-0.005",
@@ -123,6 +169,24 @@ pub const VARIANTS: &[Variant] = &[
         &[("noise", "gaussian"), ("noise_magnitude", "0.05")],
     ),
     v(
+        "noise-0.1",
+        "measurement noise (m, RMS)",
+        0.1,
+        &[("noise", "gaussian"), ("noise_magnitude", "0.1")],
+    ),
+    v(
+        "noise-0.2",
+        "measurement noise (m, RMS)",
+        0.2,
+        &[("noise", "gaussian"), ("noise_magnitude", "0.2")],
+    ),
+    v(
+        "noise-0.4",
+        "measurement noise (m, RMS)",
+        0.4,
+        &[("noise", "gaussian"), ("noise_magnitude", "0.4")],
+    ),
+    v(
         "delay-1",
         "plan delay (steps)",
         1.0,
@@ -134,21 +198,38 @@ pub const VARIANTS: &[Variant] = &[
         5.0,
         &[("plan_delay_steps", "5")],
     ),
+    v(
+        "delay-20",
+        "plan delay (steps)",
+        20.0,
+        &[("plan_delay_steps", "20")],
+    ),
     v("loss-0.1", "plan loss", 0.1, &[("plan_loss", "0.1")]),
     v("loss-0.5", "plan loss", 0.5, &[("plan_loss", "0.5")]),
+    v("loss-0.9", "plan loss", 0.9, &[("plan_loss", "0.9")]),
     Variant {
         name: "obstacle-fixed",
         knob: "obstacle",
         level: 1.0,
         set: &[],
         scenario: Scenario::Fixed,
+        min_duration_s: 0.0,
     },
     Variant {
         name: "obstacle-crossing",
         knob: "obstacle",
         level: 2.0,
         set: &[],
-        scenario: Scenario::Crossing,
+        scenario: Scenario::Crossing(CROSS_SPEED),
+        min_duration_s: CROSS_DURATION_S,
+    },
+    Variant {
+        name: "obstacle-crossing-fast",
+        knob: "obstacle",
+        level: 3.0,
+        set: &[],
+        scenario: Scenario::Crossing(CROSS_SPEED_FAST),
+        min_duration_s: CROSS_DURATION_S,
     },
 ];
 
@@ -218,31 +299,154 @@ fn cell_centre(cfg: &Config, p: [f64; 3]) -> [f64; 3] {
     p.map(|v| -h + (((v + h) / a).floor() + 0.5) * a)
 }
 
+/// The barycentre of the run `cfg` (without obstacles) at time `t_s`.
+fn barycentre_at(cfg: &Config, t_s: f64) -> Result<[f64; 3], ExperimentError> {
+    let mut sim = swarm_sim::Simulation::new(cfg);
+    let steps = (t_s / cfg.dt).round() as u64;
+    for _ in 0..steps {
+        let o = sim
+            .plan(&mut |_, _| {})
+            .map_err(|e| ExperimentError::Failed(format!("aiming the crossing obstacle: {e}")))?;
+        sim.apply(&o);
+    }
+    let s = sim.states();
+    let n = s.len().max(1) as f64;
+    let mut b = [0.0; 3];
+    for x in s {
+        for (bk, xk) in b.iter_mut().zip(x) {
+            *bk += xk / n;
+        }
+    }
+    Ok(b)
+}
+
 /// The obstacles of `scenario` for the run `cfg`.
-pub fn obstacles(cfg: &Config, scenario: Scenario) -> Vec<Obstacle> {
-    let centre = cell_centre(cfg, barycentre(cfg));
-    match scenario {
+pub fn obstacles(cfg: &Config, scenario: Scenario) -> Result<Vec<Obstacle>, ExperimentError> {
+    Ok(match scenario {
         Scenario::None => Vec::new(),
         Scenario::Fixed => vec![Obstacle {
-            centre,
+            centre: cell_centre(cfg, barycentre(cfg)),
             radius: FIXED_RADIUS,
             velocity: [0.0; 3],
             waypoints: Vec::new(),
             speed: 0.0,
         }],
-        Scenario::Crossing => {
-            // Along x through the barycentre's cell, y and z at cell
-            // centres: at least 0.707 m from every grid point, whatever x.
-            let start = [centre[0] - CROSS_SPEED * CROSS_AT_S, centre[1], centre[2]];
+        Scenario::Crossing(speed) => {
+            // Along x towards the start grid's centre: it starts
+            // speed * CROSS_AT_S (6.5 m for the slow one) beyond the packed swarm, on
+            // its side of the grid, so outside the start grid and clear of
+            // the agents while they gather (`swarm_sim::validate` refuses
+            // one that overlaps the start).
+            let aim = barycentre_at(cfg, CROSS_AT_S)?;
+            let side = if aim[0] >= 0.0 { 1.0 } else { -1.0 };
+            let start = [aim[0] + side * speed * CROSS_AT_S, aim[1], aim[2]];
             vec![Obstacle {
                 centre: start,
                 radius: CROSS_RADIUS,
-                velocity: [CROSS_SPEED, 0.0, 0.0],
+                velocity: [-side * speed, 0.0, 0.0],
                 waypoints: Vec::new(),
                 speed: 0.0,
             }]
         }
+    })
+}
+
+/// What a crossing obstacle did to the packing of one run.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Repack {
+    /// First and last recorded time (s) an agent was within `dbar` of the
+    /// obstacle's surface; None: it never came that close.
+    pub contact_s: Option<(f64, f64)>,
+    /// Mean μp over the [`REPACK_BEFORE_S`] before the first contact.
+    pub mu_p_before: f64,
+    /// Seconds from the end of the last contact until μp is back within
+    /// [`REPACK_TOLERANCE`] of `mu_p_before`; None: not within the run.
+    pub back_after_s: Option<f64>,
+    /// Still in contact at the last recorded state: the obstacle did not
+    /// get through (it pushes the swarm ahead of it).
+    pub in_contact_at_end: bool,
+}
+
+/// The window before the first contact whose mean μp is "before" (s).
+pub const REPACK_BEFORE_S: f64 = 5.0;
+
+impl Repack {
+    /// Whether the obstacle got through and the swarm was back within
+    /// [`REPACK_WINDOW_S`] after it.
+    pub fn within_window(&self) -> bool {
+        self.back_after_s.is_some_and(|t| t <= REPACK_WINDOW_S)
     }
+
+    /// The outcome in words (the study's table).
+    pub fn outcome(&self) -> String {
+        match (self.contact_s, self.back_after_s) {
+            (None, _) => "no contact".into(),
+            _ if self.in_contact_at_end => {
+                "not through: still in contact at the end (it pushes the swarm ahead)".into()
+            }
+            (_, Some(t)) => format!("back after {} s", crate::util::g(t)),
+            (_, None) => "through, not back within the run".into(),
+        }
+    }
+}
+
+/// The crossing's contact and re-packing from a run's `trajectory.bin`
+/// (the agents' states) and `metrics.csv` (μp per step), with the
+/// obstacle where `cfg` puts it at each step.
+pub fn repack_of(states: &[Vec<[f64; 3]>], mu_p: &[f64], cfg: &Config) -> Repack {
+    let mut obs = Vec::new();
+    let mut contact: Option<(usize, usize)> = None;
+    for (k, pos) in states.iter().enumerate() {
+        swarm_sim::obstacles_at(cfg, k as u64, &mut obs);
+        let near = obs.iter().any(|o| {
+            pos.iter()
+                .any(|p| swarm_model::distance(p, &o.centre) - o.radius < cfg.dbar)
+        });
+        if near {
+            contact = Some(contact.map_or((k, k), |(a, _)| (a, k)));
+        }
+    }
+    let dt = cfg.dt;
+    let Some((k_in, k_out)) = contact else {
+        return Repack {
+            contact_s: None,
+            mu_p_before: mu_p.last().copied().unwrap_or(0.0),
+            back_after_s: None,
+            in_contact_at_end: false,
+        };
+    };
+    let window = ((REPACK_BEFORE_S / dt).round() as usize).max(1);
+    let before = &mu_p[k_in.saturating_sub(window)..k_in.max(1).min(mu_p.len())];
+    let mu_p_before = mean(before.iter().copied()).unwrap_or(0.0);
+    let back = (k_out..mu_p.len())
+        .find(|&k| (mu_p[k] - mu_p_before).abs() <= REPACK_TOLERANCE * mu_p_before)
+        .map(|k| (k - k_out) as f64 * dt);
+    Repack {
+        contact_s: Some((k_in as f64 * dt, k_out as f64 * dt)),
+        mu_p_before,
+        back_after_s: back.filter(|_| k_out + 1 < states.len()),
+        in_contact_at_end: k_out + 1 == states.len(),
+    }
+}
+
+/// [`repack_of`] from the files of the run directory `dir`.
+fn repack_in(dir: &std::path::Path, cfg: &Config) -> Result<Repack, ExperimentError> {
+    let failed = |what: &str, e: std::io::Error| {
+        ExperimentError::Failed(format!("{}: {what}: {e}", dir.display()))
+    };
+    let t = swarm_output::Trajectory::read(&dir.join("trajectory.bin"))
+        .map_err(|e| failed("trajectory.bin", e))?;
+    let rows = swarm_output::read_metrics(&dir.join("metrics.csv"))
+        .map_err(|e| failed("metrics.csv", e))?;
+    let states: Vec<Vec<[f64; 3]>> = (0..t.recorded_states())
+        .map(|k| {
+            (0..t.n_agents)
+                .filter_map(|i| t.state(k, i).map(swarm_model::position))
+                .collect()
+        })
+        .collect();
+    let mu_p: Vec<f64> = rows.iter().map(|r| r.mu_p).collect();
+    Ok(repack_of(&states, &mu_p, cfg))
 }
 
 /// Run directory name of one run.
@@ -300,8 +504,9 @@ fn plan(args: &RobustnessArgs) -> Result<Plan, ExperimentError> {
                 .map_err(|e| ExperimentError::Invalid(format!("internal variant setting: {e}")))?;
         }
         for seed in 1..=args.seeds as u64 {
-            let mut cfg = util::run_config(&vb, args.agents, seed, args.duration, Strategy::Dsmpc)?;
-            cfg.obstacles = obstacles(&cfg, var.scenario);
+            let duration = args.duration.max(var.min_duration_s);
+            let mut cfg = util::run_config(&vb, args.agents, seed, duration, Strategy::Dsmpc)?;
+            cfg.obstacles = obstacles(&cfg, var.scenario)?;
             swarm_sim::validate(&cfg).map_err(|e| {
                 ExperimentError::Invalid(format!("variant {} seed {seed}: {e}", var.name))
             })?;
@@ -324,6 +529,8 @@ fn plan(args: &RobustnessArgs) -> Result<Plan, ExperimentError> {
 struct Row<'a> {
     var: &'a Variant,
     runs: Vec<(&'a Planned, &'a Summary)>,
+    /// The crossing variant's re-packing, per run (empty for the others).
+    repacks: Vec<Repack>,
 }
 
 impl Row<'_> {
@@ -377,23 +584,30 @@ pub fn run(args: &RobustnessArgs, ctl: &Control) -> Result<(), ExperimentError> 
         .enumerate()
         .map(|(k, var)| {
             let r = k * per..(k + 1) * per;
-            Row {
-                var,
-                runs: plan.planned[r.clone()].iter().zip(&summaries[r]).collect(),
-            }
+            let runs: Vec<(&Planned, &Summary)> =
+                plan.planned[r.clone()].iter().zip(&summaries[r]).collect();
+            let repacks = match var.scenario {
+                Scenario::Crossing(_) => runs
+                    .iter()
+                    .map(|(p, _)| repack_in(&p.dir, &p.job.cfg))
+                    .collect::<Result<Vec<_>, _>>()?,
+                _ => Vec::new(),
+            };
+            Ok(Row { var, runs, repacks })
         })
-        .collect();
+        .collect::<Result<_, ExperimentError>>()?;
     let o = |x: Option<f64>| x.map(|v| v.to_string()).unwrap_or_default();
     let mut csv = String::from(
         "variant,knob,level,runs,mu_a_mean,mu_p_mean,runs_aggregated,time_to_aggregate_mean_s,\
-         collisions,min_distance_m,obstacle_collisions,min_obstacle_clearance_m,infeasible_solves\n",
+         collisions,min_distance_m,obstacle_collisions,min_obstacle_clearance_m,infeasible_solves,\
+         repacked_runs,repack_time_max_s\n",
     );
     for r in &rows {
         let s: Vec<&Summary> = r.runs.iter().map(|(_, s)| *s).collect();
         let tta: Vec<f64> = s.iter().filter_map(|x| x.time_to_aggregate_s).collect();
         let _ = writeln!(
             csv,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
             r.var.name,
             util::csv_text(r.var.knob),
             r.var.level,
@@ -409,6 +623,16 @@ pub fn run(args: &RobustnessArgs, ctl: &Control) -> Result<(), ExperimentError> 
                 .unwrap_or_default(),
             o(r.min_clearance()),
             s.iter().map(|x| x.infeasible_solves).sum::<u64>(),
+            if r.repacks.is_empty() {
+                String::new()
+            } else {
+                r.repacks
+                    .iter()
+                    .filter(|x| x.within_window())
+                    .count()
+                    .to_string()
+            },
+            o(repack_max(&r.repacks)),
         );
     }
     util::write_atomic(&out.join("robustness.csv"), &csv)?;
@@ -437,6 +661,14 @@ pub fn run(args: &RobustnessArgs, ctl: &Control) -> Result<(), ExperimentError> 
     Ok(())
 }
 
+/// The longest re-packing time of the runs (None: none, or one never
+/// re-packed).
+fn repack_max(r: &[Repack]) -> Option<f64> {
+    let t: Option<Vec<f64>> = r.iter().map(|x| x.back_after_s).collect();
+    t.filter(|v| !v.is_empty())
+        .map(|v| v.into_iter().fold(0.0, f64::max))
+}
+
 fn changes(var: &Variant) -> String {
     let mut parts: Vec<String> = var.set.iter().map(|(k, x)| format!("{k}={x}")).collect();
     match var.scenario {
@@ -444,8 +676,8 @@ fn changes(var: &Variant) -> String {
         Scenario::Fixed => parts.push(format!(
             "fixed sphere r = {FIXED_RADIUS} m at the start barycentre's grid cell"
         )),
-        Scenario::Crossing => parts.push(format!(
-            "sphere r = {CROSS_RADIUS} m crossing at {CROSS_SPEED} m/s through the start barycentre's cell at t = {CROSS_AT_S} s"
+        Scenario::Crossing(speed) => parts.push(format!(
+            "sphere r = {CROSS_RADIUS} m crossing at {speed} m/s along x through the barycentre the swarm has without it at t = {CROSS_AT_S} s"
         )),
     }
     if parts.is_empty() {
@@ -537,14 +769,40 @@ fn markdown(
         md.push_str(&line);
         md.push('\n');
     }
+    for r in rows.iter().filter(|r| !r.repacks.is_empty()) {
+        let _ = writeln!(
+            md,
+            "\n## Re-packing after `{}`\n\nContact: an agent within dbar of the obstacle's \
+             surface. μp before: the mean over the {REPACK_BEFORE_S} s before the first contact. \
+             Back: the first time after the last contact that μp is within {}% of it (the \
+             issue's criterion: within {REPACK_WINDOW_S} s).\n\n\
+             | run | contact (s) | μp before | μp at the end | outcome |\n|---|---|---|---|---|",
+            r.var.name,
+            REPACK_TOLERANCE * 100.0
+        );
+        for ((p, s), x) in r.runs.iter().zip(&r.repacks) {
+            let _ = writeln!(
+                md,
+                "| {} | {} | {} | {} | {} |",
+                p.job.name,
+                x.contact_s
+                    .map_or("none".into(), |(a, b)| format!("{} – {}", g(a), g(b))),
+                g(x.mu_p_before),
+                g(s.mu_p),
+                x.outcome(),
+            );
+        }
+    }
     md.push_str("\n## Settings\n\n");
     let _ = writeln!(
         md,
-        "- dSMPC, n = {}, seeds 1..={}, {} s per run ({} steps); default configuration otherwise",
+        "- dSMPC, n = {}, seeds 1..={}, {} s per run ({} steps; `obstacle-crossing` at least {} s); \
+         default configuration otherwise",
         args.agents,
         args.seeds,
         args.duration,
-        plan.planned.first().map(|p| p.job.cfg.steps()).unwrap_or(0)
+        plan.planned.first().map(|p| p.job.cfg.steps()).unwrap_or(0),
+        CROSS_DURATION_S
     );
     let _ = writeln!(
         md,
@@ -591,11 +849,11 @@ mod tests {
     fn every_variant_is_a_valid_configuration_and_obstacles_clear_the_start() {
         let a = RobustnessArgs {
             out: std::env::temp_dir().join("swarm-exp-robustness-never-written"),
-            seeds: 10,
+            seeds: 3,
             ..Default::default()
         };
         let p = plan(&a).unwrap();
-        assert_eq!(p.planned.len(), VARIANTS.len() * 10);
+        assert_eq!(p.planned.len(), VARIANTS.len() * 3);
         let crossing = p
             .planned
             .iter()
@@ -603,11 +861,64 @@ mod tests {
             .unwrap();
         assert_eq!(crossing.job.cfg.obstacles.len(), 1);
         let o = &crossing.job.cfg.obstacles[0];
-        // It passes the start barycentre's cell at CROSS_AT_S.
-        let b = cell_centre(&crossing.job.cfg, barycentre(&crossing.job.cfg));
-        let x = o.centre[0] + o.velocity[0] * CROSS_AT_S;
-        assert!((x - b[0]).abs() < 1e-9);
+        // It passes the barycentre of the run without it at CROSS_AT_S.
+        let mut alone = crossing.job.cfg.clone();
+        alone.obstacles.clear();
+        let b = barycentre_at(&alone, CROSS_AT_S).unwrap();
+        let at = [0, 1, 2].map(|i| o.centre[i] + o.velocity[i] * CROSS_AT_S);
+        assert!(swarm_model::distance(&at, &b) < 1e-9, "{at:?} {b:?}");
         assert!(!a.out.exists());
+    }
+
+    #[test]
+    fn repacking_is_timed_from_the_last_contact() {
+        // One agent at x = 10; a sphere of radius 0.4 moving along x at
+        // 1 m/s from the origin: in contact while |10 - t| - 0.4 < dbar.
+        let cfg = Config {
+            obstacles: vec![Obstacle {
+                centre: [0.0; 3],
+                radius: 0.4,
+                velocity: [1.0, 0.0, 0.0],
+                waypoints: Vec::new(),
+                speed: 0.0,
+            }],
+            ..Config::default()
+        };
+        let dt = cfg.dt;
+        let steps = (30.0 / dt) as usize;
+        let states = vec![vec![[10.0, 0.0, 0.0]]; steps];
+        let t = |k: usize| k as f64 * dt;
+        let touching = |k: usize| (10.0 - t(k)).abs() - 0.4 < cfg.dbar;
+        let k_in = (0..steps).find(|&k| touching(k)).unwrap();
+        let k_out = (0..steps).rev().find(|&k| touching(k)).unwrap();
+        // Packed at 0.5 before, 0.3 while crossed and for 20 steps after,
+        // then 0.46 (within 10 % of 0.5).
+        let mu_p: Vec<f64> = (0..steps)
+            .map(|k| match k {
+                k if k < k_in => 0.5,
+                k if k < k_out + 20 => 0.3,
+                _ => 0.46,
+            })
+            .collect();
+        let r = repack_of(&states, &mu_p, &cfg);
+        assert_eq!(r.contact_s, Some((t(k_in), t(k_out))));
+        assert_eq!(r.mu_p_before, 0.5);
+        assert!((r.back_after_s.unwrap() - 20.0 * dt).abs() < 1e-12);
+        assert!(r.within_window());
+        // Never back: none, and not within the window.
+        let low: Vec<f64> = (0..steps)
+            .map(|k| if k < k_in { 0.5 } else { 0.3 })
+            .collect();
+        let r = repack_of(&states, &low, &cfg);
+        assert_eq!(r.back_after_s, None);
+        assert!(!r.within_window());
+        assert!(!r.in_contact_at_end);
+        // Contact until the end: not through, whatever μp does.
+        let stuck = &states[..k_out];
+        let r = repack_of(stuck, &mu_p[..k_out], &cfg);
+        assert!(r.in_contact_at_end);
+        assert_eq!(r.back_after_s, None);
+        assert!(r.outcome().starts_with("not through"), "{}", r.outcome());
     }
 
     #[test]

@@ -95,8 +95,10 @@ fn lockstep_run_is_bit_identical_to_sim() {
 
 #[test]
 fn lockstep_equality_holds_for_other_options() {
-    let options: [&[&str]; 8] = [
+    let options: [&[&str]; 9] = [
         &["--set", "lower_index=shifted-plan"],
+        // Pair weights: every agent process computes every agent's weight.
+        &["--set", "far_field_pairs=symmetric"],
         &["--set", "solve_order=outside-in"],
         &["--set", "far_field_norm=none"],
         &["--set", "far_field_norm=first-moment"],

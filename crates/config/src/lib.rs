@@ -192,6 +192,22 @@ named_enum!(
 );
 
 named_enum!(
+    /// Whose weight a far pair (i, j) carries in agent i's local cost.
+    /// See `docs/decisions.md` ("Far field: symmetric pairs").
+    FarFieldPairs {
+        /// `w_i`, agent i's own (`far_field_norm`): each agent weighs all
+        /// its far pairs alike. With a rule whose `w_i` differs between
+        /// agents, the pull of i on j is not the pull of j on i, and a
+        /// packed swarm can drift as a whole.
+        Agent => "agent",
+        /// `(w_i + w_j) / 2`, every agent's weight computed by the same
+        /// rule from the broadcast states: each pair pulls both ways alike
+        /// (as `csmpc_far_field = local` weighs cSMPC's pairs).
+        Symmetric => "symmetric",
+    }
+);
+
+named_enum!(
     /// Which pairs the centralised baseline (cSMPC) weights how.
     CsmpcFarField {
         /// Every pair with weight 1: eq. 9 as written (the paper's cSMPC).
@@ -343,6 +359,9 @@ pub struct Config {
     pub far_field_gain: f64,
     /// cSMPC's pair weights: eq. 9 as written, or the local far field's.
     pub csmpc_far_field: CsmpcFarField,
+    /// Whose weight a far pair carries in the local costs.
+    #[serde(skip_serializing_if = "is_agent_pairs")]
+    pub far_field_pairs: FarFieldPairs,
     /// Order of the sequential solves.
     pub solve_order: SolveOrder,
     /// Pitch of the start grid (m).
@@ -417,6 +436,9 @@ fn is_zero_u64(v: &u64) -> bool {
 fn is_zero_usize(v: &usize) -> bool {
     *v == 0
 }
+fn is_agent_pairs(v: &FarFieldPairs) -> bool {
+    *v == FarFieldPairs::Agent
+}
 fn is_shifted(v: &MissingPlan) -> bool {
     *v == MissingPlan::Shifted
 }
@@ -447,6 +469,10 @@ fn optional_defaults() -> Vec<(&'static str, toml::Value)> {
             V::String(MissingPlan::Shifted.as_str().into()),
         ),
         ("obstacle_margin", V::Float(DEFAULT_OBSTACLE_MARGIN)),
+        (
+            "far_field_pairs",
+            V::String(FarFieldPairs::Agent.as_str().into()),
+        ),
     ]
 }
 
@@ -479,6 +505,7 @@ impl Default for Config {
             far_field_norm: FarFieldNorm::Radial,
             far_field_gain: DEFAULT_FAR_FIELD_GAIN,
             csmpc_far_field: CsmpcFarField::Eq9,
+            far_field_pairs: FarFieldPairs::Agent,
             solve_order: SolveOrder::Descending,
             init_pitch: 1.0,
             init_half_width: 3.0,
@@ -903,6 +930,13 @@ impl Config {
                 "csmpc_far_field",
                 self.csmpc_far_field,
                 "`local` weights the far pairs with the far field, which `far_field = none` removes",
+            ));
+        }
+        if self.far_field_pairs == FarFieldPairs::Symmetric && self.far_field == FarField::None {
+            return Err(invalid(
+                "far_field_pairs",
+                self.far_field_pairs,
+                "`symmetric` weights the far pairs, which `far_field = none` removes",
             ));
         }
         if self.init_pitch <= 0.0 {

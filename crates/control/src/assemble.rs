@@ -12,7 +12,9 @@ use crate::problem::{
     ObstacleTrack, Plan,
 };
 use crate::{solve_exhaustive, solve_fast};
-use swarm_config::{Config, FarField, LowerIndex, Policy, SolveOrder, SolverKind, Strategy};
+use swarm_config::{
+    Config, FarField, FarFieldPairs, LowerIndex, Policy, SolveOrder, SolverKind, Strategy,
+};
 use swarm_model::{position, step, Mode, ModelParams, State};
 
 /// What every agent knows when step k starts.
@@ -55,6 +57,8 @@ pub struct Controller {
     pub far_field: FarField,
     /// Far-field weight rule.
     pub far_weight: FarWeight,
+    /// Whose weight a far pair carries (`far_field_pairs`).
+    pub far_pairs: FarFieldPairs,
     /// Solve order.
     pub order: SolveOrder,
     /// Clearance kept from every obstacle's surface (m).
@@ -80,6 +84,7 @@ impl Controller {
             lower_index: cfg.lower_index,
             far_field: cfg.far_field,
             far_weight: FarWeight::of(cfg.far_field_norm, cfg.far_field_weight, cfg.far_field_gain),
+            far_pairs: cfg.far_field_pairs,
             order: cfg.solve_order,
             obstacle_margin: cfg.obstacle_margin,
         }
@@ -156,6 +161,21 @@ impl Controller {
         i: usize,
         plan_of: &dyn Fn(usize) -> Option<Vec<[f64; 3]>>,
     ) -> LocalProblem {
+        self.build_problem_with(view, i, plan_of, None)
+    }
+
+    /// [`Self::build_problem`] with every agent's far-field weight
+    /// ([`Self::far_weights`] of `view.states`) computed already, which
+    /// `far_field_pairs = symmetric` needs: a caller that builds every
+    /// agent's problem (the simulator) computes them once per step instead
+    /// of once per agent. `None`: computed here when needed.
+    pub fn build_problem_with(
+        &self,
+        view: &StepView,
+        i: usize,
+        plan_of: &dyn Fn(usize) -> Option<Vec<[f64; 3]>>,
+        far_weights: Option<&[f64]>,
+    ) -> LocalProblem {
         let mut pb = LocalProblem {
             agent: i,
             step: view.step,
@@ -169,7 +189,7 @@ impl Controller {
             far: FarFieldSummary::empty(position(&view.states[i])),
             obstacles: Vec::new(),
         };
-        self.build_problem_into(
+        self.fill_problem(
             view,
             i,
             &|j, out| match plan_of(j) {
@@ -180,6 +200,7 @@ impl Controller {
                 None => false,
             },
             &mut pb,
+            far_weights,
         );
         pb
     }
@@ -196,6 +217,17 @@ impl Controller {
         i: usize,
         plan_of: &dyn Fn(usize, &mut Vec<[f64; 3]>) -> bool,
         pb: &mut LocalProblem,
+    ) {
+        self.fill_problem(view, i, plan_of, pb, None)
+    }
+
+    fn fill_problem(
+        &self,
+        view: &StepView,
+        i: usize,
+        plan_of: &dyn Fn(usize, &mut Vec<[f64; 3]>) -> bool,
+        pb: &mut LocalProblem,
+        far_weights: Option<&[f64]>,
     ) {
         let n = self.horizon;
         let centre = position(&view.states[i]);
@@ -241,9 +273,34 @@ impl Controller {
                 let far = view.states.iter().enumerate().filter_map(|(j, x)| {
                     while next_member.next_if(|&m| m < j).is_some() {}
                     let member = next_member.next_if_eq(&j).is_some();
-                    (j != i && !member).then(|| position(x))
+                    (j != i && !member).then(|| (j, position(x)))
                 });
-                FarFieldSummary::from_point_values(centre, far, self.dbar, self.far_weight)
+                match self.far_pairs {
+                    FarFieldPairs::Agent => FarFieldSummary::from_point_values(
+                        centre,
+                        far.map(|(_, p)| p),
+                        self.dbar,
+                        self.far_weight,
+                    ),
+                    FarFieldPairs::Symmetric => {
+                        // Every agent's w by the same rule from the same
+                        // states: (w_i + w_j) / 2 is the same number in
+                        // i's cost and in j's.
+                        let computed;
+                        let w = match far_weights {
+                            Some(w) => w,
+                            None => {
+                                computed = self.far_weights(view.states).unwrap_or_default();
+                                &computed
+                            }
+                        };
+                        let wi = w.get(i).copied().unwrap_or(0.0);
+                        let pairs: Vec<([f64; 3], f64)> = far
+                            .map(|(j, p)| (p, 0.5 * (wi + w.get(j).copied().unwrap_or(0.0))))
+                            .collect();
+                        FarFieldSummary::from_weighted_point_values(centre, &pairs, self.dbar)
+                    }
+                }
             }
         };
         pb.agent = i;

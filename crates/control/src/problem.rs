@@ -253,6 +253,50 @@ impl FarFieldSummary {
         f
     }
 
+    /// The far pairs of `points`, each `(position, pair weight)`, summed
+    /// with their own weights (`far_field_pairs = symmetric`): the sums
+    /// are weighted by `w_ij / w_max` and [`Self::weight`] is `w_max`, so
+    /// [`Self::eval`] is `sum_j w_ij V_ij` to second order and the bounds
+    /// that scale with the weight stay bounds.
+    pub fn from_weighted_point_values(
+        centre: [f64; 3],
+        points: &[([f64; 3], f64)],
+        dbar: f64,
+    ) -> FarFieldSummary {
+        let mut f = FarFieldSummary::empty(centre);
+        let w_max = points.iter().map(|p| p.1).fold(0.0, f64::max);
+        if w_max <= 0.0 {
+            return f;
+        }
+        for &(q, w) in points {
+            let r = [centre[0] - q[0], centre[1] - q[1], centre[2] - q[2]];
+            let d2 = r[0] * r[0] + r[1] * r[1] + r[2] * r[2];
+            let d = d2.sqrt();
+            if d <= 0.0 {
+                continue;
+            }
+            let s = w / w_max;
+            let e = d - dbar;
+            let n = [r[0] / d, r[1] / d, r[2] / d];
+            f.value += s * 0.5 * e * e;
+            for (g, na) in f.gradient.iter_mut().zip(n) {
+                *g += s * e * na;
+            }
+            let a1 = dbar / d;
+            let a0 = 1.0 - a1;
+            let idx = [(0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)];
+            for (h, &(u, v)) in idx.iter().enumerate() {
+                f.hessian[h] += s * (a1 * n[u] * n[v] + if u == v { a0 } else { 0.0 });
+            }
+            if d <= dbar {
+                f.convex = false;
+            }
+            f.count += 1;
+        }
+        f.weight = w_max;
+        f
+    }
+
     /// The quadratic model at `p`, weighted.
     #[inline]
     pub fn eval(&self, p: &[f64; 3]) -> f64 {

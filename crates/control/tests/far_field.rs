@@ -138,3 +138,77 @@ fn normalised_weights_follow_their_formulas() {
     }
     assert!(checked > 200, "{checked}");
 }
+
+/// `far_field_pairs = symmetric`: a summary whose far points carry their
+/// own pair weights is, to second order, the exact weighted sum (within
+/// the summary's third-order bound, which scales with the largest weight)
+/// and has the same argmin; with equal weights it is the single-weight
+/// summary, bit for bit.
+#[test]
+fn weighted_summary_matches_exact_weighted_sum() {
+    use rand::{Rng, SeedableRng};
+    let mut checked = 0;
+    for seed in 0..200 {
+        let (mut pb, pts) = random_problems::problem(seed + 30_000, 3, Policy::Full);
+        pb.state[3] = 0.0;
+        pb.state[4] = 0.0;
+        if pts.is_empty() {
+            continue;
+        }
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let pairs: Vec<([f64; 3], f64)> =
+            pts.iter().map(|&q| (q, rng.gen_range(0.01..1.0))).collect();
+        let c = pb.far.centre;
+        let same: Vec<([f64; 3], f64)> = pts.iter().map(|&q| (q, 0.37)).collect();
+        assert_eq!(
+            FarFieldSummary::from_weighted_point_values(c, &same, pb.dbar),
+            FarFieldSummary::from_points(c, pts.iter(), pb.dbar, 0.37),
+            "seed {seed}: equal weights"
+        );
+        pb.far = FarFieldSummary::from_weighted_point_values(c, &pairs, pb.dbar);
+        let pc = PairCost::new(pb.dbar, pb.dlow);
+        let radius = 3.0 * pb.model.vbar * pb.model.dt;
+        let bound = 3.0 * pb.far.error_bound(pts.iter(), pb.dbar, radius);
+        let seqs = sequences(&Policy::Full, 3);
+        let mut best: [Option<(f64, usize)>; 2] = [None, None];
+        for (k, s) in seqs.iter().enumerate() {
+            // The summary, and the exact weighted sum, along the sequence.
+            let mut x = pb.state;
+            let (mut a, mut e) = (0.0, 0.0);
+            let mut hit = false;
+            for (t, &m) in s.iter().enumerate() {
+                x = step(&x, m, &pb.model);
+                let p = position(&x);
+                let near: f64 = pb
+                    .neighbours
+                    .iter()
+                    .map(|nb| swarm_model::distance(&p, &nb.positions[t]))
+                    .fold(f64::INFINITY, f64::min);
+                hit |= near <= pb.dlow;
+                a += pb.far.eval(&p);
+                e += pairs
+                    .iter()
+                    .map(|(q, w)| w * pc.value(swarm_model::distance(&p, q)))
+                    .sum::<f64>();
+            }
+            if hit {
+                continue;
+            }
+            assert!(
+                (a - e).abs() <= bound + 1e-12 * e.abs(),
+                "seed {seed}: |summary - exact| = {} > bound {bound}",
+                (a - e).abs()
+            );
+            for (b, v) in best.iter_mut().zip([a, e]) {
+                if b.is_none_or(|b| v < b.0) {
+                    *b = Some((v, k));
+                }
+            }
+        }
+        if let [Some(a), Some(e)] = best {
+            assert_eq!(a.1, e.1, "seed {seed}: argmin differs");
+            checked += 1;
+        }
+    }
+    assert!(checked > 100, "{checked}");
+}

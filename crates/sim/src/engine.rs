@@ -5,7 +5,7 @@ use crate::init::initial_states;
 use crate::perturb::Truth;
 use std::time::Instant;
 use swarm_clf::{PairCost, SolveStatus};
-use swarm_config::{Config, CsmpcFarField, Obstacle, Strategy};
+use swarm_config::{Config, CsmpcFarField, FarFieldPairs, Obstacle, Strategy};
 use swarm_control::cluster::solve_sequence;
 use swarm_control::{
     model_params, Controller, Delivered, LocalProblem, Network, ObstacleState, Plan, StepView,
@@ -162,16 +162,26 @@ impl Simulation {
         let mut plans: Vec<Option<Plan>> = vec![None; n];
         let mut times = vec![f64::NAN; n];
         let mut infeasible = 0;
+        // Symmetric far pairs need every agent's weight: once per step.
+        let far_weights = match self.ctl.far_pairs {
+            FarFieldPairs::Symmetric => self.ctl.far_weights(&self.measured),
+            FarFieldPairs::Agent => None,
+        };
         for i in solve_sequence(&ranks) {
-            let pb = self.ctl.build_problem(&view, i, &|j| match net {
-                // A plan the network delays or loses is not used.
-                Some(net) if !net.on_time(j, self.step) => {
-                    let mut out = Vec::new();
-                    net.stand_in(&view, j, &self.ctl.model, self.ctl.horizon, &mut out)
-                        .then_some(out)
-                }
-                _ => plans[j].as_ref().map(Plan::positions),
-            });
+            let pb = self.ctl.build_problem_with(
+                &view,
+                i,
+                &|j| match net {
+                    // A plan the network delays or loses is not used.
+                    Some(net) if !net.on_time(j, self.step) => {
+                        let mut out = Vec::new();
+                        net.stand_in(&view, j, &self.ctl.model, self.ctl.horizon, &mut out)
+                            .then_some(out)
+                    }
+                    _ => plans[j].as_ref().map(Plan::positions),
+                },
+                far_weights.as_deref(),
+            );
             let mut pb = pb;
             if !self.obstacles.is_empty() {
                 self.ctl.add_obstacles(&mut pb, &self.obstacles);

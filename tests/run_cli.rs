@@ -984,3 +984,53 @@ fn the_main_job_reproduces_the_committed_final_state() {
         "the main job's final state differs from the committed one"
     );
 }
+
+/// `swarm bench` never deletes a directory it did not create: `--out`
+/// given a user's directory (soak), or one holding a directory of a
+/// run's name that is not a run's (realtime), keeps the user's files; the
+/// run refuses instead. (Both used to be removed whole before the run.)
+#[test]
+fn bench_never_deletes_a_directory_it_did_not_create() {
+    let base = scratch("bench-keep");
+    let mine = base.join("mine");
+    std::fs::create_dir_all(&mine).unwrap();
+    std::fs::write(mine.join("notes.txt"), "keep me").unwrap();
+    let out = swarm(&[
+        "bench",
+        "soak",
+        "-n",
+        "2",
+        "--duration",
+        "20",
+        "--out",
+        mine.to_str().unwrap(),
+    ]);
+    assert!(!out.status.success(), "soak into a user's directory ran");
+    assert_eq!(
+        std::fs::read_to_string(mine.join("notes.txt")).unwrap(),
+        "keep me"
+    );
+    let scratch_dir = base.join("scratch");
+    // The bench names its runs `run-TRANSPORT-nN`.
+    let named = scratch_dir.join("run-iceoryx2-n2");
+    std::fs::create_dir_all(&named).unwrap();
+    std::fs::write(named.join("notes.txt"), "keep me too").unwrap();
+    let out = swarm(&[
+        "bench",
+        "realtime",
+        "--sizes",
+        "2",
+        "--duration",
+        "1",
+        "--out",
+        scratch_dir.to_str().unwrap(),
+    ]);
+    assert!(
+        !out.status.success(),
+        "the bench ran over a user's directory"
+    );
+    assert_eq!(
+        std::fs::read_to_string(named.join("notes.txt")).unwrap(),
+        "keep me too"
+    );
+}

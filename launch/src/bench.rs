@@ -71,7 +71,9 @@ fn soak(f: &SoakFlags) -> Result<(), CliError> {
             f.agents, f.duration
         )));
     }
-    let _ = std::fs::remove_dir_all(&f.out);
+    // No clearing of `--out` first: the run replaces a previous run's
+    // directory there and refuses anything else (a user's directory given
+    // by mistake must survive).
     let mut child = Command::new(swarm_exe()?)
         .args([
             "run",
@@ -267,8 +269,9 @@ fn one(
         .and_then(|i| extra.get(i + 1))
         .map(|t| format!("-{t}"))
         .unwrap_or_default();
+    // Not cleared first: the run replaces a previous run there and refuses
+    // anything else; the finished run is removed below.
     let dir = flags.out.join(format!("{kind}{label}-n{n}"));
-    let _ = std::fs::remove_dir_all(&dir);
     let mut cmd = Command::new(swarm_exe()?);
     cmd.arg(kind)
         .arg("--no-plots")

@@ -19,7 +19,7 @@ def main() -> None:
     if len(sys.argv) < 2:
         sys.exit(__doc__)
     count = int(sys.argv[2]) if len(sys.argv) > 2 else 5
-    assert ctypes.sizeof(SwarmStateMsg) == 25112, ctypes.sizeof(SwarmStateMsg)
+    assert ctypes.sizeof(SwarmStateMsg) == 25120, ctypes.sizeof(SwarmStateMsg)
     config = iox2.config.from_file(iox2.FilePath.new(sys.argv[1]))
     node = iox2.NodeBuilder.new().config(config).create(iox2.ServiceType.Ipc)
     service = (

@@ -16,7 +16,7 @@ positions. With --key-file it checks each message's tag (SipHash-2-4-128
 of key expression, a zero byte and the payload, under the run key; see
 crates/zenoh-transport/src/key.rs) and says whether it is authentic.
 
-The payload of `swarm/RUN/state` is the first 24 + 96 n bytes of the
+The payload of `swarm/RUN/state` is the first 32 + 96 n bytes of the
 `#[repr(C)]` SwarmStateMsg (little-endian), the same layout tools/read_state.py
 reads over iceoryx2, then its m obstacle entries (64 bytes each, none without
 obstacles); the rest of the 256 agent and 8 obstacle entries is zero and not
@@ -32,13 +32,13 @@ import zenoh
 
 from swarm_msg import MAX_AGENTS, MAX_OBSTACLES, SwarmStateMsg
 
-HEADER = 24
+HEADER = 32
 ENTRY = 96
 OBSTACLE = 64
 
 
 def decode_state(payload: bytes):
-    """The broadcast in `payload`, or None if its length is not 24 + 96 n + 64 m."""
+    """The broadcast in `payload`, or None if its length is not 32 + 96 n + 64 m."""
     if len(payload) < HEADER:
         return None
     (n,) = struct.unpack_from("<I", payload, 8)
@@ -127,7 +127,7 @@ def main() -> None:
         key = bytes.fromhex(open(a.key_file).read().strip())
         if len(key) != 16:
             sys.exit(f"{a.key_file}: expected 32 hex digits")
-    assert ctypes.sizeof(SwarmStateMsg) == 25112, ctypes.sizeof(SwarmStateMsg)
+    assert ctypes.sizeof(SwarmStateMsg) == 25120, ctypes.sizeof(SwarmStateMsg)
     conf = zenoh.Config()
     conf.insert_json5("mode", '"client"')
     conf.insert_json5("connect/endpoints", json.dumps([a.connect]))

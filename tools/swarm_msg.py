@@ -1,7 +1,7 @@
 """The `#[repr(C)]` messages of a run as ctypes structures, for the
 observers tools/read_state.py (iceoryx2) and tools/read_zenoh.py (Zenoh).
 The layout is the one of crates/ipc/src/msg.rs (docs/message-contract.md);
-both readers check `ctypes.sizeof(SwarmStateMsg) == 25112`.
+both readers check `ctypes.sizeof(SwarmStateMsg) == 25120`.
 """
 import ctypes
 
@@ -42,6 +42,7 @@ class SwarmStateMsg(ctypes.Structure):
         ("horizon", ctypes.c_uint32),
         ("command", ctypes.c_uint32),
         ("n_obstacles", ctypes.c_uint32),
+        ("cutoff_ns", ctypes.c_uint64),
         ("agents", AgentStateMsg * MAX_AGENTS),
         ("obstacles", ObstacleMsg * MAX_OBSTACLES),
     ]

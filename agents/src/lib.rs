@@ -25,10 +25,11 @@
 use clap::Parser;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
-use swarm_config::{Config, LowerIndex, MissingPlan};
+use swarm_config::{Clock, Config, LowerIndex, MissingPlan};
 use swarm_control::{
     Controller, Network, Plan, PlanRecord, ProblemDump, Ranker, SolveStatus, StepView, DUMP_FORMAT,
 };
+use swarm_ipc::cutoff::{self, ClockMap};
 use swarm_ipc::{
     AgentPorts, AgentTransport, PlanMsg, RunNamespace, SwarmStateMsg, TransportArgs, TransportKind,
     AGENT_FAILED, COMMAND_STOP, MAX_HORIZON,
@@ -157,6 +158,9 @@ pub struct StepTimes {
     pub plan_checks: u64,
     /// Blocking waits for a member's plan.
     pub plan_waits: u64,
+    /// Members planned with a stand-in because their plan missed the
+    /// realtime cut-off (`swarm_ipc::cutoff`).
+    pub cut_members: u64,
 }
 
 impl StepTimes {
@@ -175,6 +179,7 @@ impl StepTimes {
             keep_us = per(self.keep),
             plan_checks = self.plan_checks as f64 / self.steps.max(1) as f64,
             plan_waits = self.plan_waits as f64 / self.steps.max(1) as f64,
+            cut_members = self.cut_members,
             "mean time per step"
         );
     }
@@ -206,6 +211,16 @@ pub struct Decoded {
     pub spins: Vec<bool>,
     /// The obstacles at this step.
     pub obstacles: Vec<swarm_control::ObstacleState>,
+    /// The step's plan cut-off in the coordinator's time base (0: none;
+    /// `swarm_ipc::cutoff`).
+    pub cutoff_ns: u64,
+    /// This agent's clock in the coordinator's time base.
+    pub clock: ClockMap,
+    /// When this agent received the broadcast (coordinator's time base).
+    pub woken_ns: u64,
+    /// On this agent's clock: when it stops waiting for a member's plan
+    /// (cut-off + grace; 0: it waits as long as the step lasts).
+    pub give_up_ns: u64,
 }
 
 /// Decode a state broadcast for agent `me` into `d`, reusing its
@@ -228,6 +243,7 @@ pub fn decode_state_into(
 ) {
     let n = (msg.n_agents as usize).min(msg.agents.len());
     d.step = msg.step;
+    d.cutoff_ns = msg.cutoff_ns;
     d.states.clear();
     d.failed.clear();
     d.spins.clear();
@@ -292,6 +308,9 @@ pub struct Scratch {
     deps: Vec<usize>,
     /// Of `deps`, those whose plan has not arrived.
     missing: Vec<usize>,
+    /// Of `deps`, those whose plan missed the cut-off: they are planned
+    /// with on their previous plan shifted (`Controller::shifted_into`).
+    cut: Vec<usize>,
     /// Copies of the arrived plans.
     plans: Vec<PlanMsg>,
     /// Members woken before the solve.
@@ -394,8 +413,11 @@ pub struct Agent<T: AgentTransport> {
     params: AgentParams,
     n: usize,
     last_step: Option<u64>,
-    newer: Option<T::State>,
+    /// A newer broadcast seen while planning, and when it was received.
+    newer: Option<(T::State, u64)>,
     times: StepTimes,
+    /// The sampling period T (the cut-off's grace is a fraction of it).
+    period: Duration,
     view: Decoded,
     scratch: Scratch,
     previous_within: Option<f64>,
@@ -427,10 +449,14 @@ impl<T: AgentTransport> Agent<T> {
         }
         let ctl = Controller::new(cfg);
         let net = Network::new(cfg);
-        // Members' previous plans are needed by the shifted assumptions only.
+        // Members' previous plans are needed by the shifted assumptions
+        // only: `shifted-plan`, the imperfect network's `shifted`, and the
+        // realtime clock's stand-in for a member that misses the cut-off.
         let shifted_stand_in = net.is_some_and(|n| n.missing == MissingPlan::Shifted);
-        let previous_within =
-            (ctl.lower_index == LowerIndex::ShiftedPlan || shifted_stand_in).then_some(ctl.r_cl);
+        let previous_within = (ctl.lower_index == LowerIndex::ShiftedPlan
+            || shifted_stand_in
+            || cfg.clock == Clock::Realtime)
+            .then_some(ctl.r_cl);
         Ok(Agent {
             t,
             ctl,
@@ -439,6 +465,7 @@ impl<T: AgentTransport> Agent<T> {
             last_step: None,
             newer: None,
             times: StepTimes::default(),
+            period: Duration::from_secs_f64(cfg.dt),
             view: Decoded::default(),
             scratch: Scratch::default(),
             previous_within,
@@ -468,9 +495,12 @@ impl<T: AgentTransport> Agent<T> {
         let n = self.n;
         let next = match self.newer.take() {
             Some(s) => Ok(Some(s)),
-            None => self.t.wait_state(wait),
+            None => self
+                .t
+                .wait_state(wait)
+                .map(|s| s.map(|s| (s, cutoff::monotonic_ns()))),
         };
-        let sample = match next {
+        let (sample, received_ns) = match next {
             Ok(Some(s)) => s,
             Ok(None) => {
                 if !coordinator_alive(&mut self.t, &self.params) {
@@ -503,6 +533,20 @@ impl<T: AgentTransport> Agent<T> {
             &mut self.view,
         );
         drop(sample);
+        let cut = self.view.cutoff_ns;
+        self.view.clock = if cut == 0 || self.t.shares_clock() {
+            ClockMap::SHARED
+        } else {
+            ClockMap::from_receipt(received_ns, cut, self.period)
+        };
+        self.view.woken_ns = self.view.clock.to_coordinator(received_ns);
+        self.view.give_up_ns = if cut == 0 {
+            0
+        } else {
+            self.view.clock.to_local(
+                cut.saturating_add(cutoff::fraction_ns(self.period, cutoff::GRACE_FRACTION)),
+            )
+        };
         if self.view.states.len() != n {
             tracing::warn!(
                 n = self.view.states.len(),
@@ -643,7 +687,14 @@ fn drive<T: AgentTransport>(cfg: &Config, params: AgentParams, t: T) -> Result<(
 
 /// Plans step `d.step` (see [`Agent::step`]): waits for the members that
 /// solve earlier, solves, publishes, wakes, keeps the subscriptions.
-/// Returns a newer broadcast when the coordinator moved on meanwhile.
+/// Returns a newer broadcast (and when it was received) when the
+/// coordinator moved on meanwhile.
+///
+/// Realtime (the broadcast carries a cut-off, `swarm_ipc::cutoff`): a
+/// member's plan counts only if it was stamped before the cut-off, and at
+/// cut-off + grace the agent stops waiting; every member whose plan did
+/// not count is planned with on its previous plan shifted by one step,
+/// which is what the coordinator applies to it for the miss.
 fn plan_step<T: AgentTransport>(
     ports: &mut T,
     ctl: &Controller,
@@ -652,10 +703,11 @@ fn plan_step<T: AgentTransport>(
     d: &Decoded,
     times: &mut StepTimes,
     scratch: &mut Scratch,
-) -> Result<Option<T::State>, AgentError> {
+) -> Result<Option<(T::State, u64)>, AgentError> {
     let Scratch {
         deps,
         missing,
+        cut,
         plans,
         early,
         problem,
@@ -691,6 +743,7 @@ fn plan_step<T: AgentTransport>(
     // predicted positions are extracted once, when the problem is built).
     plans.clear();
     missing.clear();
+    cut.clear();
     missing.extend(deps.iter().copied().filter(|&j| ports.is_subscribed(j)));
     let started = Instant::now();
     let spin = d.spins.get(me).copied().unwrap_or(false);
@@ -703,6 +756,15 @@ fn plan_step<T: AgentTransport>(
             }
             times.plan_checks += 1;
             match ports.latest_plan(j) {
+                Ok(Some(p))
+                    if p.step == d.step && !cutoff::on_time(p.published_ns, d.cutoff_ns) =>
+                {
+                    // Too late: the coordinator counts it as a miss and
+                    // applies j's previous plan shifted, so do we.
+                    tracing::debug!(from = j, step = d.step, "member's plan missed the cut-off");
+                    cut.push(j);
+                    false
+                }
                 Ok(Some(p)) if p.step == d.step => {
                     match swarm_ipc::validate::check_plan(
                         &p,
@@ -742,8 +804,22 @@ fn plan_step<T: AgentTransport>(
             std::hint::spin_loop();
             continue;
         }
+        let mut wait = Duration::from_millis(200);
+        if d.give_up_ns != 0 {
+            let now = cutoff::monotonic_ns();
+            if now >= d.give_up_ns {
+                tracing::debug!(
+                    step = d.step,
+                    members = ?missing,
+                    "members' plans missed the cut-off; planning with their previous plans shifted"
+                );
+                cut.append(missing);
+                break;
+            }
+            wait = wait.min(Duration::from_nanos(d.give_up_ns - now));
+        }
         times.plan_waits += 1;
-        match ports.wait_woken(Duration::from_millis(200)) {
+        match ports.wait_woken(wait) {
             Ok(_) => {}
             Err(e) if e.is_termination() => return Err(AgentError::Terminated),
             Err(e) => return Err(AgentError::Failed(format!("agent {me}: {e}"))),
@@ -760,11 +836,12 @@ fn plan_step<T: AgentTransport>(
                     newer = s.step,
                     "a newer step started before the plans arrived; skipping"
                 );
-                return Ok(Some(s));
+                return Ok(Some((s, cutoff::monotonic_ns())));
             }
         }
     }
     times.wait += started.elapsed();
+    times.cut_members += cut.len() as u64;
     // Members on a serial stretch are woken now, before the solve, so they
     // are up and polling when the plan lands (they are woken again after it).
     early.clear();
@@ -781,10 +858,15 @@ fn plan_step<T: AgentTransport>(
     }
     let t_build = Instant::now();
     let plans: &[PlanMsg] = plans;
+    let cut: &[usize] = cut;
     let plan_of = |j: usize, out: &mut Vec<[f64; 3]>| {
         // A plan the network delays or loses is not used (`docs/robustness.md`).
         if let Some(net) = net.filter(|n| !n.on_time(j, d.step)) {
             return net.stand_in(&view, j, &ctl.model, ctl.horizon, out);
+        }
+        // A plan that missed the realtime cut-off: what the coordinator applies.
+        if cut.contains(&j) {
+            return ctl.shifted_into(&view, j, out);
         }
         match plans.iter().find(|p| p.agent as usize == j) {
             Some(p) => {
@@ -840,6 +922,9 @@ fn plan_step<T: AgentTransport>(
     }
     let mut msg = encode_plan(d.step, me, &d.states[me], &plan, dt);
     msg.unread = unread.min(u8::MAX as usize) as u8;
+    msg.woken_ns = d.woken_ns;
+    // Past the cut-off or not, the plan goes out stamped: the coordinator decides.
+    msg.published_ns = d.clock.to_coordinator(cutoff::monotonic_ns());
     ports
         .publish_plan(&msg)
         .map_err(|e| AgentError::Failed(format!("agent {me}: {e}")))?;

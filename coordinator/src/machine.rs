@@ -43,13 +43,14 @@ use std::time::{Duration, Instant};
 
 use swarm_config::{Clock, Config, Strategy};
 use swarm_control::{Controller, Delivered, Network, Schedule, StepView};
+use swarm_ipc::cutoff;
 use swarm_ipc::validate::check_plan;
 use swarm_ipc::{
     AgentStateMsg, Command, CoordinatorTransport, PlanMsg, AGENT_ACTIVE, AGENT_FAILED, FLAG_SPIN,
     FLAG_WAKE_COORDINATOR, MAX_HORIZON,
 };
 use swarm_model::{Mode, ModelParams, State};
-use swarm_output::{Fault, Summary};
+use swarm_output::{Fault, MissPhase, MissRow, Summary};
 use swarm_sim::{initial_states, Recorder, Truth};
 
 use crate::death_watch::DeathWatch;
@@ -215,6 +216,12 @@ pub struct Coordinator<T: CoordinatorTransport> {
     /// When the previous step's last plan was in (see [`ClockTimes`]).
     collected: Option<Instant>,
     buf: Vec<PlanMsg>,
+    /// Realtime: the current step's start `due_k` and plan cut-off
+    /// (`swarm_ipc::cutoff`), and when its broadcast went out, on the
+    /// CLOCK_MONOTONIC clock in ns (all 0: none, lockstep and step 0).
+    due_ns: u64,
+    cutoff_ns: u64,
+    broadcast_ns: u64,
     k: u64,
 }
 
@@ -274,6 +281,9 @@ impl<T: CoordinatorTransport> Coordinator<T> {
             unrecorded: None,
             collected: None,
             buf: Vec::new(),
+            due_ns: 0,
+            cutoff_ns: 0,
+            broadcast_ns: 0,
             k: 0,
             rules,
             t,
@@ -359,6 +369,7 @@ impl<T: CoordinatorTransport> Coordinator<T> {
         let span = tracing::debug_span!("step", step = k);
         let _g = span.enter();
         self.reanchor(k);
+        self.set_cutoff(k);
         self.truth.measure(&self.states, k, &mut self.measured);
         if let Some(d) = &self.delivered {
             d.previous_all(k, &mut self.net_previous);
@@ -423,6 +434,83 @@ impl<T: CoordinatorTransport> Coordinator<T> {
                 self.t0 = now - self.period * k as u32;
             }
         }
+    }
+
+    /// Realtime, step k > 0: the plan cut-off `due_k + CUTOFF_FRACTION T`
+    /// the broadcast carries (`swarm_ipc::cutoff`); none otherwise (step 0
+    /// is waited for like a lockstep one).
+    fn set_cutoff(&mut self, k: u64) {
+        (self.due_ns, self.cutoff_ns) = if self.clock == Clock::Realtime && k > 0 {
+            let due = self.t0 + self.period * k as u32;
+            (cutoff::instant_ns(due), cutoff::cutoff_of(due, self.period))
+        } else {
+            (0, 0)
+        };
+        self.t.set_cutoff(self.cutoff_ns);
+    }
+
+    /// `at` (CLOCK_MONOTONIC ns) in ms after the step's start `due_ns`
+    /// (None without a start, or for an unstamped time).
+    fn ms_after_due(due_ns: u64, at: u64) -> Option<f64> {
+        (due_ns != 0 && at != 0).then_some((at as f64 - due_ns as f64) * 1e-6)
+    }
+
+    /// What was late in a miss (see [`MissPhase`]): the broadcast, if it
+    /// went out with less than half the agents' window to the cut-off
+    /// left; else, for a plan that came, whether the agent received the
+    /// broadcast only at or after the cut-off.
+    fn miss_phase(
+        window_ms: f64,
+        broadcast_late_ms: Option<f64>,
+        came: bool,
+        woken_late_ms: Option<f64>,
+    ) -> MissPhase {
+        if broadcast_late_ms.is_some_and(|b| b >= 0.5 * window_ms) {
+            MissPhase::BroadcastLate
+        } else if !came {
+            MissPhase::NeverCame
+        } else if woken_late_ms.is_some_and(|w| w >= window_ms) {
+            MissPhase::NotWoken
+        } else {
+            MissPhase::SolvedLate
+        }
+    }
+
+    /// The agents' window before the cut-off, in ms.
+    fn window_ms(&self) -> f64 {
+        self.period.as_secs_f64() * cutoff::CUTOFF_FRACTION * 1e3
+    }
+
+    /// Realtime: a plan of an earlier step drained now completes that
+    /// step's miss record (its lateness and phase); it is never applied.
+    fn late_plan_of_earlier_step(&mut self, p: &PlanMsg) -> Result<(), CoordinatorError> {
+        let i = p.agent as usize;
+        // Only the known process's plans (a forged one must not write the record).
+        if self.clock != Clock::Realtime
+            || p.published_ns == 0
+            || self
+                .agent_pid
+                .get(i)
+                .is_none_or(|&pid| pid == 0 || pid != p.pid)
+        {
+            return Ok(());
+        }
+        let window_ms = self.window_ms();
+        let due_of = |s: u64| {
+            // The step's start on today's anchor (a re-anchor since moves it).
+            cutoff::instant_ns(self.t0 + self.period * s as u32)
+        };
+        let due = due_of(p.step);
+        let rec = self.recorder()?;
+        if let Some(row) = rec.miss_mut(p.step, i) {
+            if row.late_ms.is_none() {
+                row.late_ms = Self::ms_after_due(due, p.published_ns);
+                row.woken_late_ms = Self::ms_after_due(due, p.woken_ns);
+                row.phase =
+                    Self::miss_phase(window_ms, row.broadcast_late_ms, true, row.woken_late_ms);
+            }
+        }
+        Ok(())
     }
 
     /// The step's wake schedule (see `swarm_control::schedule`): the agents
@@ -492,6 +580,11 @@ impl<T: CoordinatorTransport> Coordinator<T> {
         );
         self.t
             .expect_plans(k, self.is_failed.iter().filter(|f| !**f).count());
+        self.broadcast_ns = if self.cutoff_ns != 0 {
+            cutoff::monotonic_ns()
+        } else {
+            0
+        };
         self.t
             .publish_state(k, self.horizon as u32, Command::Plan, &msgs)
             .map_err(failed)?;
@@ -541,6 +634,9 @@ impl<T: CoordinatorTransport> Coordinator<T> {
             coordinator_priority(swarm_sched::AGENT_PRIORITY_MIN);
         }
         let mut plans: Vec<Option<PlanMsg>> = vec![None; n];
+        // Realtime: valid plans of this step stamped at or after its
+        // cut-off (`swarm_ipc::cutoff`): misses, never applied.
+        let mut late: Vec<Option<PlanMsg>> = vec![None; n];
         let mut modes_of: Vec<Vec<Mode>> = vec![Vec::new(); n];
         let mut pending = self.is_failed.iter().filter(|f| !**f).count();
         let mut next_liveness = Instant::now() + LIVENESS_FIRST;
@@ -600,7 +696,9 @@ impl<T: CoordinatorTransport> Coordinator<T> {
             }
             for p in buf.drain(..) {
                 if p.step < k && (p.agent as usize) < n {
-                    continue; // a late plan of an earlier step (realtime)
+                    // A late plan of an earlier step (realtime): recorded, not applied.
+                    self.late_plan_of_earlier_step(&p)?;
+                    continue;
                 }
                 let i = (p.agent as usize).min(n - 1);
                 match check_plan(
@@ -612,7 +710,23 @@ impl<T: CoordinatorTransport> Coordinator<T> {
                     &self.model,
                 ) {
                     Ok(modes) => {
-                        if plans[i].is_none() {
+                        if plans[i].is_none()
+                            && late[i].is_none()
+                            && !cutoff::on_time(p.published_ns, self.cutoff_ns)
+                        {
+                            // Stamped too late: the members waiting for it
+                            // planned without it, so it is a miss.
+                            tracing::debug!(
+                                agent = i,
+                                step = k,
+                                late_ms = Self::ms_after_due(self.due_ns, p.published_ns),
+                                "plan stamped after the cut-off"
+                            );
+                            if !self.is_failed[i] {
+                                pending -= 1;
+                            }
+                            late[i] = Some(p);
+                        } else if plans[i].is_none() && late[i].is_none() {
                             if self.is_failed[i] {
                                 // A slow or restarted agent, not a dead one: it plans again, so it rejoins.
                                 self.is_failed[i] = false;
@@ -726,6 +840,7 @@ impl<T: CoordinatorTransport> Coordinator<T> {
         self.clock_times.collect += now - woken;
         Ok(Collected {
             plans,
+            late,
             modes_of,
             death,
             at: now,
@@ -743,6 +858,7 @@ impl<T: CoordinatorTransport> Coordinator<T> {
         let clock = self.clock;
         let Collected {
             plans,
+            late,
             mut modes_of,
             death,
             at,
@@ -851,7 +967,36 @@ impl<T: CoordinatorTransport> Coordinator<T> {
                 None => {
                     missed += 1;
                     self.misses[i] += 1;
-                    tracing::debug!(agent = i, step = k, "no plan by the deadline");
+                    tracing::debug!(
+                        agent = i,
+                        step = k,
+                        late = late[i].is_some(),
+                        "no plan by the deadline"
+                    );
+                    if clock == Clock::Realtime {
+                        let broadcast_late_ms = Self::ms_after_due(self.due_ns, self.broadcast_ns);
+                        let (late_ms, woken_late_ms) = match &late[i] {
+                            Some(p) => (
+                                Self::ms_after_due(self.due_ns, p.published_ns),
+                                Self::ms_after_due(self.due_ns, p.woken_ns),
+                            ),
+                            None => (None, None),
+                        };
+                        let phase = Self::miss_phase(
+                            self.window_ms(),
+                            broadcast_late_ms,
+                            late[i].is_some(),
+                            woken_late_ms,
+                        );
+                        self.recorder()?.add_miss(MissRow {
+                            step: k,
+                            agent: i,
+                            phase,
+                            late_ms,
+                            woken_late_ms,
+                            broadcast_late_ms,
+                        });
+                    }
                     applied[i] = self.previous[i].get(1).copied().unwrap_or(Mode::HOLD);
                     let mut shifted: Vec<Mode> = self.previous[i].iter().skip(1).copied().collect();
                     if !shifted.is_empty() {
@@ -964,6 +1109,8 @@ impl<T: CoordinatorTransport> Coordinator<T> {
 /// What the collect phase of a step gathered.
 struct Collected {
     plans: Vec<Option<PlanMsg>>,
+    /// Valid plans stamped after the cut-off (realtime): misses.
+    late: Vec<Option<PlanMsg>>,
     modes_of: Vec<Vec<Mode>>,
     /// A death was found while collecting (the step moved on).
     death: bool,

@@ -281,21 +281,11 @@ impl Controller {
         }
     }
 
-    /// j's previous plan shifted by one step, then hold, rolled out from
-    /// x_j(k), appended to the empty `out`; `false` (nothing appended) when
-    /// j has no previous plan of the full horizon.
-    fn shifted_into(&self, view: &StepView, j: usize, out: &mut Vec<[f64; 3]>) -> bool {
-        let prev = &view.previous[j];
-        if prev.len() != self.horizon {
-            return false;
-        }
-        let mut x = view.states[j];
-        for t in 0..self.horizon {
-            let m = prev.get(t + 1).copied().unwrap_or(Mode::HOLD);
-            x = step(&x, m, &self.model);
-            out.push(position(&x));
-        }
-        true
+    /// [`shifted_into`] with this controller's model and horizon: the
+    /// `lower_index = shifted-plan` assumption, and the stand-in for a
+    /// member whose plan missed the realtime cut-off (`swarm_ipc::cutoff`).
+    pub fn shifted_into(&self, view: &StepView, j: usize, out: &mut Vec<[f64; 3]>) -> bool {
+        shifted_into(view, j, &self.model, self.horizon, out)
     }
 
     /// The far-field weight `w_i` of every agent at a measured state: what
@@ -357,6 +347,34 @@ impl Controller {
             SolverKind::Exhaustive => solve_exhaustive(pb),
         }
     }
+}
+
+/// j's previous plan (`view.previous[j]`) shifted by one step, then hold,
+/// rolled out from x_j(k), appended to the empty `out`; `false` (nothing
+/// appended) when j has no previous plan of the full `horizon`. The one
+/// roll-out of an assumed trajectory: the `lower_index = shifted-plan`
+/// assumption, the imperfect network's `shifted` stand-in, and the stand-in
+/// for a member that missed the realtime cut-off — which is what the
+/// coordinator applies to an agent without a plan (its previous plan's next
+/// mode, the plan shifted with `HOLD` appended).
+pub fn shifted_into(
+    view: &StepView,
+    j: usize,
+    model: &ModelParams,
+    horizon: usize,
+    out: &mut Vec<[f64; 3]>,
+) -> bool {
+    let prev = &view.previous[j];
+    if prev.len() != horizon {
+        return false;
+    }
+    let mut x = view.states[j];
+    for t in 0..horizon {
+        let m = prev.get(t + 1).copied().unwrap_or(Mode::HOLD);
+        x = step(&x, m, model);
+        out.push(position(&x));
+    }
+    true
 }
 
 /// Model parameters of a configuration.

@@ -30,7 +30,7 @@ pub mod policy;
 pub mod problem;
 pub mod schedule;
 
-pub use assemble::{model_params, Controller, StepView};
+pub use assemble::{model_params, shifted_into, Controller, StepView};
 pub use cluster::Ranker;
 pub use exhaustive::{fallback, solve_exhaustive};
 pub use fast::{solve_fast, solve_fast_with_stats, SearchStats};

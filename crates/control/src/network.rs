@@ -24,7 +24,7 @@ use std::collections::VecDeque;
 
 use crate::assemble::StepView;
 use swarm_config::{Config, MissingPlan};
-use swarm_model::{position, step, Mode, ModelParams};
+use swarm_model::{Mode, ModelParams};
 
 /// SplitMix64's finaliser: a bijection of u64 with good avalanche.
 #[inline]
@@ -97,20 +97,8 @@ impl Network {
     ) -> bool {
         match self.missing {
             MissingPlan::Hold => false,
-            MissingPlan::Shifted => {
-                let prev = &view.previous[j];
-                if prev.len() != horizon {
-                    return false;
-                }
-                // The same roll-out as `lower_index = shifted-plan`.
-                let mut x = view.states[j];
-                for t in 0..horizon {
-                    let m = prev.get(t + 1).copied().unwrap_or(Mode::HOLD);
-                    x = step(&x, m, model);
-                    out.push(position(&x));
-                }
-                true
-            }
+            // The same roll-out as `lower_index = shifted-plan`.
+            MissingPlan::Shifted => crate::assemble::shifted_into(view, j, model, horizon, out),
         }
     }
 }

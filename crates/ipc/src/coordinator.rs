@@ -34,6 +34,8 @@ pub struct CoordinatorPorts {
     last_refresh: Instant,
     /// The obstacles every broadcast carries.
     obstacles: Vec<ObstacleMsg>,
+    /// The plan cut-off every broadcast carries (0: none).
+    cutoff_ns: u64,
     /// The run's namespace (dead agents, clean-up).
     ns: RunNamespace,
     // Keep the services themselves alive for the whole run.
@@ -207,6 +209,7 @@ impl CoordinatorPorts {
             woken: WokenSet::new(n),
             last_refresh: Instant::now(),
             obstacles: Vec::new(),
+            cutoff_ns: 0,
             ns: ns.clone(),
             _state_service: state_service,
             _plan_services: plan_services,
@@ -262,6 +265,7 @@ impl CoordinatorPorts {
             core::ptr::addr_of_mut!((*p).command).write(command.as_u32());
             let m = self.obstacles.len();
             core::ptr::addr_of_mut!((*p).n_obstacles).write(m as u32);
+            core::ptr::addr_of_mut!((*p).cutoff_ns).write(self.cutoff_ns);
             let dst = core::ptr::addr_of_mut!((*p).agents) as *mut AgentStateMsg;
             core::ptr::copy_nonoverlapping(agents.as_ptr(), dst, agents.len());
             core::ptr::write_bytes(dst.add(agents.len()), 0, MAX_AGENTS - agents.len());
@@ -283,6 +287,12 @@ impl CoordinatorPorts {
         self.obstacles.clear();
         self.obstacles
             .extend_from_slice(&obstacles[..obstacles.len().min(MAX_OBSTACLES)]);
+    }
+
+    /// Sets the plan cut-off every following broadcast carries
+    /// ([`crate::cutoff`]; 0: none).
+    pub fn set_cutoff(&mut self, cutoff_ns: u64) {
+        self.cutoff_ns = cutoff_ns;
     }
 
     /// Wakes every agent. Returns how many agents have the run open (a

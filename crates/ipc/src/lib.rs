@@ -60,9 +60,9 @@
 //! | type | iceoryx2 type name | size | align |
 //! |---|---|---|---|
 //! | `AgentStateMsg` | `swarm::AgentStateMsg` | 96 | 8 |
-//! | `SwarmStateMsg` | `swarm::SwarmStateMsg` | 25112 | 8 |
+//! | `SwarmStateMsg` | `swarm::SwarmStateMsg` | 25120 | 8 |
 //! | `ObstacleMsg` | `swarm::ObstacleMsg` | 64 | 8 |
-//! | `PlanMsg` | `swarm::PlanMsg` | 480 | 8 |
+//! | `PlanMsg` | `swarm::PlanMsg` | 496 | 8 |
 //!
 //! ## Fields
 //!
@@ -79,8 +79,9 @@
 //! | `SwarmStateMsg` | `horizon` | `u32` | 12 | 4 | prediction horizon N |
 //! | `SwarmStateMsg` | `command` | `u32` | 16 | 4 | 0 plan this step, 1 stop |
 //! | `SwarmStateMsg` | `n_obstacles` | `u32` | 20 | 4 | number of obstacles m (0 = none) |
-//! | `SwarmStateMsg` | `agents` | `[AgentStateMsg; 256]` | 24 | 24576 | entry i = agent i; entries ≥ n zero |
-//! | `SwarmStateMsg` | `obstacles` | `[ObstacleMsg; 8]` | 24600 | 512 | obstacle j at step k; entries ≥ m zero |
+//! | `SwarmStateMsg` | `cutoff_ns` | `u64` | 24 | 8 | realtime plan cut-off of step k, CLOCK_MONOTONIC ns; 0 = none |
+//! | `SwarmStateMsg` | `agents` | `[AgentStateMsg; 256]` | 32 | 24576 | entry i = agent i; entries ≥ n zero |
+//! | `SwarmStateMsg` | `obstacles` | `[ObstacleMsg; 8]` | 24608 | 512 | obstacle j at step k; entries ≥ m zero |
 //! | `ObstacleMsg` | `centre` | `[f64; 3]` | 0 | 24 | centre, m |
 //! | `ObstacleMsg` | `velocity` | `[f64; 3]` | 24 | 24 | velocity of the centre, m/s |
 //! | `ObstacleMsg` | `radius` | `f64` | 48 | 8 | radius, m (> 0) |
@@ -97,6 +98,8 @@
 //! | `PlanMsg` | `cost` | `f64` | 40 | 8 | optimal local cost |
 //! | `PlanMsg` | `state` | `[f64; 6]` | 48 | 48 | measured state the plan starts from |
 //! | `PlanMsg` | `predicted` | `[[f64; 6]; 8]` | 96 | 384 | predicted states x(k+1)..x(k+N) |
+//! | `PlanMsg` | `published_ns` | `u64` | 480 | 8 | CLOCK_MONOTONIC ns right before publishing (coordinator's time base); 0 = not stamped |
+//! | `PlanMsg` | `woken_ns` | `u64` | 488 | 8 | same clock: when the agent received the step's broadcast; 0 = not stamped |
 //!
 //! (A unit test checks both tables against `size_of`/`align_of`/`offset_of!`
 //! and the type names, so this documentation cannot drift.)
@@ -140,6 +143,7 @@
 mod agent;
 mod common;
 mod coordinator;
+pub mod cutoff;
 pub mod error;
 mod fd;
 /// The iceoryx2 service variant of every port of a run: plain
@@ -245,6 +249,7 @@ mod layout_tests {
         field!(SwarmStateMsg, horizon);
         field!(SwarmStateMsg, command);
         field!(SwarmStateMsg, n_obstacles);
+        field!(SwarmStateMsg, cutoff_ns);
         field!(SwarmStateMsg, agents);
         field!(SwarmStateMsg, obstacles);
         field!(ObstacleMsg, centre);
@@ -263,6 +268,8 @@ mod layout_tests {
         field!(PlanMsg, cost);
         field!(PlanMsg, state);
         field!(PlanMsg, predicted);
+        field!(PlanMsg, published_ns);
+        field!(PlanMsg, woken_ns);
 
         let types: BTreeMap<&str, (&str, usize, usize)> = [
             (

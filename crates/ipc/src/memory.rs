@@ -132,6 +132,7 @@ impl MemoryBus {
             on_publish: None,
             pending: Vec::new(),
             obstacles: Vec::new(),
+            cutoff_ns: 0,
         }
     }
 
@@ -276,6 +277,8 @@ pub struct MemoryCoordinator {
     pending: Vec<PlanMsg>,
     /// The obstacles every broadcast carries.
     obstacles: Vec<ObstacleMsg>,
+    /// The plan cut-off every broadcast carries.
+    cutoff_ns: u64,
 }
 
 impl core::fmt::Debug for MemoryCoordinator {
@@ -343,6 +346,10 @@ impl CoordinatorTransport for MemoryCoordinator {
             .extend_from_slice(&obstacles[..obstacles.len().min(MAX_OBSTACLES)]);
     }
 
+    fn set_cutoff(&mut self, cutoff_ns: u64) {
+        self.cutoff_ns = cutoff_ns;
+    }
+
     fn publish_state(
         &mut self,
         step: u64,
@@ -358,6 +365,7 @@ impl CoordinatorTransport for MemoryCoordinator {
         msg.n_agents = agents.len() as u32;
         msg.horizon = horizon;
         msg.command = command.as_u32();
+        msg.cutoff_ns = self.cutoff_ns;
         msg.agents[..agents.len()].copy_from_slice(agents);
         msg.n_obstacles = self.obstacles.len() as u32;
         msg.obstacles[..self.obstacles.len()].copy_from_slice(&self.obstacles);

@@ -150,6 +150,12 @@ pub struct SwarmStateMsg {
     /// Number of obstacles; only `obstacles[..n_obstacles]` is meaningful
     /// (0 without obstacles: this word was zero padding before them).
     pub n_obstacles: u32,
+    /// Realtime clock: the step's plan cut-off, CLOCK_MONOTONIC nanoseconds
+    /// of the coordinator's host ([`crate::cutoff`]): a plan of this step
+    /// stamped ([`PlanMsg::published_ns`]) at or after it is a deadline
+    /// miss, and an agent waiting for a member's plan stops waiting shortly
+    /// after it. `0` = no cut-off (lockstep, and step 0).
+    pub cutoff_ns: u64,
     /// Every agent's state; entries at and beyond `n_agents` are zero.
     pub agents: [AgentStateMsg; MAX_AGENTS],
     /// The obstacles at step k; entries at and beyond `n_obstacles` are zero.
@@ -193,6 +199,13 @@ pub struct PlanMsg {
     pub state: [f64; 6],
     /// Predicted states `x(k+1) .. x(k+horizon)`.
     pub predicted: [[f64; 6]; MAX_HORIZON],
+    /// CLOCK_MONOTONIC nanoseconds, in the coordinator's time base
+    /// ([`crate::cutoff`]), taken right before the plan was published; `0`
+    /// when not stamped (hello, lockstep without a cut-off).
+    pub published_ns: u64,
+    /// Same clock: when the agent received the broadcast of this step; `0`
+    /// when not stamped.
+    pub woken_ns: u64,
 }
 
 // ---- compile-time layout pins (the crate doc table is checked by a test) ----
@@ -201,10 +214,10 @@ const _: () = assert!(core::mem::align_of::<AgentStateMsg>() == 8);
 const _: () = assert!(core::mem::size_of::<ObstacleMsg>() == 64);
 const _: () = assert!(core::mem::align_of::<ObstacleMsg>() == 8);
 const _: () =
-    assert!(core::mem::size_of::<SwarmStateMsg>() == 24 + 96 * MAX_AGENTS + 64 * MAX_OBSTACLES);
-const _: () = assert!(core::mem::size_of::<SwarmStateMsg>() == 25112);
+    assert!(core::mem::size_of::<SwarmStateMsg>() == 32 + 96 * MAX_AGENTS + 64 * MAX_OBSTACLES);
+const _: () = assert!(core::mem::size_of::<SwarmStateMsg>() == 25120);
 const _: () = assert!(core::mem::align_of::<SwarmStateMsg>() == 8);
-const _: () = assert!(core::mem::size_of::<PlanMsg>() == 480);
+const _: () = assert!(core::mem::size_of::<PlanMsg>() == 496);
 const _: () = assert!(core::mem::align_of::<PlanMsg>() == 8);
 // The state type must stay the model's state type.
 const _: fn(swarm_model::State) -> [f64; 6] = |x| x;
@@ -279,6 +292,7 @@ impl SwarmStateMsg {
         horizon: 0,
         command: COMMAND_PLAN,
         n_obstacles: 0,
+        cutoff_ns: 0,
         agents: [AgentStateMsg::ZERO; MAX_AGENTS],
         obstacles: [ObstacleMsg::ZERO; MAX_OBSTACLES],
     };
@@ -333,6 +347,8 @@ impl PlanMsg {
         cost: 0.0,
         state: [0.0; 6],
         predicted: [[0.0; 6]; MAX_HORIZON],
+        published_ns: 0,
+        woken_ns: 0,
     };
 
     /// The hello an agent writes on `swarm/plan/{agent}` once its ports

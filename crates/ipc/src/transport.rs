@@ -52,6 +52,9 @@ pub trait CoordinatorTransport {
     /// Sets the obstacles every following broadcast carries (at most
     /// [`crate::MAX_OBSTACLES`]; none until set).
     fn set_obstacles(&mut self, obstacles: &[ObstacleMsg]);
+    /// Sets the plan cut-off ([`crate::cutoff`]) the following broadcasts
+    /// carry in [`SwarmStateMsg::cutoff_ns`] (0, the initial value: none).
+    fn set_cutoff(&mut self, cutoff_ns: u64);
     /// Wakes every agent; returns how many were reached.
     fn wake_all(&mut self) -> Result<usize, NotifyError>;
     /// Wakes the given agents.
@@ -150,6 +153,13 @@ pub trait AgentTransport {
     fn coordinator_alive(&mut self) -> bool {
         true
     }
+    /// Whether this agent reads the coordinator's CLOCK_MONOTONIC (same
+    /// host), so that the broadcast's cut-off compares with its own clock
+    /// directly; otherwise it maps its clock by the broadcast's arrival
+    /// ([`crate::cutoff::ClockMap::from_receipt`]). Default: shared.
+    fn shares_clock(&self) -> bool {
+        true
+    }
 }
 
 /// Which transport a run's processes talk over (`--transport`).
@@ -245,6 +255,9 @@ impl CoordinatorTransport for crate::CoordinatorPorts {
     }
     fn set_obstacles(&mut self, obstacles: &[ObstacleMsg]) {
         crate::CoordinatorPorts::set_obstacles(self, obstacles)
+    }
+    fn set_cutoff(&mut self, cutoff_ns: u64) {
+        crate::CoordinatorPorts::set_cutoff(self, cutoff_ns)
     }
     fn wake_all(&mut self) -> Result<usize, NotifyError> {
         crate::CoordinatorPorts::wake_all(self)

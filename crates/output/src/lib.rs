@@ -35,6 +35,9 @@ use std::fs;
 use std::io::{self, BufWriter, Write};
 use std::path::{Path, PathBuf};
 
+mod misses;
+pub use misses::{read_misses, MissPhase, MissRow, MISSES_FILE, MISSES_HEADER};
+
 /// A process, told apart from a later one with the same pid: its pid and
 /// its start time (clock ticks since boot, `/proc/PID/stat` field 22).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -128,6 +131,11 @@ pub struct Summary {
     pub collisions: u64,
     pub infeasible_solves: u64,
     pub deadline_misses: u64,
+    /// Realtime: deadline misses per agent, only the agents with any (the
+    /// rows of `misses.csv` counted; empty in lockstep and in summaries
+    /// written before it existed).
+    #[serde(default)]
+    pub deadline_misses_by_agent: BTreeMap<usize, u64>,
     /// Plans an agent made without the plan of a cluster member it could
     /// not read (no reader left for it), that member held still instead
     /// (`swarm run`; absent from summaries written before it existed).
@@ -557,6 +565,7 @@ pub fn is_run_file(name: &str) -> bool {
         "summary.json"
             | "metrics.csv"
             | "final_state.csv"
+            | "misses.csv"
             | "trajectory.bin"
             | "config.toml"
             | "metrics.png"

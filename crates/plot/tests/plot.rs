@@ -62,6 +62,7 @@ fn summary(n: usize, seed: u64, strategy: &str, mu_p_opt: Option<f64>) -> Summar
         collisions: 0,
         infeasible_solves: 0,
         deadline_misses: 0,
+        deadline_misses_by_agent: Default::default(),
         degraded_plans: 0,
         obstacle_collisions: None,
         min_obstacle_clearance_m: None,

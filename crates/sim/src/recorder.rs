@@ -7,7 +7,7 @@ use swarm_clf::PairCost;
 use swarm_config::Config;
 use swarm_metrics::{mu_delta, nn_distance_median, packing_reference, PackingReference, TimeStats};
 use swarm_model::{position, Mode, State};
-use swarm_output::{Fault, MetricsRow, RunDir, RunDirError, Summary};
+use swarm_output::{Fault, MetricsRow, MissRow, RunDir, RunDirError, Summary};
 
 /// Per-state figures computed in one pass over the pairs.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -63,6 +63,8 @@ pub struct Recorder {
     obstacle_buf: Vec<swarm_control::ObstacleState>,
     infeasible: u64,
     deadline_misses: u64,
+    /// Realtime: one row per deadline miss (`misses.csv`).
+    misses: Vec<MissRow>,
     degraded: u64,
     faults: Vec<Fault>,
     rejected: BTreeMap<String, u64>,
@@ -109,6 +111,7 @@ impl Recorder {
             obstacle_buf: Vec::new(),
             infeasible: 0,
             deadline_misses: 0,
+            misses: Vec::new(),
             degraded: 0,
             faults: Vec::new(),
             rejected: BTreeMap::new(),
@@ -250,6 +253,27 @@ impl Recorder {
         self.deadline_misses += count;
     }
 
+    /// Records one deadline miss for `misses.csv` (kept in memory and
+    /// written when the run finishes; realtime clock).
+    pub fn add_miss(&mut self, row: MissRow) {
+        self.misses.push(row);
+    }
+
+    /// The recorded miss of `agent` at `step`, to complete when its late
+    /// plan shows up (newest first: a late plan comes a few steps on).
+    pub fn miss_mut(&mut self, step: u64, agent: usize) -> Option<&mut MissRow> {
+        self.misses
+            .iter_mut()
+            .rev()
+            .take_while(|r| r.step >= step)
+            .find(|r| r.step == step && r.agent == agent)
+    }
+
+    /// The misses recorded so far.
+    pub fn misses(&self) -> &[MissRow] {
+        &self.misses
+    }
+
     /// Record an agent fault.
     pub fn add_fault(&mut self, fault: Fault) {
         self.faults.push(fault);
@@ -310,6 +334,10 @@ impl Recorder {
             collisions: self.collisions,
             infeasible_solves: self.infeasible,
             deadline_misses: self.deadline_misses,
+            deadline_misses_by_agent: self.misses.iter().fold(BTreeMap::new(), |mut m, r| {
+                *m.entry(r.agent).or_default() += 1;
+                m
+            }),
             degraded_plans: self.degraded,
             obstacle_collisions: (!self.cfg.obstacles.is_empty())
                 .then_some(self.obstacle_collisions),
@@ -327,6 +355,11 @@ impl Recorder {
     pub fn finish(self, wall_time_s: f64, final_states: &[State]) -> Result<Summary, RunDirError> {
         let summary = self.summary(wall_time_s);
         if let Some(dir) = self.dir {
+            // The realtime run's miss report (`docs/debugging.md`).
+            if self.clock == "realtime" {
+                dir.write_misses(&self.misses)
+                    .map_err(|e| RunDirError::Io(dir.partial_dir().to_path_buf(), e))?;
+            }
             dir.finish(&summary, final_states, &self.cfg.to_toml_string())?;
         }
         Ok(summary)

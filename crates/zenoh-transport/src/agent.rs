@@ -320,6 +320,12 @@ impl ZenohAgent {
 impl AgentTransport for ZenohAgent {
     type State = Box<SwarmStateMsg>;
 
+    /// Across hosts the coordinator's clock is not this one: the agent
+    /// maps its clock by the broadcast's arrival (`swarm_ipc::cutoff`).
+    fn shares_clock(&self) -> bool {
+        false
+    }
+
     fn agent(&self) -> usize {
         self.agent
     }

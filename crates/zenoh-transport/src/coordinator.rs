@@ -120,6 +120,8 @@ pub struct ZenohCoordinator {
     state: Latest,
     /// The obstacles every broadcast carries.
     obstacles: Vec<swarm_ipc::ObstacleMsg>,
+    /// The plan cut-off every broadcast carries (0: none).
+    cutoff_ns: u64,
     // Declarations live as long as the transport (dropped before the session).
     _token: LivelinessToken,
     _claim: LivelinessToken,
@@ -278,6 +280,7 @@ impl ZenohCoordinator {
             shared,
             state,
             obstacles: Vec::new(),
+            cutoff_ns: 0,
             _token: token,
             _claim: claim,
             _plans: plans,
@@ -331,7 +334,14 @@ impl CoordinatorTransport for ZenohCoordinator {
         }
         self.state.put(
             &self.key,
-            wire::state_payload(step, horizon, command, agents, &self.obstacles),
+            wire::state_payload(
+                step,
+                horizon,
+                command,
+                self.cutoff_ns,
+                agents,
+                &self.obstacles,
+            ),
         )
     }
 
@@ -339,6 +349,10 @@ impl CoordinatorTransport for ZenohCoordinator {
         self.obstacles.clear();
         self.obstacles
             .extend_from_slice(&obstacles[..obstacles.len().min(swarm_ipc::MAX_OBSTACLES)]);
+    }
+
+    fn set_cutoff(&mut self, cutoff_ns: u64) {
+        self.cutoff_ns = cutoff_ns;
     }
 
     fn wake_all(&mut self) -> Result<usize, NotifyError> {

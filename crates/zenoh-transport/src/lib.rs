@@ -11,8 +11,8 @@
 //! * **Key expressions** under the run id ([`keys`]): `swarm/<run>/state`,
 //!   `swarm/<run>/plan/<i>`, and liveliness tokens
 //!   `swarm/<run>/alive/coordinator`, `swarm/<run>/alive/agent/<i>`.
-//! * **Payloads** are the messages' bytes ([`wire`]): a plan is its 480
-//!   bytes, a broadcast its header and its n entries (`24 + 96 n` bytes).
+//! * **Payloads** are the messages' bytes ([`wire`]): a plan is its 496
+//!   bytes, a broadcast its header and its n entries (`32 + 96 n` bytes).
 //! * **Authentication** ([`key`]): every payload travels with a
 //!   SipHash-2-4-128 tag under the run's key; a message without a valid
 //!   tag is dropped (and counted under `rejected_messages`), so a process

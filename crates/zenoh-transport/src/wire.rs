@@ -2,12 +2,12 @@
 //! of [`swarm_ipc::msg`] (host byte order, which is little-endian on every
 //! platform the project runs on; no serialisation).
 //!
-//! * a plan is the 480 bytes of a [`PlanMsg`];
-//! * a state broadcast is the first `24 + 96 n` bytes of a
+//! * a plan is the 496 bytes of a [`PlanMsg`];
+//! * a state broadcast is the first `32 + 96 n` bytes of a
 //!   [`SwarmStateMsg`] (the header and the n meaningful entries; the
 //!   entries past `n_agents` are zero by contract and are not sent), then
 //!   its m meaningful obstacle entries (64 bytes each; none without
-//!   obstacles), so at n = 50 a broadcast is 4824 bytes instead of 25 112.
+//!   obstacles), so at n = 50 a broadcast is 4832 bytes instead of 25 120.
 //!   The receiver zero-fills the rest, giving back exactly the message that
 //!   was sent.
 //!
@@ -21,7 +21,7 @@ use swarm_ipc::{AgentStateMsg, ObstacleMsg, PlanMsg, SwarmStateMsg, MAX_AGENTS, 
 /// Bytes of the broadcast's header (before `agents`).
 pub const STATE_HEADER: usize = core::mem::offset_of!(SwarmStateMsg, agents);
 
-const _: () = assert!(STATE_HEADER == 24);
+const _: () = assert!(STATE_HEADER == 32);
 // The wire is the hosts' memory: every host of a run must be little-endian.
 #[cfg(not(target_endian = "little"))]
 compile_error!("the swarm's Zenoh wire format is the little-endian layout of the messages");
@@ -80,6 +80,7 @@ pub fn state_payload(
     step: u64,
     horizon: u32,
     command: swarm_ipc::Command,
+    cutoff_ns: u64,
     agents: &[AgentStateMsg],
     obstacles: &[ObstacleMsg],
 ) -> Vec<u8> {
@@ -93,6 +94,7 @@ pub fn state_payload(
     v.extend_from_slice(&horizon.to_le_bytes());
     v.extend_from_slice(&command.as_u32().to_le_bytes());
     v.extend_from_slice(&(k as u32).to_le_bytes());
+    v.extend_from_slice(&cutoff_ns.to_le_bytes());
     for a in &agents[..n] {
         v.extend_from_slice(bytes_of(a));
     }
@@ -143,6 +145,7 @@ mod tests {
         m.n_agents = n as u32;
         m.horizon = 3;
         m.command = Command::Plan.as_u32();
+        m.cutoff_ns = 1_234_567_890_123;
         m.agents[..n].copy_from_slice(&test_agents(step, n));
         m
     }
@@ -152,7 +155,7 @@ mod tests {
         for n in [1, 2, 50, MAX_AGENTS] {
             let m = broadcast(17, n);
             let b = state_bytes(&m);
-            assert_eq!(b.len(), 24 + 96 * n);
+            assert_eq!(b.len(), 32 + 96 * n);
             let back = state_from_bytes(&b).expect("decodes");
             assert_eq!(bytes_of(&*back), bytes_of(&*m), "n = {n}");
             assert_eq!(back.agents[0].status, AGENT_ACTIVE);
@@ -162,7 +165,7 @@ mod tests {
     #[test]
     fn the_payload_built_from_entries_is_the_messages_bytes() {
         let m = broadcast(9, 7);
-        let built = state_payload(9, 3, Command::Plan, &m.agents[..7], &[]);
+        let built = state_payload(9, 3, Command::Plan, m.cutoff_ns, &m.agents[..7], &[]);
         assert_eq!(built, state_bytes(&m));
     }
 
@@ -179,8 +182,15 @@ mod tests {
         m.obstacles[0] = o;
         m.obstacles[1] = ObstacleMsg { radius: 1.5, ..o };
         let b = state_bytes(&m);
-        assert_eq!(b.len(), 24 + 96 * 6 + 64 * 2);
-        let built = state_payload(4, 3, Command::Plan, &m.agents[..6], &m.obstacles[..2]);
+        assert_eq!(b.len(), 32 + 96 * 6 + 64 * 2);
+        let built = state_payload(
+            4,
+            3,
+            Command::Plan,
+            m.cutoff_ns,
+            &m.agents[..6],
+            &m.obstacles[..2],
+        );
         assert_eq!(built, b);
         let back = state_from_bytes(&b).expect("decodes");
         assert_eq!(bytes_of(&*back), bytes_of(&*m));
@@ -193,14 +203,16 @@ mod tests {
     #[test]
     fn a_plan_round_trips_exactly() {
         let m = broadcast(3, 4);
-        let p = echo_plan(&m, 2);
+        let mut p = echo_plan(&m, 2);
+        p.published_ns = 77;
+        p.woken_ns = 66;
         assert_eq!(plan_from_bytes(plan_bytes(&p)), Some(p));
     }
 
     #[test]
     fn wrong_lengths_are_refused() {
-        assert_eq!(plan_from_bytes(&[0; 479]), None);
-        assert_eq!(plan_from_bytes(&[0; 481]), None);
+        assert_eq!(plan_from_bytes(&[0; 495]), None);
+        assert_eq!(plan_from_bytes(&[0; 497]), None);
         let m = broadcast(1, 5);
         let b = state_bytes(&m);
         assert!(state_from_bytes(&b[..b.len() - 1]).is_none());

@@ -581,3 +581,85 @@ fn scribbled_plan_boards_are_rejected_and_every_agent_rejoins() {
         );
     }
 }
+
+/// Issue 17: a late plan makes only its own agent miss. Six agents packed
+/// on the corners of a cube of side 0.5 m (one cluster: r_cl = 0.9 m), on
+/// the realtime clock with T = 0.1 s (a step's work is well under a
+/// millisecond, so load cannot make anyone miss). The agent every other
+/// one waits for (the first of the solve order) is SIGSTOPped for 0.35 s,
+/// 3-4 periods: it misses those steps (and, after `--max-misses` = 3 in a
+/// row, is declared failed and rejoins), but the members waiting for it
+/// stop waiting at the cut-off and plan with its previous plan shifted, so
+/// each of them plans every step on time: zero misses for all of them.
+/// (Before the cut-off they waited until the next broadcast and missed
+/// with it, step after step, until it was declared failed.)
+#[test]
+fn a_stopped_agent_misses_alone_the_members_waiting_for_it_plan_on_time() {
+    let n = 6;
+    let flags = "--seed 5 --duration 4 --clock realtime --set dt=0.1 \
+                 --set init_pitch=0.5 --set init_half_width=0.25";
+    // The agent the others wait for at the start, from the same code the
+    // agents use: the one in the most members' dependency sets.
+    let cfg = swarm_config::Config {
+        agents: n,
+        seed: 5,
+        dt: 0.1,
+        init_pitch: 0.5,
+        init_half_width: 0.25,
+        ..swarm_config::Config::default()
+    };
+    let states = swarm_sim::initial_states(&cfg);
+    let ctl = swarm_control::Controller::new(&cfg);
+    let ranks = ctl.ranks(&states);
+    let (failed, previous) = (vec![false; n], vec![Vec::new(); n]);
+    let view = swarm_control::StepView {
+        step: 0,
+        states: &states,
+        ranks: &ranks,
+        failed: &failed,
+        previous: &previous,
+    };
+    let mut waiting_for = vec![0usize; n];
+    let mut deps = Vec::new();
+    for i in 0..n {
+        ctl.dependencies_into(&view, i, &mut deps);
+        for &j in &deps {
+            waiting_for[j] += 1;
+        }
+    }
+    let root = (0..n).max_by_key(|&j| waiting_for[j]).expect("agents");
+    assert_eq!(waiting_for[root], n - 1, "not one cluster: {waiting_for:?}");
+
+    let base = scratch("cutoff");
+    let out = base.join("r");
+    let id = run_id("co");
+    let (child, kids) = start_run(&id, n, flags, &out);
+    let pid = find(&kids, &format!("--agent {root} "));
+    // SAFETY: SIGSTOP/SIGCONT to an agent this test's launcher started.
+    unsafe { libc::kill(pid as i32, libc::SIGSTOP) };
+    std::thread::sleep(Duration::from_millis(350));
+    // SAFETY: as above.
+    unsafe { libc::kill(pid as i32, libc::SIGCONT) };
+    let st = child.wait_with_output().expect("launcher");
+    assert!(st.status.success(), "{st:?}");
+    let s = summary(&out);
+    let rows = swarm_output::read_misses(&out.join("misses.csv")).expect("misses.csv");
+    let mut per_agent = vec![0u64; n];
+    for r in &rows {
+        per_agent[r.agent] += 1;
+    }
+    assert!(
+        per_agent[root] >= 1,
+        "the stopped agent {root} never missed: {rows:?}"
+    );
+    for i in (0..n).filter(|&i| i != root) {
+        assert_eq!(per_agent[i], 0, "agent {i} missed: {rows:?}\n{s}");
+    }
+    // The summary counts the same misses, per agent and in all.
+    let by_agent = s["deadline_misses_by_agent"].as_object().expect("map");
+    assert_eq!(by_agent.len(), 1, "{s}");
+    assert_eq!(by_agent[&root.to_string()].as_u64(), Some(per_agent[root]));
+    assert_eq!(s["deadline_misses"].as_u64(), Some(rows.len() as u64));
+    assert_eq!(s["collisions"].as_u64(), Some(0), "{s}");
+    let _ = std::fs::remove_dir_all(&base);
+}

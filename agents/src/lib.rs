@@ -218,9 +218,15 @@ pub struct Decoded {
     pub clock: ClockMap,
     /// When this agent received the broadcast (coordinator's time base).
     pub woken_ns: u64,
-    /// On this agent's clock: when it stops waiting for a member's plan
-    /// (cut-off + grace; 0: it waits as long as the step lasts).
-    pub give_up_ns: u64,
+    /// The sampling period T (the cut-off's grace is a fraction of it).
+    pub period: Duration,
+    /// On this agent's clock: when, still waiting for members, it publishes
+    /// its waiting marker (`C + g`), and when it stops waiting for the
+    /// missing members without one (`C + 2g`); 0: no cut-off, it waits as
+    /// long as the step lasts (`swarm_ipc::cutoff`).
+    pub marker_at_ns: u64,
+    /// See `marker_at_ns`.
+    pub release_at_ns: u64,
 }
 
 /// Decode a state broadcast for agent `me` into `d`, reusing its
@@ -311,6 +317,8 @@ pub struct Scratch {
     /// Of `deps`, those whose plan missed the cut-off: they are planned
     /// with on their previous plan shifted (`Controller::shifted_into`).
     cut: Vec<usize>,
+    /// Of `missing`, those whose waiting marker counts: still waited for.
+    marked: Vec<usize>,
     /// Copies of the arrived plans.
     plans: Vec<PlanMsg>,
     /// Members woken before the solve.
@@ -540,11 +548,14 @@ impl<T: AgentTransport> Agent<T> {
             ClockMap::from_receipt(received_ns, cut, self.period)
         };
         self.view.woken_ns = self.view.clock.to_coordinator(received_ns);
-        self.view.give_up_ns = if cut == 0 {
-            0
+        self.view.period = self.period;
+        (self.view.marker_at_ns, self.view.release_at_ns) = if cut == 0 {
+            (0, 0)
         } else {
-            self.view.clock.to_local(
-                cut.saturating_add(cutoff::fraction_ns(self.period, cutoff::GRACE_FRACTION)),
+            let c = &self.view.clock;
+            (
+                c.to_local(cutoff::marker_time(cut, self.period)),
+                c.to_local(cutoff::release_deadline(cut, self.period)),
             )
         };
         if self.view.states.len() != n {
@@ -690,11 +701,13 @@ fn drive<T: AgentTransport>(cfg: &Config, params: AgentParams, t: T) -> Result<(
 /// Returns a newer broadcast (and when it was received) when the
 /// coordinator moved on meanwhile.
 ///
-/// Realtime (the broadcast carries a cut-off, `swarm_ipc::cutoff`): a
-/// member's plan counts only if it was stamped before the cut-off, and at
-/// cut-off + grace the agent stops waiting; every member whose plan did
-/// not count is planned with on its previous plan shifted by one step,
-/// which is what the coordinator applies to it for the miss.
+/// Realtime (the broadcast carries a cut-off C, `swarm_ipc::cutoff`): a
+/// member's plan counts only by `swarm_ipc::cutoff::plan_counts`; still
+/// waiting at `C + g` the agent publishes its waiting marker, and at
+/// `C + 2g` it stops waiting for the missing members without a marker.
+/// Every member whose plan does not count is planned with on its previous
+/// plan shifted by one step, which is what the coordinator applies to it
+/// for the miss.
 fn plan_step<T: AgentTransport>(
     ports: &mut T,
     ctl: &Controller,
@@ -708,6 +721,7 @@ fn plan_step<T: AgentTransport>(
         deps,
         missing,
         cut,
+        marked,
         plans,
         early,
         problem,
@@ -744,6 +758,9 @@ fn plan_step<T: AgentTransport>(
     plans.clear();
     missing.clear();
     cut.clear();
+    marked.clear();
+    // This agent's waiting marker of this step, if it published one.
+    let mut released_ns = 0u64;
     missing.extend(deps.iter().copied().filter(|&j| ports.is_subscribed(j)));
     let started = Instant::now();
     let spin = d.spins.get(me).copied().unwrap_or(false);
@@ -756,8 +773,17 @@ fn plan_step<T: AgentTransport>(
             }
             times.plan_checks += 1;
             match ports.latest_plan(j) {
+                Ok(Some(p)) if p.step == d.step && p.is_waiting_marker() => {
+                    // Blocked behind a late member itself: its plan follows.
+                    if cutoff::marker_counts(p.released_ns, d.cutoff_ns, d.period)
+                        && !marked.contains(&j)
+                    {
+                        marked.push(j);
+                    }
+                    true
+                }
                 Ok(Some(p))
-                    if p.step == d.step && !cutoff::on_time(p.published_ns, d.cutoff_ns) =>
+                    if p.step == d.step && !cutoff::plan_counts(&p, d.cutoff_ns, d.period) =>
                 {
                     // Too late: the coordinator counts it as a miss and
                     // applies j's previous plan shifted, so do we.
@@ -805,18 +831,51 @@ fn plan_step<T: AgentTransport>(
             continue;
         }
         let mut wait = Duration::from_millis(200);
-        if d.give_up_ns != 0 {
-            let now = cutoff::monotonic_ns();
-            if now >= d.give_up_ns {
-                tracing::debug!(
-                    step = d.step,
-                    members = ?missing,
-                    "members' plans missed the cut-off; planning with their previous plans shifted"
-                );
-                cut.append(missing);
-                break;
+        if d.marker_at_ns != 0 {
+            let mut now = cutoff::monotonic_ns();
+            if released_ns == 0 && now >= d.marker_at_ns {
+                // Still waiting past the cut-off: say so, so that the
+                // members waiting for this agent keep waiting for it.
+                let mut marker = PlanMsg::hello(me as u32);
+                marker.step = d.step;
+                marker.status = swarm_ipc::PLAN_WAITING;
+                marker.woken_ns = d.woken_ns;
+                released_ns = d.clock.to_coordinator(now).max(1);
+                marker.released_ns = released_ns;
+                ports
+                    .publish_plan(&marker)
+                    .map_err(|e| AgentError::Failed(format!("agent {me}: {e}")))?;
+                now = cutoff::monotonic_ns();
             }
-            wait = wait.min(Duration::from_nanos(d.give_up_ns - now));
+            if now >= d.release_at_ns {
+                // The missing members without a marker are late: planned
+                // with on their previous plan shifted, as the coordinator will.
+                let before = cut.len();
+                missing.retain(|j| {
+                    let keep = marked.contains(j);
+                    if !keep {
+                        cut.push(*j);
+                    }
+                    keep
+                });
+                if cut.len() > before {
+                    tracing::debug!(
+                        step = d.step,
+                        members = ?&cut[before..],
+                        "members' plans missed the cut-off; planning with their previous plans shifted"
+                    );
+                }
+                if missing.is_empty() {
+                    break;
+                }
+            } else {
+                let next = if released_ns == 0 {
+                    d.marker_at_ns
+                } else {
+                    d.release_at_ns
+                };
+                wait = wait.min(Duration::from_nanos(next.saturating_sub(now)));
+            }
         }
         times.plan_waits += 1;
         match ports.wait_woken(wait) {
@@ -923,6 +982,7 @@ fn plan_step<T: AgentTransport>(
     let mut msg = encode_plan(d.step, me, &d.states[me], &plan, dt);
     msg.unread = unread.min(u8::MAX as usize) as u8;
     msg.woken_ns = d.woken_ns;
+    msg.released_ns = released_ns;
     // Past the cut-off or not, the plan goes out stamped: the coordinator decides.
     msg.published_ns = d.clock.to_coordinator(cutoff::monotonic_ns());
     ports

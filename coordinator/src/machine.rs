@@ -695,6 +695,9 @@ impl<T: CoordinatorTransport> Coordinator<T> {
                     .map_err(failed)?;
             }
             for p in buf.drain(..) {
+                if p.is_waiting_marker() {
+                    continue; // no plan (realtime: the agent's plan follows)
+                }
                 if p.step < k && (p.agent as usize) < n {
                     // A late plan of an earlier step (realtime): recorded, not applied.
                     self.late_plan_of_earlier_step(&p)?;
@@ -712,7 +715,7 @@ impl<T: CoordinatorTransport> Coordinator<T> {
                     Ok(modes) => {
                         if plans[i].is_none()
                             && late[i].is_none()
-                            && !cutoff::on_time(p.published_ns, self.cutoff_ns)
+                            && !cutoff::plan_counts(&p, self.cutoff_ns, self.period)
                         {
                             // Stamped too late: the members waiting for it
                             // planned without it, so it is a miss.

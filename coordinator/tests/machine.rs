@@ -32,6 +32,13 @@ enum Act {
     /// board: a made-up agent id and pid), then, while the coordinator
     /// collects, its honest plan `Plan(m)`.
     GarbageThenPlan(u8),
+    /// A valid plan `Plan(m)` stamped `published_ns = cutoff_ns + d` of
+    /// the broadcast (realtime: `d >= 0` is at or after the plan cut-off).
+    PlanStamped(u8, i64),
+    /// `PlanStamped(m, d)` whose agent also stamped a waiting marker at
+    /// `cutoff_ns + r` (`PlanMsg::released_ns`), after which its plan
+    /// counts if the marker was before `C + 2g`.
+    PlanReleased(u8, i64, i64),
 }
 
 /// A valid plan of agent `i` for the broadcast `msg`: modes `m, m+1, ...`
@@ -108,6 +115,25 @@ fn fly(
                     bus.write_plan(forged);
                     bus.hold_plan(honest);
                 }
+                Act::PlanStamped(m, d) => {
+                    let mut p = plan_for(msg, i, m, pid, &model);
+                    p.published_ns = (msg.cutoff_ns as i64 + d) as u64;
+                    bus.write_plan(p);
+                }
+                Act::PlanReleased(m, d, r) => {
+                    let mut p = plan_for(msg, i, m, pid, &model);
+                    p.published_ns = (msg.cutoff_ns as i64 + d) as u64;
+                    p.released_ns = (msg.cutoff_ns as i64 + r) as u64;
+                    // The marker first, as an agent publishes it.
+                    let mut marker = PlanMsg::ZERO;
+                    marker.step = msg.step;
+                    marker.agent = i as u32;
+                    marker.pid = pid;
+                    marker.status = swarm_ipc::PLAN_WAITING;
+                    marker.released_ns = p.released_ns;
+                    bus.write_plan(marker);
+                    bus.hold_plan(p);
+                }
                 Act::PlanUnread(m, u) => {
                     let mut p = plan_for(msg, i, m, pid, &model);
                     p.unread = u;
@@ -183,6 +209,67 @@ fn a_missed_deadline_applies_the_previous_plans_next_mode() {
     let b6 = &o.broadcasts[6].agents[1];
     assert_eq!(&b6.last_modes[..3], &[3, 4, 1]);
     assert_ne!(b6.status, AGENT_FAILED);
+}
+
+/// Issue 17: a plan stamped at or after its step's cut-off is a miss (the
+/// agents waiting for it planned with its previous plan shifted, so that
+/// is what the coordinator applies), one stamped just before it counts.
+#[test]
+fn a_plan_stamped_after_the_cut_off_is_a_miss() {
+    let cfg = config(3, Clock::Realtime, 10);
+    let o = fly(
+        &cfg,
+        realtime_rules(),
+        |k, i| match (k, i) {
+            (5, 1) => Act::PlanStamped(7, 0),
+            (6, 1) => Act::PlanStamped(7, -1),
+            (7, 2) => Act::PlanStamped(7, 1_000_000),
+            // T = 10 ms: g = 0.5 ms, so a marker before C + 1 ms releases.
+            (8, 0) => Act::PlanReleased(7, 3_000_000, 999_999),
+            (9, 0) => Act::PlanReleased(7, 3_000_000, 1_000_000),
+            _ => Act::Plan(2),
+        },
+        |_, _, _| {},
+    );
+    // The realtime broadcasts carry a cut-off from step 1 on (step 0 is
+    // waited for like a lockstep one), increasing by one period.
+    assert_eq!(o.broadcasts[0].cutoff_ns, 0);
+    let dt_ns = (cfg.dt * 1e9) as u64;
+    for k in 1..10 {
+        assert_ne!(o.broadcasts[k].cutoff_ns, 0, "step {k}");
+    }
+    let gap = o.broadcasts[3].cutoff_ns - o.broadcasts[2].cutoff_ns;
+    assert!(gap.abs_diff(dt_ns) < dt_ns / 100, "{gap} ns apart");
+    // Late at 5: the plan of step 4 (`2, 3, 4`) shifted, not the late `7, ...`.
+    assert_eq!(o.reports[5].missed, vec![1]);
+    assert_eq!(o.reports[5].applied[1], mode(3));
+    // Just in time at 6: applied.
+    assert!(o.reports[6].missed.is_empty(), "{:?}", o.reports[6]);
+    assert_eq!(o.reports[6].applied[1], mode(7));
+    assert_eq!(o.reports[7].missed, vec![2]);
+    // Released by its marker in time: late, but it counts (the members
+    // waiting for it kept waiting); a marker at C + 2g is too late.
+    assert!(o.reports[8].missed.is_empty(), "{:?}", o.reports[8]);
+    assert_eq!(o.reports[8].applied[0], mode(7));
+    assert_eq!(o.reports[9].missed, vec![0]);
+    assert_eq!(o.summary.deadline_misses, 3);
+    let by_agent: Vec<(usize, u64)> = o.summary.deadline_misses_by_agent.into_iter().collect();
+    assert_eq!(by_agent, vec![(0, 1), (1, 1), (2, 1)]);
+    assert!(o.summary.faults.is_empty(), "{:?}", o.summary.faults);
+}
+
+#[test]
+fn lockstep_broadcasts_carry_no_cut_off_and_stamps_do_not_matter() {
+    let cfg = config(3, Clock::Lockstep, 6);
+    let o = fly(
+        &cfg,
+        Rules::default(),
+        |_, _| Act::PlanStamped(2, 5),
+        |_, _, _| {},
+    );
+    assert!(o.broadcasts.iter().all(|b| b.cutoff_ns == 0));
+    assert!(o.reports.iter().all(|r| r.missed.is_empty()));
+    assert!(o.summary.deadline_misses_by_agent.is_empty());
 }
 
 #[test]

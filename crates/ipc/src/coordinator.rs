@@ -438,6 +438,11 @@ impl CoordinatorPorts {
                 }
                 continue;
             }
+            if plan.is_waiting_marker() {
+                // No plan: the agent's plan of that step follows (and must
+                // not be taken for one already drained).
+                continue;
+            }
             if board.taken == Some(plan.step) {
                 continue;
             }

@@ -4,20 +4,31 @@
 //! **Protocol.** For step k the realtime coordinator puts an absolute
 //! cut-off into the state broadcast ([`crate::SwarmStateMsg::cutoff_ns`]):
 //!
-//! `cutoff_k = due_k + CUTOFF_FRACTION * T`, `due_k = t0 + k T` (the step's
-//! start), T the period (`dt`),
+//! `C = due_k + CUTOFF_FRACTION * T`, `due_k = t0 + k T` (the step's start),
+//! T the period (`dt`), in CLOCK_MONOTONIC nanoseconds ([`monotonic_ns`]);
+//! `g = GRACE_FRACTION * T`. Every plan is stamped right before it is
+//! published ([`crate::PlanMsg::published_ns`]).
 //!
-//! in CLOCK_MONOTONIC nanoseconds ([`monotonic_ns`]). Every plan is stamped
-//! right before it is published ([`crate::PlanMsg::published_ns`]). A plan
-//! stamped at or after the cut-off of its step is a deadline miss for its
-//! agent (the coordinator applies its previous plan shifted by one step,
-//! as for a plan that never came); an agent still waiting for a member's
-//! plan at `cutoff_k + GRACE_FRACTION * T` stops waiting and plans with
-//! that member following its previous plan shifted by one step (the
-//! broadcast's `last_modes`; hold without one) — the very trajectory the
-//! coordinator applies for a miss. So only the late agent misses; the
-//! members waiting for it still have `(1 - CUTOFF_FRACTION - GRACE_FRACTION) T`
-//! to solve and publish before the deadline `due_k + T`.
+//! * At `C + g` an agent still waiting for members' plans publishes a
+//!   **waiting marker** ([`crate::PLAN_WAITING`], stamped `released_ns`):
+//!   "alive, waiting, my plan follows".
+//! * At `C + 2g` ([`release_deadline`]) it stops waiting for every missing
+//!   member without a marker stamped before `C + 2g`: those are planned
+//!   with on their previous plan shifted by one step (the broadcast's
+//!   `last_modes`; hold without one), the trajectory the coordinator
+//!   applies for a miss. Members with a marker are still waited for: they
+//!   are blocked behind a late one themselves, and plan as soon as it is
+//!   cut (a chain behind the late agent resolves level by level).
+//! * A plan **counts** ([`plan_counts`], the one rule of the coordinator
+//!   and of the agents) if it is stamped before C, or if its agent's marker
+//!   was stamped before `C + 2g` (and it reaches the coordinator by the
+//!   deadline `due_k + T`, as any plan). Any other plan is a deadline miss
+//!   of its agent, exactly as if it never came.
+//!
+//! So only the late agent misses; the members waiting for it have
+//! `(1 - CUTOFF_FRACTION - 2 GRACE_FRACTION) T` to solve and publish before
+//! the deadline. An agent that is itself past the cut-off still publishes
+//! (stamped: the coordinator decides).
 //!
 //! **Time base.** On one host (iceoryx2, or anything with
 //! [`crate::AgentTransport::shares_clock`]) every process reads the same
@@ -39,10 +50,11 @@ use std::time::Instant;
 
 /// The cut-off's place in the period: `cutoff = due + CUTOFF_FRACTION * T`.
 pub const CUTOFF_FRACTION: f64 = 0.6;
-/// How long after the cut-off an agent still waits for a member's plan
-/// (`GRACE_FRACTION * T`), so that a plan stamped just before the cut-off
-/// is seen.
-pub const GRACE_FRACTION: f64 = 0.1;
+/// The grace g = `GRACE_FRACTION * T`: at `C + g` the agents still waiting
+/// publish their waiting markers, at `C + 2g` they stop waiting for the
+/// members without one (time for a plan or marker stamped just before
+/// its limit to be seen).
+pub const GRACE_FRACTION: f64 = 0.05;
 
 /// CLOCK_MONOTONIC now, in nanoseconds (the clock `std::time::Instant`
 /// reads on Linux).
@@ -114,11 +126,30 @@ impl ClockMap {
     }
 }
 
-/// Whether a plan stamped `published_ns` counts for a step with cut-off
-/// `cutoff_ns` (0: no cut-off, every plan counts). The one rule of the
+/// `C + g`: when an agent still waiting publishes its waiting marker.
+pub fn marker_time(cutoff_ns: u64, period: Duration) -> u64 {
+    cutoff_ns.saturating_add(fraction_ns(period, GRACE_FRACTION))
+}
+
+/// `C + 2g`: a waiting marker stamped before it keeps its agent's plan
+/// counting; at it the agents stop waiting for members without one.
+pub fn release_deadline(cutoff_ns: u64, period: Duration) -> u64 {
+    cutoff_ns.saturating_add(2 * fraction_ns(period, GRACE_FRACTION))
+}
+
+/// Whether a waiting marker stamped `released_ns` counts (see the module doc).
+pub fn marker_counts(released_ns: u64, cutoff_ns: u64, period: Duration) -> bool {
+    released_ns != 0 && released_ns < release_deadline(cutoff_ns, period)
+}
+
+/// Whether a plan counts for a step with cut-off `cutoff_ns` (0: no
+/// cut-off, every plan counts): stamped before the cut-off, or its agent's
+/// waiting marker stamped before [`release_deadline`]. The one rule of the
 /// coordinator and the agents.
-pub const fn on_time(published_ns: u64, cutoff_ns: u64) -> bool {
-    cutoff_ns == 0 || published_ns < cutoff_ns
+pub fn plan_counts(plan: &crate::PlanMsg, cutoff_ns: u64, period: Duration) -> bool {
+    cutoff_ns == 0
+        || plan.published_ns < cutoff_ns
+        || marker_counts(plan.released_ns, cutoff_ns, period)
 }
 
 #[cfg(test)]
@@ -137,11 +168,26 @@ mod tests {
 
     #[test]
     fn the_cut_off_rule() {
-        assert!(on_time(5, 0), "no cut-off: every plan counts");
-        assert!(on_time(0, 10));
-        assert!(on_time(9, 10));
-        assert!(!on_time(10, 10), "at the cut-off is late");
-        assert!(!on_time(11, 10));
+        let t = Duration::from_millis(100);
+        let c = 1_000_000_000;
+        let g = fraction_ns(t, GRACE_FRACTION);
+        assert_eq!(g, 5_000_000);
+        let plan = |published_ns, released_ns| crate::PlanMsg {
+            published_ns,
+            released_ns,
+            ..crate::PlanMsg::ZERO
+        };
+        assert!(plan_counts(&plan(5, 0), 0, t), "no cut-off: every plan counts");
+        assert!(plan_counts(&plan(0, 0), c, t));
+        assert!(plan_counts(&plan(c - 1, 0), c, t));
+        assert!(!plan_counts(&plan(c, 0), c, t), "at the cut-off is late");
+        assert!(!plan_counts(&plan(c + 1, 0), c, t));
+        // Released by a marker before C + 2g: counts however late.
+        assert!(plan_counts(&plan(c + 40 * g, c + g), c, t));
+        assert!(plan_counts(&plan(c + 40 * g, c + 2 * g - 1), c, t));
+        assert!(!plan_counts(&plan(c + 40 * g, c + 2 * g), c, t));
+        assert_eq!(marker_time(c, t), c + g);
+        assert_eq!(release_deadline(c, t), c + 2 * g);
     }
 
     #[test]

@@ -62,7 +62,7 @@
 //! | `AgentStateMsg` | `swarm::AgentStateMsg` | 96 | 8 |
 //! | `SwarmStateMsg` | `swarm::SwarmStateMsg` | 25120 | 8 |
 //! | `ObstacleMsg` | `swarm::ObstacleMsg` | 64 | 8 |
-//! | `PlanMsg` | `swarm::PlanMsg` | 496 | 8 |
+//! | `PlanMsg` | `swarm::PlanMsg` | 504 | 8 |
 //!
 //! ## Fields
 //!
@@ -89,7 +89,7 @@
 //! | `PlanMsg` | `step` | `u64` | 0 | 8 | step k planned for (`u64::MAX` = hello) |
 //! | `PlanMsg` | `agent` | `u32` | 8 | 4 | planning agent i |
 //! | `PlanMsg` | `horizon` | `u32` | 12 | 4 | meaningful entries of `modes` / `predicted` |
-//! | `PlanMsg` | `status` | `u8` | 16 | 1 | 0 solved, 1 infeasible fallback |
+//! | `PlanMsg` | `status` | `u8` | 16 | 1 | 0 solved, 1 infeasible fallback, 2 waiting marker (no plan) |
 //! | `PlanMsg` | `modes` | `[u8; 8]` | 17 | 8 | planned mode sequence, 0 = none |
 //! | `PlanMsg` | `unread` | `u8` | 25 | 1 | cluster members whose plan the agent could not read (no connection: held still instead), saturating |
 //! | `PlanMsg` | `_pad` | `[u8; 2]` | 26 | 2 | zero |
@@ -100,6 +100,7 @@
 //! | `PlanMsg` | `predicted` | `[[f64; 6]; 8]` | 96 | 384 | predicted states x(k+1)..x(k+N) |
 //! | `PlanMsg` | `published_ns` | `u64` | 480 | 8 | CLOCK_MONOTONIC ns right before publishing (coordinator's time base); 0 = not stamped |
 //! | `PlanMsg` | `woken_ns` | `u64` | 488 | 8 | same clock: when the agent received the step's broadcast; 0 = not stamped |
+//! | `PlanMsg` | `released_ns` | `u64` | 496 | 8 | same clock: when the agent published its waiting marker for this step; 0 = none |
 //!
 //! (A unit test checks both tables against `size_of`/`align_of`/`offset_of!`
 //! and the type names, so this documentation cannot drift.)
@@ -270,6 +271,7 @@ mod layout_tests {
         field!(PlanMsg, predicted);
         field!(PlanMsg, published_ns);
         field!(PlanMsg, woken_ns);
+        field!(PlanMsg, released_ns);
 
         let types: BTreeMap<&str, (&str, usize, usize)> = [
             (

@@ -325,6 +325,9 @@ impl MemoryCoordinator {
                 }
                 continue;
             }
+            if plan.is_waiting_marker() {
+                continue; // no plan: the agent's plan follows
+            }
             if b.taken[i] == b.written[i] {
                 continue;
             }

@@ -46,6 +46,11 @@ pub const WAKE_WORDS: usize = MAX_AGENTS / 64;
 pub const PLAN_SOLVED: u8 = 0;
 /// `PlanMsg::status`: the local problem was infeasible; the plan is a fallback.
 pub const PLAN_INFEASIBLE_FALLBACK: u8 = 1;
+/// `PlanMsg::status` of a **waiting marker**, not a plan: realtime, the
+/// agent is still waiting for members' plans past the step's cut-off, and
+/// its plan of this step follows ([`crate::cutoff`]); no modes, no
+/// predicted states, `released_ns` its stamp. Readers skip it.
+pub const PLAN_WAITING: u8 = 2;
 
 /// `SwarmStateMsg::command`: plan this step.
 pub const COMMAND_PLAN: u32 = 0;
@@ -201,11 +206,15 @@ pub struct PlanMsg {
     pub predicted: [[f64; 6]; MAX_HORIZON],
     /// CLOCK_MONOTONIC nanoseconds, in the coordinator's time base
     /// ([`crate::cutoff`]), taken right before the plan was published; `0`
-    /// when not stamped (hello, lockstep without a cut-off).
+    /// when not stamped (hello, waiting marker).
     pub published_ns: u64,
     /// Same clock: when the agent received the broadcast of this step; `0`
     /// when not stamped.
     pub woken_ns: u64,
+    /// Same clock: when the agent, still waiting for members past the
+    /// cut-off, published its waiting marker ([`PLAN_WAITING`]) for this
+    /// step; `0` when it published none.
+    pub released_ns: u64,
 }
 
 // ---- compile-time layout pins (the crate doc table is checked by a test) ----
@@ -217,7 +226,7 @@ const _: () =
     assert!(core::mem::size_of::<SwarmStateMsg>() == 32 + 96 * MAX_AGENTS + 64 * MAX_OBSTACLES);
 const _: () = assert!(core::mem::size_of::<SwarmStateMsg>() == 25120);
 const _: () = assert!(core::mem::align_of::<SwarmStateMsg>() == 8);
-const _: () = assert!(core::mem::size_of::<PlanMsg>() == 496);
+const _: () = assert!(core::mem::size_of::<PlanMsg>() == 504);
 const _: () = assert!(core::mem::align_of::<PlanMsg>() == 8);
 // The state type must stay the model's state type.
 const _: fn(swarm_model::State) -> [f64; 6] = |x| x;
@@ -349,6 +358,7 @@ impl PlanMsg {
         predicted: [[0.0; 6]; MAX_HORIZON],
         published_ns: 0,
         woken_ns: 0,
+        released_ns: 0,
     };
 
     /// The hello an agent writes on `swarm/plan/{agent}` once its ports
@@ -364,6 +374,11 @@ impl PlanMsg {
     /// True for the hello message ([`HELLO_STEP`]).
     pub const fn is_hello(&self) -> bool {
         self.step == HELLO_STEP
+    }
+
+    /// True for a waiting marker ([`PLAN_WAITING`]): no plan.
+    pub const fn is_waiting_marker(&self) -> bool {
+        self.status == PLAN_WAITING && !self.is_hello()
     }
 
     /// True when every float of the plan is finite.

@@ -66,6 +66,10 @@ impl Shared<Board> {
         if p.is_hello() {
             return self.wake(b);
         }
+        if p.is_waiting_marker() {
+            // No plan (realtime: the agent's plan of that step follows).
+            return;
+        }
         b.plans[i] = Some(p);
         let due = if p.step == b.expect_step {
             b.arrived += 1;

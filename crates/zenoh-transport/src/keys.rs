@@ -3,7 +3,7 @@
 //! | key expression | what | publisher | subscribers |
 //! |---|---|---|---|
 //! | `swarm/<run>/state` | state broadcast (`SwarmStateMsg`, first `32 + 96 n` bytes, then `64 m` for m obstacles); also a queryable answering the newest one | coordinator | every agent, observers |
-//! | `swarm/<run>/plan/<i>` | agent i's plans and hello (`PlanMsg`, 496 bytes); also a queryable answering its newest plan | agent i | coordinator, agents near i |
+//! | `swarm/<run>/plan/<i>` | agent i's plans and hello (`PlanMsg`, 504 bytes); also a queryable answering its newest plan | agent i | coordinator, agents near i |
 //! | `swarm/<run>/alive/coordinator` | liveliness token of the coordinator | coordinator | every agent |
 //! | `swarm/<run>/alive/agent/<i>` | liveliness token of agent i | agent i | coordinator |
 //! | `swarm/<run>/claim/coordinator/<zid>` | liveliness token of a coordinator's session `<zid>`, declared before it checks for another coordinator | coordinator | coordinators starting |

@@ -11,7 +11,7 @@
 //! * **Key expressions** under the run id ([`keys`]): `swarm/<run>/state`,
 //!   `swarm/<run>/plan/<i>`, and liveliness tokens
 //!   `swarm/<run>/alive/coordinator`, `swarm/<run>/alive/agent/<i>`.
-//! * **Payloads** are the messages' bytes ([`wire`]): a plan is its 496
+//! * **Payloads** are the messages' bytes ([`wire`]): a plan is its 504
 //!   bytes, a broadcast its header and its n entries (`32 + 96 n` bytes).
 //! * **Authentication** ([`key`]): every payload travels with a
 //!   SipHash-2-4-128 tag under the run's key; a message without a valid

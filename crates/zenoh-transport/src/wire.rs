@@ -2,7 +2,7 @@
 //! of [`swarm_ipc::msg`] (host byte order, which is little-endian on every
 //! platform the project runs on; no serialisation).
 //!
-//! * a plan is the 496 bytes of a [`PlanMsg`];
+//! * a plan is the 504 bytes of a [`PlanMsg`];
 //! * a state broadcast is the first `32 + 96 n` bytes of a
 //!   [`SwarmStateMsg`] (the header and the n meaningful entries; the
 //!   entries past `n_agents` are zero by contract and are not sent), then
@@ -211,8 +211,8 @@ mod tests {
 
     #[test]
     fn wrong_lengths_are_refused() {
-        assert_eq!(plan_from_bytes(&[0; 495]), None);
-        assert_eq!(plan_from_bytes(&[0; 497]), None);
+        assert_eq!(plan_from_bytes(&[0; 503]), None);
+        assert_eq!(plan_from_bytes(&[0; 505]), None);
         let m = broadcast(1, 5);
         let b = state_bytes(&m);
         assert!(state_from_bytes(&b[..b.len() - 1]).is_none());

@@ -6,7 +6,9 @@
 //! **new** (open the run's transport, which says hello), **start**
 //! (scheduling policy), **step** for every state broadcast of step k: form
 //! the cluster (eq. 12) from the measured state, **wait** for the plans of
-//! the members that solve earlier, **solve** the local problem of eq. 16
+//! the members that solve earlier (realtime: until the step's plan cut-off,
+//! then with a late member on its previous plan shifted, as the coordinator
+//! applies it: `swarm_ipc::cutoff`), **solve** the local problem of eq. 16
 //! with the same code as `swarm sim`, **publish** the plan, and wake the
 //! members the broadcast's schedule names (those due right after it) and,
 //! if no one waits for it, the coordinator (over Zenoh the plan's arrival

@@ -26,8 +26,12 @@
 //!
 //! **Rules for an agent without a plan by the deadline.** Its previous
 //! plan's next mode is applied (its plan shifted by one, `HOLD` appended).
-//! Realtime: that is a deadline miss (`deadline_misses`); `max_misses` in a
-//! row declare it failed. Lockstep: after `agent_timeout`, the missing
+//! Realtime: that is a deadline miss (`deadline_misses`, and a row of
+//! `misses.csv`); `max_misses` in a row declare it failed. Realtime, a plan
+//! that does not count under the step's plan cut-off (stamped after it and
+//! not released by a waiting marker: [`swarm_ipc::cutoff`]) is such a
+//! miss too, so the coordinator applies what the members waiting for it
+//! assumed. Lockstep: after `agent_timeout`, the missing
 //! agents whose own dependencies all delivered are the cause and are
 //! declared failed (the others were blocked on them). An agent whose
 //! process is known dead (the transport's liveness, at the liveness checks

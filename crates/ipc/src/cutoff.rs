@@ -177,7 +177,10 @@ mod tests {
             released_ns,
             ..crate::PlanMsg::ZERO
         };
-        assert!(plan_counts(&plan(5, 0), 0, t), "no cut-off: every plan counts");
+        assert!(
+            plan_counts(&plan(5, 0), 0, t),
+            "no cut-off: every plan counts"
+        );
         assert!(plan_counts(&plan(0, 0), c, t));
         assert!(plan_counts(&plan(c - 1, 0), c, t));
         assert!(!plan_counts(&plan(c, 0), c, t), "at the cut-off is late");

@@ -584,26 +584,29 @@ fn scribbled_plan_boards_are_rejected_and_every_agent_rejoins() {
 
 /// Issue 17: a late plan makes only its own agent miss. Six agents packed
 /// on the corners of a cube of side 0.5 m (one cluster: r_cl = 0.9 m), on
-/// the realtime clock with T = 0.1 s (a step's work is well under a
-/// millisecond, so load cannot make anyone miss). The agent every other
-/// one waits for (the first of the solve order) is SIGSTOPped for 0.35 s,
-/// 3-4 periods: it misses those steps (and, after `--max-misses` = 3 in a
-/// row, is declared failed and rejoins), but the members waiting for it
-/// stop waiting at the cut-off and plan with its previous plan shifted, so
-/// each of them plans every step on time: zero misses for all of them.
-/// (Before the cut-off they waited until the next broadcast and missed
-/// with it, step after step, until it was declared failed.)
+/// the realtime clock with T = 40 ms (a step's work is well under a
+/// millisecond, so load cannot make anyone miss; shorter than the
+/// coordinator's first liveness wake-up, 30 ms after the step's start, is
+/// the cut-off at 24 ms, so the members must be woken by the cut-off
+/// itself). The agent every other one waits for (the first of the solve
+/// order) is SIGSTOPped for 140 ms, 3-4 periods: it misses those steps
+/// (and, after `--max-misses` = 3 in a row, is declared failed and
+/// rejoins), but the members waiting for it stop waiting at the cut-off and
+/// plan with its previous plan shifted, so each of them plans every step on
+/// time: zero misses for all of them. (Without the cut-off, or without the
+/// coordinator's wake-up at it, every one of them missed the same three
+/// steps and was declared failed with it.)
 #[test]
 fn a_stopped_agent_misses_alone_the_members_waiting_for_it_plan_on_time() {
     let n = 6;
-    let flags = "--seed 5 --duration 4 --clock realtime --set dt=0.1 \
+    let flags = "--seed 5 --duration 3 --clock realtime --set dt=0.04 \
                  --set init_pitch=0.5 --set init_half_width=0.25";
     // The agent the others wait for at the start, from the same code the
     // agents use: the one in the most members' dependency sets.
     let cfg = swarm_config::Config {
         agents: n,
         seed: 5,
-        dt: 0.1,
+        dt: 0.04,
         init_pitch: 0.5,
         init_half_width: 0.25,
         ..swarm_config::Config::default()
@@ -635,9 +638,10 @@ fn a_stopped_agent_misses_alone_the_members_waiting_for_it_plan_on_time() {
     let id = run_id("co");
     let (child, kids) = start_run(&id, n, flags, &out);
     let pid = find(&kids, &format!("--agent {root} "));
+    assert!(cmdline(pid).contains("swarm-agent"), "{}", cmdline(pid));
     // SAFETY: SIGSTOP/SIGCONT to an agent this test's launcher started.
     unsafe { libc::kill(pid as i32, libc::SIGSTOP) };
-    std::thread::sleep(Duration::from_millis(350));
+    std::thread::sleep(Duration::from_millis(140));
     // SAFETY: as above.
     unsafe { libc::kill(pid as i32, libc::SIGCONT) };
     let st = child.wait_with_output().expect("launcher");

@@ -665,6 +665,11 @@ impl<T: CoordinatorTransport> Coordinator<T> {
             .collect();
         let mut probing_left = probing.iter().filter(|&&p| p).count();
         let probe_deadline = Instant::now() + PROBE_WAIT;
+        // Realtime: the step's cut-off, when the agents still without a
+        // plan are woken (`swarm_ipc::cutoff`).
+        let mut cutoff_wake = (self.cutoff_ns != 0 && step_clock == Clock::Realtime).then(|| {
+            self.t0 + self.period * k as u32 + self.period.mul_f64(cutoff::CUTOFF_FRACTION)
+        });
         let probe_open = |left: usize| left > 0 && Instant::now() < probe_deadline;
         // A probed agent may plan without waking anyone (a failed agent is
         // no sink the coordinator waits for): its board is drained in full,
@@ -802,6 +807,21 @@ impl<T: CoordinatorTransport> Coordinator<T> {
                 continue;
             }
             let mut until = deadline.min(next_liveness);
+            // At the cut-off, wake every agent without a plan: one waiting
+            // for a late member sleeps until that member wakes it (the wake
+            // schedule), so without this it would not even take the
+            // broadcast in time to stand in for the late one.
+            if let Some(at) = cutoff_wake {
+                if now >= at {
+                    cutoff_wake = None;
+                    let unplanned: Vec<usize> = (0..n)
+                        .filter(|&i| plans[i].is_none() && late[i].is_none())
+                        .collect();
+                    self.t.wake_agents(&unplanned).map_err(failed)?;
+                    continue;
+                }
+                until = until.min(at);
+            }
             if pending == 0 && !rejoin_window {
                 until = until.min(probe_deadline);
             }

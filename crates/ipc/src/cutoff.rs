@@ -9,6 +9,9 @@
 //! `g = GRACE_FRACTION * T`. Every plan is stamped right before it is
 //! published ([`crate::PlanMsg::published_ns`]).
 //!
+//! * At C the coordinator wakes every agent without a plan yet (an agent
+//!   waiting for a member sleeps until that member wakes it, by the wake
+//!   schedule, so it would not even take the broadcast).
 //! * At `C + g` an agent still waiting for members' plans publishes a
 //!   **waiting marker** ([`crate::PLAN_WAITING`], stamped `released_ns`):
 //!   "alive, waiting, my plan follows".

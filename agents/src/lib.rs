@@ -6,7 +6,9 @@
 //! **new** (open the run's transport, which says hello), **start**
 //! (scheduling policy), **step** for every state broadcast of step k: form
 //! the cluster (eq. 12) from the measured state, **wait** for the plans of
-//! the members that solve earlier, **solve** the local problem of eq. 16
+//! the members that solve earlier (realtime: until the step's plan cut-off,
+//! then with a late member on its previous plan shifted, as the coordinator
+//! applies it: `swarm_ipc::cutoff`), **solve** the local problem of eq. 16
 //! with the same code as `swarm sim`, **publish** the plan, and wake the
 //! members the broadcast's schedule names (those due right after it) and,
 //! if no one waits for it, the coordinator (over Zenoh the plan's arrival
@@ -25,10 +27,11 @@
 use clap::Parser;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
-use swarm_config::{Config, LowerIndex, MissingPlan};
+use swarm_config::{Clock, Config, LowerIndex, MissingPlan};
 use swarm_control::{
     Controller, Network, Plan, PlanRecord, ProblemDump, Ranker, SolveStatus, StepView, DUMP_FORMAT,
 };
+use swarm_ipc::cutoff::{self, ClockMap};
 use swarm_ipc::{
     AgentPorts, AgentTransport, PlanMsg, RunNamespace, SwarmStateMsg, TransportArgs, TransportKind,
     AGENT_FAILED, COMMAND_STOP, MAX_HORIZON,
@@ -157,6 +160,9 @@ pub struct StepTimes {
     pub plan_checks: u64,
     /// Blocking waits for a member's plan.
     pub plan_waits: u64,
+    /// Members planned with a stand-in because their plan missed the
+    /// realtime cut-off (`swarm_ipc::cutoff`).
+    pub cut_members: u64,
 }
 
 impl StepTimes {
@@ -175,6 +181,7 @@ impl StepTimes {
             keep_us = per(self.keep),
             plan_checks = self.plan_checks as f64 / self.steps.max(1) as f64,
             plan_waits = self.plan_waits as f64 / self.steps.max(1) as f64,
+            cut_members = self.cut_members,
             "mean time per step"
         );
     }
@@ -206,6 +213,22 @@ pub struct Decoded {
     pub spins: Vec<bool>,
     /// The obstacles at this step.
     pub obstacles: Vec<swarm_control::ObstacleState>,
+    /// The step's plan cut-off in the coordinator's time base (0: none;
+    /// `swarm_ipc::cutoff`).
+    pub cutoff_ns: u64,
+    /// This agent's clock in the coordinator's time base.
+    pub clock: ClockMap,
+    /// When this agent received the broadcast (coordinator's time base).
+    pub woken_ns: u64,
+    /// The sampling period T (the cut-off's grace is a fraction of it).
+    pub period: Duration,
+    /// On this agent's clock: when, still waiting for members, it publishes
+    /// its waiting marker (`C + g`), and when it stops waiting for the
+    /// missing members without one (`C + 2g`); 0: no cut-off, it waits as
+    /// long as the step lasts (`swarm_ipc::cutoff`).
+    pub marker_at_ns: u64,
+    /// See `marker_at_ns`.
+    pub release_at_ns: u64,
 }
 
 /// Decode a state broadcast for agent `me` into `d`, reusing its
@@ -228,6 +251,7 @@ pub fn decode_state_into(
 ) {
     let n = (msg.n_agents as usize).min(msg.agents.len());
     d.step = msg.step;
+    d.cutoff_ns = msg.cutoff_ns;
     d.states.clear();
     d.failed.clear();
     d.spins.clear();
@@ -292,6 +316,11 @@ pub struct Scratch {
     deps: Vec<usize>,
     /// Of `deps`, those whose plan has not arrived.
     missing: Vec<usize>,
+    /// Of `deps`, those whose plan missed the cut-off: they are planned
+    /// with on their previous plan shifted (`Controller::shifted_into`).
+    cut: Vec<usize>,
+    /// Of `missing`, those whose waiting marker counts: still waited for.
+    marked: Vec<usize>,
     /// Copies of the arrived plans.
     plans: Vec<PlanMsg>,
     /// Members woken before the solve.
@@ -394,8 +423,11 @@ pub struct Agent<T: AgentTransport> {
     params: AgentParams,
     n: usize,
     last_step: Option<u64>,
-    newer: Option<T::State>,
+    /// A newer broadcast seen while planning, and when it was received.
+    newer: Option<(T::State, u64)>,
     times: StepTimes,
+    /// The sampling period T (the cut-off's grace is a fraction of it).
+    period: Duration,
     view: Decoded,
     scratch: Scratch,
     previous_within: Option<f64>,
@@ -427,10 +459,14 @@ impl<T: AgentTransport> Agent<T> {
         }
         let ctl = Controller::new(cfg);
         let net = Network::new(cfg);
-        // Members' previous plans are needed by the shifted assumptions only.
+        // Members' previous plans are needed by the shifted assumptions
+        // only: `shifted-plan`, the imperfect network's `shifted`, and the
+        // realtime clock's stand-in for a member that misses the cut-off.
         let shifted_stand_in = net.is_some_and(|n| n.missing == MissingPlan::Shifted);
-        let previous_within =
-            (ctl.lower_index == LowerIndex::ShiftedPlan || shifted_stand_in).then_some(ctl.r_cl);
+        let previous_within = (ctl.lower_index == LowerIndex::ShiftedPlan
+            || shifted_stand_in
+            || cfg.clock == Clock::Realtime)
+            .then_some(ctl.r_cl);
         Ok(Agent {
             t,
             ctl,
@@ -439,6 +475,7 @@ impl<T: AgentTransport> Agent<T> {
             last_step: None,
             newer: None,
             times: StepTimes::default(),
+            period: Duration::from_secs_f64(cfg.dt),
             view: Decoded::default(),
             scratch: Scratch::default(),
             previous_within,
@@ -468,9 +505,12 @@ impl<T: AgentTransport> Agent<T> {
         let n = self.n;
         let next = match self.newer.take() {
             Some(s) => Ok(Some(s)),
-            None => self.t.wait_state(wait),
+            None => self
+                .t
+                .wait_state(wait)
+                .map(|s| s.map(|s| (s, cutoff::monotonic_ns()))),
         };
-        let sample = match next {
+        let (sample, received_ns) = match next {
             Ok(Some(s)) => s,
             Ok(None) => {
                 if !coordinator_alive(&mut self.t, &self.params) {
@@ -503,6 +543,23 @@ impl<T: AgentTransport> Agent<T> {
             &mut self.view,
         );
         drop(sample);
+        let cut = self.view.cutoff_ns;
+        self.view.clock = if cut == 0 || self.t.shares_clock() {
+            ClockMap::SHARED
+        } else {
+            ClockMap::from_receipt(received_ns, cut, self.period)
+        };
+        self.view.woken_ns = self.view.clock.to_coordinator(received_ns);
+        self.view.period = self.period;
+        (self.view.marker_at_ns, self.view.release_at_ns) = if cut == 0 {
+            (0, 0)
+        } else {
+            let c = &self.view.clock;
+            (
+                c.to_local(cutoff::marker_time(cut, self.period)),
+                c.to_local(cutoff::release_deadline(cut, self.period)),
+            )
+        };
         if self.view.states.len() != n {
             tracing::warn!(
                 n = self.view.states.len(),
@@ -643,7 +700,16 @@ fn drive<T: AgentTransport>(cfg: &Config, params: AgentParams, t: T) -> Result<(
 
 /// Plans step `d.step` (see [`Agent::step`]): waits for the members that
 /// solve earlier, solves, publishes, wakes, keeps the subscriptions.
-/// Returns a newer broadcast when the coordinator moved on meanwhile.
+/// Returns a newer broadcast (and when it was received) when the
+/// coordinator moved on meanwhile.
+///
+/// Realtime (the broadcast carries a cut-off C, `swarm_ipc::cutoff`): a
+/// member's plan counts only by `swarm_ipc::cutoff::plan_counts`; still
+/// waiting at `C + g` the agent publishes its waiting marker, and at
+/// `C + 2g` it stops waiting for the missing members without a marker.
+/// Every member whose plan does not count is planned with on its previous
+/// plan shifted by one step, which is what the coordinator applies to it
+/// for the miss.
 fn plan_step<T: AgentTransport>(
     ports: &mut T,
     ctl: &Controller,
@@ -652,10 +718,12 @@ fn plan_step<T: AgentTransport>(
     d: &Decoded,
     times: &mut StepTimes,
     scratch: &mut Scratch,
-) -> Result<Option<T::State>, AgentError> {
+) -> Result<Option<(T::State, u64)>, AgentError> {
     let Scratch {
         deps,
         missing,
+        cut,
+        marked,
         plans,
         early,
         problem,
@@ -691,6 +759,10 @@ fn plan_step<T: AgentTransport>(
     // predicted positions are extracted once, when the problem is built).
     plans.clear();
     missing.clear();
+    cut.clear();
+    marked.clear();
+    // This agent's waiting marker of this step, if it published one.
+    let mut released_ns = 0u64;
     missing.extend(deps.iter().copied().filter(|&j| ports.is_subscribed(j)));
     let started = Instant::now();
     let spin = d.spins.get(me).copied().unwrap_or(false);
@@ -703,6 +775,24 @@ fn plan_step<T: AgentTransport>(
             }
             times.plan_checks += 1;
             match ports.latest_plan(j) {
+                Ok(Some(p)) if p.step == d.step && p.is_waiting_marker() => {
+                    // Blocked behind a late member itself: its plan follows.
+                    if cutoff::marker_counts(p.released_ns, d.cutoff_ns, d.period)
+                        && !marked.contains(&j)
+                    {
+                        marked.push(j);
+                    }
+                    true
+                }
+                Ok(Some(p))
+                    if p.step == d.step && !cutoff::plan_counts(&p, d.cutoff_ns, d.period) =>
+                {
+                    // Too late: the coordinator counts it as a miss and
+                    // applies j's previous plan shifted, so do we.
+                    tracing::debug!(from = j, step = d.step, "member's plan missed the cut-off");
+                    cut.push(j);
+                    false
+                }
                 Ok(Some(p)) if p.step == d.step => {
                     match swarm_ipc::validate::check_plan(
                         &p,
@@ -742,8 +832,55 @@ fn plan_step<T: AgentTransport>(
             std::hint::spin_loop();
             continue;
         }
+        let mut wait = Duration::from_millis(200);
+        if d.marker_at_ns != 0 {
+            let mut now = cutoff::monotonic_ns();
+            if released_ns == 0 && now >= d.marker_at_ns {
+                // Still waiting past the cut-off: say so, so that the
+                // members waiting for this agent keep waiting for it.
+                let mut marker = PlanMsg::hello(me as u32);
+                marker.step = d.step;
+                marker.status = swarm_ipc::PLAN_WAITING;
+                marker.woken_ns = d.woken_ns;
+                released_ns = d.clock.to_coordinator(now).max(1);
+                marker.released_ns = released_ns;
+                ports
+                    .publish_plan(&marker)
+                    .map_err(|e| AgentError::Failed(format!("agent {me}: {e}")))?;
+                now = cutoff::monotonic_ns();
+            }
+            if now >= d.release_at_ns {
+                // The missing members without a marker are late: planned
+                // with on their previous plan shifted, as the coordinator will.
+                let before = cut.len();
+                missing.retain(|j| {
+                    let keep = marked.contains(j);
+                    if !keep {
+                        cut.push(*j);
+                    }
+                    keep
+                });
+                if cut.len() > before {
+                    tracing::debug!(
+                        step = d.step,
+                        members = ?&cut[before..],
+                        "members' plans missed the cut-off; planning with their previous plans shifted"
+                    );
+                }
+                if missing.is_empty() {
+                    break;
+                }
+            } else {
+                let next = if released_ns == 0 {
+                    d.marker_at_ns
+                } else {
+                    d.release_at_ns
+                };
+                wait = wait.min(Duration::from_nanos(next.saturating_sub(now)));
+            }
+        }
         times.plan_waits += 1;
-        match ports.wait_woken(Duration::from_millis(200)) {
+        match ports.wait_woken(wait) {
             Ok(_) => {}
             Err(e) if e.is_termination() => return Err(AgentError::Terminated),
             Err(e) => return Err(AgentError::Failed(format!("agent {me}: {e}"))),
@@ -760,11 +897,12 @@ fn plan_step<T: AgentTransport>(
                     newer = s.step,
                     "a newer step started before the plans arrived; skipping"
                 );
-                return Ok(Some(s));
+                return Ok(Some((s, cutoff::monotonic_ns())));
             }
         }
     }
     times.wait += started.elapsed();
+    times.cut_members += cut.len() as u64;
     // Members on a serial stretch are woken now, before the solve, so they
     // are up and polling when the plan lands (they are woken again after it).
     early.clear();
@@ -781,10 +919,15 @@ fn plan_step<T: AgentTransport>(
     }
     let t_build = Instant::now();
     let plans: &[PlanMsg] = plans;
+    let cut: &[usize] = cut;
     let plan_of = |j: usize, out: &mut Vec<[f64; 3]>| {
         // A plan the network delays or loses is not used (`docs/robustness.md`).
         if let Some(net) = net.filter(|n| !n.on_time(j, d.step)) {
             return net.stand_in(&view, j, &ctl.model, ctl.horizon, out);
+        }
+        // A plan that missed the realtime cut-off: what the coordinator applies.
+        if cut.contains(&j) {
+            return ctl.shifted_into(&view, j, out);
         }
         match plans.iter().find(|p| p.agent as usize == j) {
             Some(p) => {
@@ -840,6 +983,10 @@ fn plan_step<T: AgentTransport>(
     }
     let mut msg = encode_plan(d.step, me, &d.states[me], &plan, dt);
     msg.unread = unread.min(u8::MAX as usize) as u8;
+    msg.woken_ns = d.woken_ns;
+    msg.released_ns = released_ns;
+    // Past the cut-off or not, the plan goes out stamped: the coordinator decides.
+    msg.published_ns = d.clock.to_coordinator(cutoff::monotonic_ns());
     ports
         .publish_plan(&msg)
         .map_err(|e| AgentError::Failed(format!("agent {me}: {e}")))?;

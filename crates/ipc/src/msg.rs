@@ -46,6 +46,11 @@ pub const WAKE_WORDS: usize = MAX_AGENTS / 64;
 pub const PLAN_SOLVED: u8 = 0;
 /// `PlanMsg::status`: the local problem was infeasible; the plan is a fallback.
 pub const PLAN_INFEASIBLE_FALLBACK: u8 = 1;
+/// `PlanMsg::status` of a **waiting marker**, not a plan: realtime, the
+/// agent is still waiting for members' plans past the step's cut-off, and
+/// its plan of this step follows ([`crate::cutoff`]); no modes, no
+/// predicted states, `released_ns` its stamp. Readers skip it.
+pub const PLAN_WAITING: u8 = 2;
 
 /// `SwarmStateMsg::command`: plan this step.
 pub const COMMAND_PLAN: u32 = 0;
@@ -150,6 +155,12 @@ pub struct SwarmStateMsg {
     /// Number of obstacles; only `obstacles[..n_obstacles]` is meaningful
     /// (0 without obstacles: this word was zero padding before them).
     pub n_obstacles: u32,
+    /// Realtime clock: the step's plan cut-off, CLOCK_MONOTONIC nanoseconds
+    /// of the coordinator's host ([`crate::cutoff`]): a plan of this step
+    /// stamped ([`PlanMsg::published_ns`]) at or after it is a deadline
+    /// miss, and an agent waiting for a member's plan stops waiting shortly
+    /// after it. `0` = no cut-off (lockstep, and step 0).
+    pub cutoff_ns: u64,
     /// Every agent's state; entries at and beyond `n_agents` are zero.
     pub agents: [AgentStateMsg; MAX_AGENTS],
     /// The obstacles at step k; entries at and beyond `n_obstacles` are zero.
@@ -193,6 +204,17 @@ pub struct PlanMsg {
     pub state: [f64; 6],
     /// Predicted states `x(k+1) .. x(k+horizon)`.
     pub predicted: [[f64; 6]; MAX_HORIZON],
+    /// CLOCK_MONOTONIC nanoseconds, in the coordinator's time base
+    /// ([`crate::cutoff`]), taken right before the plan was published; `0`
+    /// when not stamped (hello, waiting marker).
+    pub published_ns: u64,
+    /// Same clock: when the agent received the broadcast of this step; `0`
+    /// when not stamped.
+    pub woken_ns: u64,
+    /// Same clock: when the agent, still waiting for members past the
+    /// cut-off, published its waiting marker ([`PLAN_WAITING`]) for this
+    /// step; `0` when it published none.
+    pub released_ns: u64,
 }
 
 // ---- compile-time layout pins (the crate doc table is checked by a test) ----
@@ -201,10 +223,10 @@ const _: () = assert!(core::mem::align_of::<AgentStateMsg>() == 8);
 const _: () = assert!(core::mem::size_of::<ObstacleMsg>() == 64);
 const _: () = assert!(core::mem::align_of::<ObstacleMsg>() == 8);
 const _: () =
-    assert!(core::mem::size_of::<SwarmStateMsg>() == 24 + 96 * MAX_AGENTS + 64 * MAX_OBSTACLES);
-const _: () = assert!(core::mem::size_of::<SwarmStateMsg>() == 25112);
+    assert!(core::mem::size_of::<SwarmStateMsg>() == 32 + 96 * MAX_AGENTS + 64 * MAX_OBSTACLES);
+const _: () = assert!(core::mem::size_of::<SwarmStateMsg>() == 25120);
 const _: () = assert!(core::mem::align_of::<SwarmStateMsg>() == 8);
-const _: () = assert!(core::mem::size_of::<PlanMsg>() == 480);
+const _: () = assert!(core::mem::size_of::<PlanMsg>() == 504);
 const _: () = assert!(core::mem::align_of::<PlanMsg>() == 8);
 // The state type must stay the model's state type.
 const _: fn(swarm_model::State) -> [f64; 6] = |x| x;
@@ -279,6 +301,7 @@ impl SwarmStateMsg {
         horizon: 0,
         command: COMMAND_PLAN,
         n_obstacles: 0,
+        cutoff_ns: 0,
         agents: [AgentStateMsg::ZERO; MAX_AGENTS],
         obstacles: [ObstacleMsg::ZERO; MAX_OBSTACLES],
     };
@@ -333,6 +356,9 @@ impl PlanMsg {
         cost: 0.0,
         state: [0.0; 6],
         predicted: [[0.0; 6]; MAX_HORIZON],
+        published_ns: 0,
+        woken_ns: 0,
+        released_ns: 0,
     };
 
     /// The hello an agent writes on `swarm/plan/{agent}` once its ports
@@ -348,6 +374,11 @@ impl PlanMsg {
     /// True for the hello message ([`HELLO_STEP`]).
     pub const fn is_hello(&self) -> bool {
         self.step == HELLO_STEP
+    }
+
+    /// True for a waiting marker ([`PLAN_WAITING`]): no plan.
+    pub const fn is_waiting_marker(&self) -> bool {
+        self.status == PLAN_WAITING && !self.is_hello()
     }
 
     /// True when every float of the plan is finite.

@@ -66,6 +66,10 @@ impl Shared<Board> {
         if p.is_hello() {
             return self.wake(b);
         }
+        if p.is_waiting_marker() {
+            // No plan (realtime: the agent's plan of that step follows).
+            return;
+        }
         b.plans[i] = Some(p);
         let due = if p.step == b.expect_step {
             b.arrived += 1;
@@ -120,6 +124,8 @@ pub struct ZenohCoordinator {
     state: Latest,
     /// The obstacles every broadcast carries.
     obstacles: Vec<swarm_ipc::ObstacleMsg>,
+    /// The plan cut-off every broadcast carries (0: none).
+    cutoff_ns: u64,
     // Declarations live as long as the transport (dropped before the session).
     _token: LivelinessToken,
     _claim: LivelinessToken,
@@ -278,6 +284,7 @@ impl ZenohCoordinator {
             shared,
             state,
             obstacles: Vec::new(),
+            cutoff_ns: 0,
             _token: token,
             _claim: claim,
             _plans: plans,
@@ -331,7 +338,14 @@ impl CoordinatorTransport for ZenohCoordinator {
         }
         self.state.put(
             &self.key,
-            wire::state_payload(step, horizon, command, agents, &self.obstacles),
+            wire::state_payload(
+                step,
+                horizon,
+                command,
+                self.cutoff_ns,
+                agents,
+                &self.obstacles,
+            ),
         )
     }
 
@@ -339,6 +353,10 @@ impl CoordinatorTransport for ZenohCoordinator {
         self.obstacles.clear();
         self.obstacles
             .extend_from_slice(&obstacles[..obstacles.len().min(swarm_ipc::MAX_OBSTACLES)]);
+    }
+
+    fn set_cutoff(&mut self, cutoff_ns: u64) {
+        self.cutoff_ns = cutoff_ns;
     }
 
     fn wake_all(&mut self) -> Result<usize, NotifyError> {

@@ -584,12 +584,12 @@ fn scribbled_plan_boards_are_rejected_and_every_agent_rejoins() {
 
 /// Issue 17: a late plan makes only its own agent miss. Six agents packed
 /// on the corners of a cube of side 0.5 m (one cluster: r_cl = 0.9 m), on
-/// the realtime clock with T = 40 ms (a step's work is well under a
+/// the realtime clock with T = 30 ms (a step's work is well under a
 /// millisecond, so load cannot make anyone miss; shorter than the
 /// coordinator's first liveness wake-up, 30 ms after the step's start, is
-/// the cut-off at 24 ms, so the members must be woken by the cut-off
+/// the cut-off at 27 ms, so the members must be woken by the cut-off
 /// itself). The agent every other one waits for (the first of the solve
-/// order) is SIGSTOPped for 140 ms, 3-4 periods: it misses those steps
+/// order) is SIGSTOPped for 140 ms, 4-5 periods: it misses those steps
 /// (and, after `--max-misses` = 3 in a row, is declared failed and
 /// rejoins), but the members waiting for it stop waiting at the cut-off and
 /// plan with its previous plan shifted, so each of them plans every step on
@@ -599,7 +599,7 @@ fn scribbled_plan_boards_are_rejected_and_every_agent_rejoins() {
 #[test]
 fn a_stopped_agent_misses_alone_the_members_waiting_for_it_plan_on_time() {
     let n = 6;
-    let flags = "--seed 5 --duration 3 --clock realtime --set dt=0.04 \
+    let flags = "--seed 5 --duration 3 --clock realtime --set dt=0.03 \
                  --set init_pitch=0.5 --set init_half_width=0.25";
     // The agent the others wait for at the start, from the same code the
     // agents use: the one in the most members' dependency sets.

@@ -9,6 +9,14 @@ Two sub-commands, standard library only:
         `epoch  idle steal total` per CPU (ticks since the previous sample;
         a tick is 1/USER_HZ, normally 10 ms).
 
+    python3 tools/miss_windows.py stalls SECONDS [THRESHOLD_MS]
+        The machine's floor, without any swarm: on every CPU at once, a
+        thread pinned to it sleeps 1 ms in a loop for SECONDS and counts the
+        wake-ups that came more than THRESHOLD_MS (default 4) after the
+        previous one, with their times. A realtime step whose agents are
+        woken inside such a stall is late by its length whatever the
+        program does.
+
     python3 tools/miss_windows.py report COORDINATOR_LOG SAMPLES
         Read the coordinator's debug log of the same run (its
         `no plan by the deadline` lines) and the samples, and print the
@@ -28,6 +36,12 @@ import collections
 import datetime
 import sys
 import time
+
+
+def die(message):
+    """Bad input: the message on stderr, exit 2."""
+    print(message, file=sys.stderr)
+    sys.exit(2)
 
 
 def read_cpus():
@@ -53,6 +67,42 @@ def sample(out_path, seconds, interval):
             out.write(" ".join(row) + "\n")
             out.flush()
             prev = now_vals
+
+
+def stall_probe(cpu, seconds, threshold_s, out):
+    """One CPU's probe: run in a child process pinned to `cpu`."""
+    import os
+    os.sched_setaffinity(0, {cpu})
+    t0 = last = time.monotonic()
+    gaps = []
+    while last - t0 < seconds:
+        time.sleep(0.001)
+        now = time.monotonic()
+        if now - last > threshold_s:
+            gaps.append((now - t0, (now - last) * 1e3))
+        last = now
+    out.put((cpu, gaps))
+
+
+def stalls(seconds, threshold_ms):
+    import multiprocessing as mp
+    import os
+    cpus = sorted(os.sched_getaffinity(0))
+    q = mp.Queue()
+    procs = [mp.Process(target=stall_probe, args=(c, seconds, threshold_ms / 1e3, q)) for c in cpus]
+    for p in procs:
+        p.start()
+    results = dict(q.get() for _ in procs)
+    for p in procs:
+        p.join()
+    total = 0
+    for c in cpus:
+        gaps = results[c]
+        total += len(gaps)
+        worst = max((g for _, g in gaps), default=0.0)
+        at = ", ".join(f"{t:.2f} s ({g:.1f} ms)" for t, g in gaps[:12])
+        print(f"cpu{c}: {len(gaps)} wake-ups later than {threshold_ms} ms, the worst {worst:.2f} ms: {at}")
+    print(f"all CPUs: {total} in {seconds:g} s ({total * 60 / seconds:.1f} per minute)")
 
 
 def log_time(stamp):
@@ -94,20 +144,29 @@ def report(log_path, samples_path):
     print(f"median idle ticks per CPU and window over the run: {idle[len(idle) // 2]:.0f}")
 
 
+def floats(args):
+    """The numbers of the command line, or exit 2 naming the bad one."""
+    try:
+        return [float(a) for a in args]
+    except ValueError as e:
+        die(f"error: {e}")
+
+
 def main(argv):
     if len(argv) >= 4 and argv[1] == "sample":
-        try:
-            seconds = float(argv[3])
-            interval = float(argv[4]) if len(argv) > 4 else 0.1
-        except ValueError as e:
-            sys.exit(f"error: {e}")
+        seconds, interval = (floats(argv[3:5]) + [0.1])[:2]
         if seconds <= 0 or interval <= 0:
-            sys.exit(f"error: SECONDS ({seconds}) and INTERVAL ({interval}) must be > 0")
+            die(f"error: SECONDS ({seconds}) and INTERVAL ({interval}) must be > 0")
         sample(argv[2], seconds, interval)
+    elif len(argv) >= 3 and argv[1] == "stalls":
+        seconds, threshold = (floats(argv[2:4]) + [4.0])[:2]
+        if seconds <= 0 or threshold <= 1:
+            die(f"error: SECONDS ({seconds}) must be > 0 and THRESHOLD_MS ({threshold}) > 1")
+        stalls(seconds, threshold)
     elif len(argv) == 4 and argv[1] == "report":
         report(argv[2], argv[3])
     else:
-        sys.exit(__doc__)
+        die(__doc__)
 
 
 if __name__ == "__main__":

@@ -1067,6 +1067,15 @@ impl<T: CoordinatorTransport> Coordinator<T> {
         }
         if clock == Clock::Realtime {
             self.recorder()?.add_deadline_misses(missed);
+            // The step's critical path: its last counted plan's stamp.
+            let last = plans
+                .iter()
+                .flatten()
+                .filter_map(|p| Self::ms_after_due(self.due_ns, p.published_ns))
+                .fold(None, |m: Option<f64>, v| Some(m.map_or(v, |m| m.max(v))));
+            if let Some(ms) = last {
+                self.recorder()?.add_step_path(ms * 1e-3);
+            }
         }
         self.truth.advance(&mut self.states, &applied, k);
         let report = StepReport {

@@ -316,6 +316,17 @@ fn one(
     Ok(s)
 }
 
+/// The realtime period T of the bench's configuration (s).
+fn period_s(f: &BenchFlags) -> Result<f64, CliError> {
+    Ok(f.run.resolve()?.dt)
+}
+
+/// A period in ms, without trailing zeros.
+fn g_ms(s: f64) -> String {
+    let v = format!("{:.3}", s * 1e3);
+    v.trim_end_matches('0').trim_end_matches('.').to_string()
+}
+
 fn strings(a: &[&str]) -> Vec<String> {
     a.iter().map(|s| s.to_string()).collect()
 }
@@ -482,22 +493,41 @@ pub fn run(args: &BenchArgs) -> Result<(), CliError> {
                 f.repeats,
                 scheduling_flag(f)
             );
-            println!("| n | steps | deadline misses | faults | mean solve us | p99 solve us |");
-            println!("|---|---|---|---|---|---|");
+            println!(
+                "| n | steps | deadline misses | faults | critical path p99 / max (ms; T = {} ms) | mean solve us | p99 solve us |",
+                g_ms(period_s(f)?)
+            );
+            println!("|---|---|---|---|---|---|---|");
+            let mut ranges = Vec::new();
             for n in ns {
+                let mut misses = Vec::new();
                 for _ in 0..f.repeats.max(1) {
                     let mut extra = strings(&["--clock", "realtime"]);
                     extra.extend(f.transport_args());
                     let r = one("run", n, f, &extra)?;
+                    let ms = |x: Option<f64>| x.map_or("-".into(), |v| format!("{:.2}", v * 1e3));
                     println!(
-                        "| {n} | {} | {} | {} | {:.1} | {:.1} |",
+                        "| {n} | {} | {} | {} | {} / {} | {:.1} | {:.1} |",
                         r.steps,
                         r.deadline_misses,
                         r.faults.len(),
+                        ms(r.critical_path_p99_s),
+                        ms(r.critical_path_max_s),
                         r.solve_time_mean_s * 1e6,
                         r.solve_time_p99_s * 1e6
                     );
+                    misses.push((r.deadline_misses, r.faults.len()));
                 }
+                ranges.push((n, misses));
+            }
+            for (n, m) in ranges {
+                let lo = m.iter().map(|x| x.0).min().unwrap_or(0);
+                let hi = m.iter().map(|x| x.0).max().unwrap_or(0);
+                let faults: usize = m.iter().map(|x| x.1).sum();
+                println!(
+                    "n = {n}: deadline misses {lo}-{hi} over {} run(s), {faults} fault event(s) in all",
+                    m.len()
+                );
             }
         }
     }

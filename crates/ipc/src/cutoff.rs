@@ -52,12 +52,17 @@ use core::time::Duration;
 use std::time::Instant;
 
 /// The cut-off's place in the period: `cutoff = due + CUTOFF_FRACTION * T`.
-pub const CUTOFF_FRACTION: f64 = 0.6;
+/// Late in the period: a plan after C is a miss even if it would have come
+/// by the deadline, so C must not cut a long step short (at n = 150 under
+/// fifo the p99 of the step's critical path is ~9 ms of T = 10 ms, and a
+/// cut-off at 0.6 T turned ~5% of all plans into misses:
+/// `docs/speed.md`).
+pub const CUTOFF_FRACTION: f64 = 0.9;
 /// The grace g = `GRACE_FRACTION * T`: at `C + g` the agents still waiting
 /// publish their waiting markers, at `C + 2g` they stop waiting for the
 /// members without one (time for a plan or marker stamped just before
 /// its limit to be seen).
-pub const GRACE_FRACTION: f64 = 0.05;
+pub const GRACE_FRACTION: f64 = 0.02;
 
 /// CLOCK_MONOTONIC now, in nanoseconds (the clock `std::time::Instant`
 /// reads on Linux).

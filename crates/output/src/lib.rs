@@ -146,6 +146,13 @@ pub struct Summary {
     /// written before it existed).
     #[serde(default)]
     pub deadline_misses_by_agent: BTreeMap<usize, u64>,
+    /// Realtime: the p99 and the largest, over the steps, of the step's
+    /// critical path: its last counted plan's stamp after the step's start
+    /// (s; the period is the budget). Absent in lockstep.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub critical_path_p99_s: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub critical_path_max_s: Option<f64>,
     /// Plans an agent made without the plan of a cluster member it could
     /// not read (no reader left for it), that member held still instead
     /// (`swarm run`; absent from summaries written before it existed).

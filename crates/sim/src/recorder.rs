@@ -65,6 +65,8 @@ pub struct Recorder {
     deadline_misses: u64,
     /// Realtime: one row per deadline miss (`misses.csv`).
     misses: Vec<MissRow>,
+    /// Realtime: each step's critical path (s), see [`Self::add_step_path`].
+    step_paths: Vec<f64>,
     degraded: u64,
     faults: Vec<Fault>,
     rejected: BTreeMap<String, u64>,
@@ -112,6 +114,7 @@ impl Recorder {
             infeasible: 0,
             deadline_misses: 0,
             misses: Vec::new(),
+            step_paths: Vec::new(),
             degraded: 0,
             faults: Vec::new(),
             rejected: BTreeMap::new(),
@@ -126,6 +129,9 @@ impl Recorder {
         let steps = cfg.steps() as usize;
         let n = initial.len();
         r.solve_samples.reserve_exact(steps * n);
+        if clock == "realtime" {
+            r.step_paths.reserve_exact(steps);
+        }
         r.observe(0, initial, None)
             .map_err(|e| RunDirError::Io(out.unwrap_or(Path::new(".")).to_path_buf(), e))?;
         Ok(r)
@@ -259,6 +265,14 @@ impl Recorder {
         self.misses.push(row);
     }
 
+    /// Realtime: one step's critical path, the stamp of its last counted
+    /// plan after the step's start (s).
+    pub fn add_step_path(&mut self, seconds: f64) {
+        if seconds.is_finite() {
+            self.step_paths.push(seconds);
+        }
+    }
+
     /// The recorded miss of `agent` at `step`, to complete when its late
     /// plan shows up (newest first: a late plan comes a few steps on).
     pub fn miss_mut(&mut self, step: u64, agent: usize) -> Option<&mut MissRow> {
@@ -300,6 +314,7 @@ impl Recorder {
         });
         let mut samples = self.solve_samples.clone();
         let st = TimeStats::of(&mut samples);
+        let paths = TimeStats::of(&mut self.step_paths.clone());
         let opt = self.reference.as_ref().map(|r| r.density);
         let source = match &self.reference {
             Some(r) => format!("{}: {}", r.provenance.as_str(), r.source),
@@ -338,6 +353,8 @@ impl Recorder {
                 *m.entry(r.agent).or_default() += 1;
                 m
             }),
+            critical_path_p99_s: paths.count.gt(&0).then_some(paths.p99),
+            critical_path_max_s: paths.count.gt(&0).then_some(paths.max),
             degraded_plans: self.degraded,
             obstacle_collisions: (!self.cfg.obstacles.is_empty())
                 .then_some(self.obstacle_collisions),

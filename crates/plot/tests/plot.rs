@@ -63,6 +63,8 @@ fn summary(n: usize, seed: u64, strategy: &str, mu_p_opt: Option<f64>) -> Summar
         infeasible_solves: 0,
         deadline_misses: 0,
         deadline_misses_by_agent: Default::default(),
+        critical_path_p99_s: None,
+        critical_path_max_s: None,
         degraded_plans: 0,
         obstacle_collisions: None,
         min_obstacle_clearance_m: None,

@@ -217,16 +217,19 @@ fn a_missed_deadline_applies_the_previous_plans_next_mode() {
 #[test]
 fn a_plan_stamped_after_the_cut_off_is_a_miss() {
     let cfg = config(3, Clock::Realtime, 10);
+    // A marker stamped before C + 2g releases (g = GRACE_FRACTION T).
+    let period = std::time::Duration::from_secs_f64(cfg.dt);
+    let two_g =
+        2 * swarm_ipc::cutoff::fraction_ns(period, swarm_ipc::cutoff::GRACE_FRACTION) as i64;
     let o = fly(
         &cfg,
         realtime_rules(),
-        |k, i| match (k, i) {
+        move |k, i| match (k, i) {
             (5, 1) => Act::PlanStamped(7, 0),
             (6, 1) => Act::PlanStamped(7, -1),
             (7, 2) => Act::PlanStamped(7, 1_000_000),
-            // T = 10 ms: g = 0.5 ms, so a marker before C + 1 ms releases.
-            (8, 0) => Act::PlanReleased(7, 3_000_000, 999_999),
-            (9, 0) => Act::PlanReleased(7, 3_000_000, 1_000_000),
+            (8, 0) => Act::PlanReleased(7, 3_000_000, two_g - 1),
+            (9, 0) => Act::PlanReleased(7, 3_000_000, two_g),
             _ => Act::Plan(2),
         },
         |_, _, _| {},

@@ -123,6 +123,16 @@ pub enum AgentError {
     Terminated,
 }
 
+impl swarm_config::HasExitKind for AgentError {
+    fn exit_kind(&self) -> swarm_config::ExitKind {
+        match self {
+            AgentError::Invalid(_) => swarm_config::ExitKind::Invalid,
+            AgentError::Failed(_) => swarm_config::ExitKind::Failed,
+            AgentError::Terminated => swarm_config::ExitKind::Terminated,
+        }
+    }
+}
+
 impl std::fmt::Display for AgentError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
@@ -743,14 +753,14 @@ fn plan_step<T: AgentTransport>(
     };
     ctl.dependencies_into(&view, me, deps);
     // The members waited for must be subscribed now (normally they are:
-    // `keep_subscriptions` connected them steps ago, off the critical path).
+    // `keep_plan_readers` connected them steps ago, off the critical path).
     // One that cannot be (the transport refuses: e.g. every iceoryx2 reader
     // slot of its board taken by another process) is not waited for: it is
     // held still at its measured position in the problem, and the plan says
     // how many such members it had (`PlanMsg::unread`).
     let mut unread = 0usize;
     for &j in deps.iter() {
-        if !ports.is_subscribed(j) && !connect(ports, me, j, d.step, refused, times) {
+        if !ports.has_plan_reader(j) && !connect(ports, me, j, d.step, refused, times) {
             unread += 1;
         }
     }
@@ -763,7 +773,7 @@ fn plan_step<T: AgentTransport>(
     marked.clear();
     // This agent's waiting marker of this step, if it published one.
     let mut released_ns = 0u64;
-    missing.extend(deps.iter().copied().filter(|&j| ports.is_subscribed(j)));
+    missing.extend(deps.iter().copied().filter(|&j| ports.has_plan_reader(j)));
     let started = Instant::now();
     let spin = d.spins.get(me).copied().unwrap_or(false);
     while !missing.is_empty() {
@@ -1007,7 +1017,7 @@ fn plan_step<T: AgentTransport>(
     // (And after the first step planned: everyone within reach at once.)
     if times.steps == 1 || d.step % KEEP_PERIOD == me as u64 % KEEP_PERIOD {
         let t_keep = Instant::now();
-        keep_subscriptions(ports, ctl.r_cl, d, me, refused, times);
+        keep_plan_readers(ports, ctl.r_cl, d, me, refused, times);
         times.keep += t_keep.elapsed();
     }
     tracing::debug!(
@@ -1049,7 +1059,7 @@ fn connect<T: AgentTransport>(
         }
     }
     let t_connect = Instant::now();
-    let result = ports.subscribe_plans_of(j);
+    let result = ports.open_plan_reader(j);
     times.connect += t_connect.elapsed();
     match result {
         Ok(()) => {
@@ -1090,7 +1100,7 @@ fn connect<T: AgentTransport>(
 /// Keeps subscriptions to everyone within `r_cl + SUBSCRIBE_MARGIN` (they
 /// may join the cluster soon) and drops those beyond `r_cl +
 /// UNSUBSCRIBE_MARGIN`.
-fn keep_subscriptions<T: AgentTransport>(
+fn keep_plan_readers<T: AgentTransport>(
     ports: &mut T,
     r_cl: f64,
     d: &Decoded,
@@ -1104,11 +1114,11 @@ fn keep_subscriptions<T: AgentTransport>(
             continue;
         }
         let dj = swarm_model::distance(&pi, &swarm_model::position(xj));
-        let subscribed = ports.is_subscribed(j);
+        let subscribed = ports.has_plan_reader(j);
         if dj <= r_cl + SUBSCRIBE_MARGIN && !subscribed {
             connect(ports, me, j, d.step, refused, times);
         } else if dj > r_cl + UNSUBSCRIBE_MARGIN && subscribed {
-            ports.unsubscribe(j);
+            ports.close_plan_reader(j);
         }
     }
 }
@@ -1117,18 +1127,15 @@ fn keep_subscriptions<T: AgentTransport>(
 pub fn main_entry() -> std::process::ExitCode {
     let args = AgentArgs::parse();
     swarm_ipc::init_logging(&args.log_level, true);
+    use swarm_config::HasExitKind;
     match run(&args) {
         Ok(()) => std::process::ExitCode::SUCCESS,
-        Err(AgentError::Terminated) => {
-            eprintln!("swarm-agent {}: terminated", args.agent);
-            std::process::ExitCode::from(1)
-        }
         Err(e) => {
-            eprintln!("error: {e}");
-            std::process::ExitCode::from(match e {
-                AgentError::Invalid(_) => 2,
-                _ => 1,
-            })
+            match e {
+                AgentError::Terminated => eprintln!("swarm-agent {}: terminated", args.agent),
+                _ => eprintln!("error: {e}"),
+            }
+            std::process::ExitCode::from(e.exit_code())
         }
     }
 }

@@ -1,5 +1,5 @@
 //! What one new neighbour connection costs an agent: a plan reader
-//! (`AgentPorts::subscribe_plans_of`; wake-ups need no port since the wake board)
+//! (`AgentPorts::open_plan_reader`; wake-ups need no port since the wake board)
 //! in a run of `n` agents whose ports all exist, on the tmpfs base every
 //! `swarm run` uses. A measurement, not a test:
 //!
@@ -38,15 +38,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         // What an agent does for a new neighbour: a reader of its plans
         // (wake-ups need no port: the run's wake board reaches everyone).
         for j in 1..n {
-            me.subscribe_plans_of(j)?;
+            me.open_plan_reader(j)?;
         }
         let first = t.elapsed() / (n as u32 - 1);
         for j in 1..n {
-            me.unsubscribe(j);
+            me.close_plan_reader(j);
         }
         let t = Instant::now();
         for j in 1..n {
-            me.subscribe_plans_of(j)?;
+            me.open_plan_reader(j)?;
         }
         let again = t.elapsed() / (n as u32 - 1);
         println!(

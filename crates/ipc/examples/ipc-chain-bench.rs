@@ -38,7 +38,7 @@ fn agent_main(args: &[String]) -> Result<(), String> {
     raise_fd_limit().map_err(|e| e.to_string())?;
     let mut ports = AgentPorts::open_timeout(&ns, i, n, T).map_err(|e| e.to_string())?;
     if chain && i + 1 < n {
-        ports.subscribe_plans_of(i + 1).map_err(|e| e.to_string())?;
+        ports.open_plan_reader(i + 1).map_err(|e| e.to_string())?;
     }
     loop {
         let state = match ports.wait_state(T) {

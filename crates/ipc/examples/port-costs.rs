@@ -37,13 +37,13 @@ fn main() {
     let t = Instant::now();
     let mut k = 0;
     for a in agents.iter_mut().skip(1) {
-        a.subscribe_plans_of(0).unwrap();
+        a.open_plan_reader(0).unwrap();
         k += 1;
     }
-    println!("subscribe_plans_of: {:?}/subscription", t.elapsed() / k);
+    println!("open_plan_reader: {:?}/subscription", t.elapsed() / k);
     let t = Instant::now();
     for a in agents.iter_mut().skip(1) {
-        a.unsubscribe(0);
+        a.close_plan_reader(0);
     }
     println!("unsubscribe: {:?}/subscription", t.elapsed() / k);
     let t = Instant::now();

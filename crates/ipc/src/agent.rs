@@ -65,7 +65,7 @@ impl core::fmt::Debug for AgentPorts {
         f.debug_struct("AgentPorts")
             .field("agent", &self.agent)
             .field("n", &self.n)
-            .field("subscribed", &self.subscribed())
+            .field("plan_readers", &self.plan_readers())
             .finish_non_exhaustive()
     }
 }
@@ -256,18 +256,18 @@ impl AgentPorts {
     }
 
     /// Subscribes to agent `j`'s plans: opens a reader of its blackboard
-    /// (idempotent; the port is cached until [`Self::unsubscribe`]). The
+    /// (idempotent; the port is cached until [`Self::close_plan_reader`]). The
     /// reader sees `j`'s current plan at once, and every later one; only
     /// the newest is kept, which is all an agent uses.
-    pub fn subscribe_plans_of(&mut self, j: usize) -> Result<(), SubscribeError> {
+    pub fn open_plan_reader(&mut self, j: usize) -> Result<(), OpenReaderError> {
         if j >= self.n || j == self.agent {
-            return Err(SubscribeError::InvalidAgent { agent: j });
+            return Err(OpenReaderError::InvalidAgent { agent: j });
         }
-        if self.is_subscribed(j) {
+        if self.has_plan_reader(j) {
             return Ok(());
         }
         let name = plan_service(j);
-        let port = |e: String| SubscribeError::Port {
+        let port = |e: String| OpenReaderError::Port {
             service: name.clone(),
             cause: e,
         };
@@ -276,7 +276,7 @@ impl AgentPorts {
             .service_builder(&service_name(&name))
             .blackboard_opener::<u64>()
             .open()
-            .map_err(|e| SubscribeError::Service {
+            .map_err(|e| OpenReaderError::Service {
                 service: name.clone(),
                 cause: cause(e),
             })?;
@@ -284,32 +284,32 @@ impl AgentPorts {
         Ok(())
     }
 
-    /// Drops the subscriber of agent `j`'s plans. Returns whether one existed.
-    pub fn unsubscribe(&mut self, j: usize) -> bool {
+    /// Drops the reader of agent `j`'s plan board. Returns whether one existed.
+    pub fn close_plan_reader(&mut self, j: usize) -> bool {
         self.plans.get_mut(j).and_then(Option::take).is_some()
     }
 
-    /// Whether this agent is subscribed to agent `j`'s plans.
-    pub fn is_subscribed(&self, j: usize) -> bool {
+    /// Whether this agent has a reader of agent `j`'s plan board.
+    pub fn has_plan_reader(&self, j: usize) -> bool {
         self.plans.get(j).is_some_and(Option::is_some)
     }
 
-    /// The agents whose plans this agent is subscribed to, ascending.
-    pub fn subscribed(&self) -> Vec<usize> {
+    /// The agents whose plan boards this agent has readers of, ascending.
+    pub fn plan_readers(&self) -> Vec<usize> {
         (0..self.plans.len())
-            .filter(|&j| self.is_subscribed(j))
+            .filter(|&j| self.has_plan_reader(j))
             .collect()
     }
 
     /// Agent `j`'s current plan (a copy of its blackboard entry), or `None`
     /// when `j` has not planned since its process started (nothing written,
-    /// or only its hello). Fails only when not subscribed to `j`.
+    /// or only its hello). Fails only without a reader of `j`'s board.
     pub fn latest_plan(&mut self, j: usize) -> Result<Option<PlanMsg>, ReceiveError> {
         let link = self
             .plans
             .get_mut(j)
             .and_then(Option::as_mut)
-            .ok_or(ReceiveError::NotSubscribed { agent: j })?;
+            .ok_or(ReceiveError::NoReader { agent: j })?;
         let p = link.current();
         Ok((p.pid != 0 && !p.is_hello()).then_some(p))
     }

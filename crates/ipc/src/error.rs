@@ -216,10 +216,10 @@ impl WaitError {
 /// Receiving samples failed.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum ReceiveError {
-    /// The agent is not subscribed to that plan service (see
-    /// [`crate::AgentPorts::subscribe_plans_of`]).
-    #[error("not subscribed to the plans of agent {agent}")]
-    NotSubscribed {
+    /// The agent has no reader of that plan board (see
+    /// [`crate::AgentPorts::open_plan_reader`]).
+    #[error("no reader of the plans of agent {agent}")]
+    NoReader {
         /// The agent index.
         agent: usize,
     },
@@ -233,11 +233,11 @@ pub enum ReceiveError {
     },
 }
 
-/// [`crate::AgentPorts::subscribe_plans_of`] failed.
+/// [`crate::AgentPorts::open_plan_reader`] failed.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-pub enum SubscribeError {
+pub enum OpenReaderError {
     /// The agent index is out of range (`>= n`) or is the caller itself.
-    #[error("cannot subscribe to the plans of agent {agent}")]
+    #[error("cannot open a reader of the plans of agent {agent}")]
     InvalidAgent {
         /// The agent index.
         agent: usize,
@@ -250,8 +250,8 @@ pub enum SubscribeError {
         /// iceoryx2's reason.
         cause: String,
     },
-    /// The subscriber could not be created (e.g. the service's subscriber limit).
-    #[error("cannot subscribe to \"{service}\": {cause}")]
+    /// The reader could not be created (e.g. every reader slot taken).
+    #[error("cannot open a reader of \"{service}\": {cause}")]
     Port {
         /// Service name.
         service: String,

@@ -168,7 +168,7 @@ pub use agent::{AgentPorts, StateSample};
 pub use common::Wake;
 pub use coordinator::CoordinatorPorts;
 pub use error::{
-    CreateError, HelloError, NotifyError, OpenError, PublishError, ReceiveError, SubscribeError,
+    CreateError, HelloError, NotifyError, OpenError, OpenReaderError, PublishError, ReceiveError,
     WaitError,
 };
 pub use fd::{check_fd_budget, coordinator_fd_need, fd_hard_limit, fd_limit, raise_fd_limit};

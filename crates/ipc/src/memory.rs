@@ -557,15 +557,15 @@ impl AgentTransport for MemoryAgent {
         Ok(None)
     }
 
-    fn subscribe_plans_of(&mut self, j: usize) -> Result<(), SubscribeError> {
+    fn open_plan_reader(&mut self, j: usize) -> Result<(), OpenReaderError> {
         if j >= self.n || j == self.agent {
-            return Err(SubscribeError::InvalidAgent { agent: j });
+            return Err(OpenReaderError::InvalidAgent { agent: j });
         }
         if self.subscribed[j] {
             return Ok(());
         }
         if self.bus.shared.lock().refused[j] {
-            return Err(SubscribeError::Port {
+            return Err(OpenReaderError::Port {
                 service: crate::plan_service(j),
                 cause: "ExceedsMaxSupportedReaders (in memory: refuse_readers)".into(),
             });
@@ -574,20 +574,20 @@ impl AgentTransport for MemoryAgent {
         Ok(())
     }
 
-    fn unsubscribe(&mut self, j: usize) -> bool {
+    fn close_plan_reader(&mut self, j: usize) -> bool {
         self.subscribed
             .get_mut(j)
             .map(std::mem::take)
             .unwrap_or(false)
     }
 
-    fn is_subscribed(&self, j: usize) -> bool {
+    fn has_plan_reader(&self, j: usize) -> bool {
         self.subscribed.get(j).copied().unwrap_or(false)
     }
 
     fn latest_plan(&mut self, j: usize) -> Result<Option<PlanMsg>, ReceiveError> {
-        if !self.is_subscribed(j) {
-            return Err(ReceiveError::NotSubscribed { agent: j });
+        if !self.has_plan_reader(j) {
+            return Err(ReceiveError::NoReader { agent: j });
         }
         let p = self.bus.shared.lock().plans[j];
         Ok((p.pid != 0 && !p.is_hello()).then_some(p))
@@ -709,8 +709,8 @@ mod tests {
         assert_eq!(a.wait_woken(Duration::ZERO).unwrap(), Wake::TimedOut);
         c.wake_agents(&[1]).unwrap();
         assert_eq!(a.wait_woken(Duration::ZERO).unwrap(), Wake::Notified);
-        assert!(a.latest_plan(0).is_err(), "not subscribed");
-        a.subscribe_plans_of(0).unwrap();
+        assert!(a.latest_plan(0).is_err(), "no reader");
+        a.open_plan_reader(0).unwrap();
         assert_eq!(a.latest_plan(0).unwrap(), None);
         assert!(a.coordinator_alive());
         bus.kill_coordinator();

@@ -130,11 +130,11 @@ pub trait AgentTransport {
     /// The newest queued broadcast, if any, without blocking.
     fn try_state(&mut self) -> Result<Option<Self::State>, ReceiveError>;
     /// Subscribes to agent `j`'s plans (idempotent, cached).
-    fn subscribe_plans_of(&mut self, j: usize) -> Result<(), SubscribeError>;
-    /// Drops the subscription to agent `j`'s plans.
-    fn unsubscribe(&mut self, j: usize) -> bool;
-    /// Whether this agent is subscribed to agent `j`'s plans.
-    fn is_subscribed(&self, j: usize) -> bool;
+    fn open_plan_reader(&mut self, j: usize) -> Result<(), OpenReaderError>;
+    /// Drops the reader of agent `j`'s plan board.
+    fn close_plan_reader(&mut self, j: usize) -> bool;
+    /// Whether this agent has a reader of agent `j`'s plan board.
+    fn has_plan_reader(&self, j: usize) -> bool;
     /// The newest plan received from agent `j`.
     fn latest_plan(&mut self, j: usize) -> Result<Option<PlanMsg>, ReceiveError>;
     /// Publishes this agent's plan.
@@ -326,14 +326,14 @@ impl AgentTransport for crate::AgentPorts {
     fn try_state(&mut self) -> Result<Option<Self::State>, ReceiveError> {
         crate::AgentPorts::try_state(self)
     }
-    fn subscribe_plans_of(&mut self, j: usize) -> Result<(), SubscribeError> {
-        crate::AgentPorts::subscribe_plans_of(self, j)
+    fn open_plan_reader(&mut self, j: usize) -> Result<(), OpenReaderError> {
+        crate::AgentPorts::open_plan_reader(self, j)
     }
-    fn unsubscribe(&mut self, j: usize) -> bool {
-        crate::AgentPorts::unsubscribe(self, j)
+    fn close_plan_reader(&mut self, j: usize) -> bool {
+        crate::AgentPorts::close_plan_reader(self, j)
     }
-    fn is_subscribed(&self, j: usize) -> bool {
-        crate::AgentPorts::is_subscribed(self, j)
+    fn has_plan_reader(&self, j: usize) -> bool {
+        crate::AgentPorts::has_plan_reader(self, j)
     }
     fn latest_plan(&mut self, j: usize) -> Result<Option<PlanMsg>, ReceiveError> {
         crate::AgentPorts::latest_plan(self, j)

@@ -34,7 +34,7 @@ fn round_trip_n3_with_cluster_plan() {
             thread::spawn(move || -> Vec<PlanMsg> {
                 let mut ports = AgentPorts::open(&ns, i, n).unwrap();
                 if i == 1 {
-                    ports.subscribe_plans_of(2).unwrap();
+                    ports.open_plan_reader(2).unwrap();
                 }
                 subscribed.wait();
                 let mut seen = Vec::new();
@@ -194,16 +194,13 @@ fn late_reader_sees_the_current_plan_at_once() {
     coord.wake_all().unwrap();
     let s = a1.wait_state(T).unwrap().unwrap();
     published.wait();
-    assert_eq!(
-        a1.latest_plan(2),
-        Err(ReceiveError::NotSubscribed { agent: 2 })
-    );
+    assert_eq!(a1.latest_plan(2), Err(ReceiveError::NoReader { agent: 2 }));
     let t_sub = Instant::now();
-    a1.subscribe_plans_of(2).unwrap();
-    eprintln!("subscribe_plans_of took {:?}", t_sub.elapsed());
+    a1.open_plan_reader(2).unwrap();
+    eprintln!("open_plan_reader took {:?}", t_sub.elapsed());
     assert_eq!(a1.latest_plan(2).unwrap(), Some(ours(echo_plan(&s, 2))));
     // Agent 0 never planned: its board holds only its hello.
-    a1.subscribe_plans_of(0).unwrap();
+    a1.open_plan_reader(0).unwrap();
     assert_eq!(a1.latest_plan(0).unwrap(), None);
     drop(s);
     coord
@@ -231,7 +228,7 @@ fn n150_sizing_one_full_step_and_wide_fan_in() {
     coord.wait_for_agents(T).unwrap();
     // every other agent subscribes to agent 0: coordinator + 149 subscribers
     for a in agents.iter_mut().skip(1) {
-        a.subscribe_plans_of(0).unwrap();
+        a.open_plan_reader(0).unwrap();
     }
     coord
         .publish_state(0, 8, Command::Plan, &test_agents(0, n))
@@ -283,8 +280,8 @@ fn n2_minimal_run() {
     let mut coord = CoordinatorPorts::create(&ns, 2).unwrap();
     let mut a0 = AgentPorts::open(&ns, 0, 2).unwrap();
     let mut a1 = AgentPorts::open(&ns, 1, 2).unwrap();
-    a0.subscribe_plans_of(1).unwrap();
-    a1.subscribe_plans_of(0).unwrap();
+    a0.open_plan_reader(1).unwrap();
+    a1.open_plan_reader(0).unwrap();
     coord.wait_for_agents(T).unwrap();
     for step in 0..10 {
         coord
@@ -318,15 +315,15 @@ fn n2_minimal_run() {
     }
     // errors are specific
     assert_eq!(
-        a0.subscribe_plans_of(0),
-        Err(SubscribeError::InvalidAgent { agent: 0 })
+        a0.open_plan_reader(0),
+        Err(OpenReaderError::InvalidAgent { agent: 0 })
     );
     assert_eq!(
         a0.latest_plan(5).unwrap_err(),
-        ReceiveError::NotSubscribed { agent: 5 }
+        ReceiveError::NoReader { agent: 5 }
     );
-    assert!(a0.unsubscribe(1));
-    assert!(!a0.unsubscribe(1));
+    assert!(a0.close_plan_reader(1));
+    assert!(!a0.close_plan_reader(1));
     assert!(matches!(
         AgentPorts::open(&ns, 2, 2),
         Err(OpenError::InvalidAgent { agent: 2, n: 2 })

@@ -18,7 +18,7 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use swarm_ipc::{
-    AgentTransport, NotifyError, PlanMsg, PublishError, ReceiveError, SubscribeError,
+    AgentTransport, NotifyError, OpenReaderError, PlanMsg, PublishError, ReceiveError,
     SwarmStateMsg, WaitError, Wake, COMMAND_STOP, MAX_AGENTS,
 };
 use zenoh::liveliness::LivelinessToken;
@@ -369,9 +369,9 @@ impl AgentTransport for ZenohAgent {
         Ok(s)
     }
 
-    fn subscribe_plans_of(&mut self, j: usize) -> Result<(), SubscribeError> {
+    fn open_plan_reader(&mut self, j: usize) -> Result<(), OpenReaderError> {
         if j >= self.n || j == self.agent {
-            return Err(SubscribeError::InvalidAgent { agent: j });
+            return Err(OpenReaderError::InvalidAgent { agent: j });
         }
         if self.subs[j].is_some() {
             return Ok(());
@@ -387,7 +387,7 @@ impl AgentTransport for ZenohAgent {
                 }
             })
             .wait()
-            .map_err(|e| SubscribeError::Port {
+            .map_err(|e| OpenReaderError::Port {
                 service: key.clone(),
                 cause: e.to_string(),
             })?;
@@ -396,7 +396,7 @@ impl AgentTransport for ZenohAgent {
         Ok(())
     }
 
-    fn unsubscribe(&mut self, j: usize) -> bool {
+    fn close_plan_reader(&mut self, j: usize) -> bool {
         let had = self.subs.get_mut(j).and_then(Option::take).is_some();
         if had {
             self.shared.lock().plans[j] = None;
@@ -404,13 +404,13 @@ impl AgentTransport for ZenohAgent {
         had
     }
 
-    fn is_subscribed(&self, j: usize) -> bool {
+    fn has_plan_reader(&self, j: usize) -> bool {
         self.subs.get(j).is_some_and(Option::is_some)
     }
 
     fn latest_plan(&mut self, j: usize) -> Result<Option<PlanMsg>, ReceiveError> {
-        if !self.is_subscribed(j) {
-            return Err(ReceiveError::NotSubscribed { agent: j });
+        if !self.has_plan_reader(j) {
+            return Err(ReceiveError::NoReader { agent: j });
         }
         let p = self.shared.lock().plans[j];
         Ok(p.filter(|p| p.pid != 0 && !p.is_hello()))

@@ -134,6 +134,16 @@ pub enum CoordinatorError {
     Terminated,
 }
 
+impl swarm_config::HasExitKind for CoordinatorError {
+    fn exit_kind(&self) -> swarm_config::ExitKind {
+        match self {
+            CoordinatorError::Invalid(_) => swarm_config::ExitKind::Invalid,
+            CoordinatorError::Failed(_) => swarm_config::ExitKind::Failed,
+            CoordinatorError::Terminated => swarm_config::ExitKind::Terminated,
+        }
+    }
+}
+
 impl std::fmt::Display for CoordinatorError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
@@ -316,10 +326,7 @@ pub fn main_entry() -> std::process::ExitCode {
         }
         Err(e) => {
             eprintln!("error: coordinator: {e}");
-            std::process::ExitCode::from(match e {
-                CoordinatorError::Invalid(_) => 2,
-                _ => 1,
-            })
+            std::process::ExitCode::from(swarm_config::HasExitKind::exit_code(&e))
         }
     }
 }

@@ -4,10 +4,7 @@ use clap::Args;
 use std::path::PathBuf;
 use swarm_config::{Clock, Config, ConfigError, Policy, SolverKind, Strategy};
 
-/// Exit status for invalid input (SPEC §6).
-pub const EXIT_INVALID: u8 = 2;
-/// Exit status for a runtime failure.
-pub const EXIT_FAILURE: u8 = 1;
+use swarm_config::{ExitKind, HasExitKind};
 
 /// A command's failure: bad input (exit 2) or a runtime failure (exit 1).
 #[derive(Debug)]
@@ -18,12 +15,11 @@ pub enum CliError {
     Failed(String),
 }
 
-impl CliError {
-    /// The process exit status.
-    pub fn exit_code(&self) -> u8 {
+impl HasExitKind for CliError {
+    fn exit_kind(&self) -> ExitKind {
         match self {
-            CliError::Invalid(_) => EXIT_INVALID,
-            CliError::Failed(_) => EXIT_FAILURE,
+            CliError::Invalid(_) => ExitKind::Invalid,
+            CliError::Failed(_) => ExitKind::Failed,
         }
     }
 }

@@ -27,6 +27,7 @@ mod view;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
+use swarm_config::HasExitKind;
 
 #[derive(Parser, Debug)]
 #[command(

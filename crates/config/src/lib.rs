@@ -23,6 +23,9 @@
 //! (long values shortened, see [`shorten`]). A configuration file longer
 //! than [`MAX_CONFIG_BYTES`] is refused before it is parsed.
 
+pub mod exit;
+pub use exit::{ExitKind, HasExitKind, EXIT_FAILURE, EXIT_INVALID};
+
 use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::str::FromStr;

@@ -48,12 +48,12 @@ pub enum ExperimentError {
     Failed(String),
 }
 
-impl ExperimentError {
-    /// The exit status SPEC §6 gives this error: 2 for invalid input, 1 otherwise.
-    pub fn exit_code(&self) -> i32 {
+impl swarm_config::HasExitKind for ExperimentError {
+    /// 2 for invalid input, 1 otherwise (SPEC §6).
+    fn exit_kind(&self) -> swarm_config::ExitKind {
         match self {
-            ExperimentError::Invalid(_) => 2,
-            ExperimentError::Failed(_) => 1,
+            ExperimentError::Invalid(_) => swarm_config::ExitKind::Invalid,
+            ExperimentError::Failed(_) => swarm_config::ExitKind::Failed,
         }
     }
 }

@@ -179,7 +179,7 @@ mod tests {
         let t = Duration::from_millis(100);
         let c = 1_000_000_000;
         let g = fraction_ns(t, GRACE_FRACTION);
-        assert_eq!(g, 5_000_000);
+        assert_eq!(g, 2_000_000, "GRACE_FRACTION 0.02 of 100 ms");
         let plan = |published_ns, released_ns| crate::PlanMsg {
             published_ns,
             released_ns,
@@ -208,8 +208,12 @@ mod tests {
         // Received at local 5 s: local 5 s is the step's start (1 s) there.
         let m = ClockMap::from_receipt(5_000_000_000, cutoff, period);
         assert_eq!(m.to_coordinator(5_000_000_000), 1_000_000_000);
-        assert_eq!(m.to_local(cutoff), 5_000_000_000 + 6_000_000);
+        assert_eq!(m.to_local(cutoff), 5_000_000_000 + 9_000_000);
         assert_eq!(ClockMap::SHARED.to_coordinator(7), 7);
-        assert_eq!(fraction_ns(period, CUTOFF_FRACTION), 6_000_000);
+        assert_eq!(
+            fraction_ns(period, CUTOFF_FRACTION),
+            9_000_000,
+            "CUTOFF_FRACTION 0.9 of 10 ms"
+        );
     }
 }

@@ -1072,7 +1072,7 @@ impl<T: CoordinatorTransport> Coordinator<T> {
                 .iter()
                 .flatten()
                 .filter_map(|p| Self::ms_after_due(self.due_ns, p.published_ns))
-                .fold(None, |m: Option<f64>, v| Some(m.map_or(v, |m| m.max(v))));
+                .max_by(f64::total_cmp);
             if let Some(ms) = last {
                 self.recorder()?.add_step_path(ms * 1e-3);
             }

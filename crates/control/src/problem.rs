@@ -223,30 +223,9 @@ impl FarFieldSummary {
         let mut f = FarFieldSummary::empty(centre);
         let mut moments = FarMoments::default();
         for q in points {
-            let r = [centre[0] - q[0], centre[1] - q[1], centre[2] - q[2]];
-            let d2 = r[0] * r[0] + r[1] * r[1] + r[2] * r[2];
-            let d = d2.sqrt();
-            if d <= 0.0 {
-                continue;
+            if let Some((r, d)) = f.add_pair(q, dbar, 1.0) {
+                moments.add([-r[0], -r[1], -r[2]], d);
             }
-            let e = d - dbar;
-            let n = [r[0] / d, r[1] / d, r[2] / d];
-            f.value += 0.5 * e * e;
-            for (g, na) in f.gradient.iter_mut().zip(n) {
-                *g += e * na;
-            }
-            // H = (dbar/d) n n' + (1 - dbar/d) I
-            let a1 = dbar / d;
-            let a0 = 1.0 - a1;
-            let idx = [(0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)];
-            for (h, &(u, v)) in idx.iter().enumerate() {
-                f.hessian[h] += a1 * n[u] * n[v] + if u == v { a0 } else { 0.0 };
-            }
-            if d <= dbar {
-                f.convex = false;
-            }
-            f.count += 1;
-            moments.add([-r[0], -r[1], -r[2]], d);
         }
         moments.count = f.count;
         f.weight = weight.into().weight(&moments, dbar);
@@ -269,32 +248,42 @@ impl FarFieldSummary {
             return f;
         }
         for &(q, w) in points {
-            let r = [centre[0] - q[0], centre[1] - q[1], centre[2] - q[2]];
-            let d2 = r[0] * r[0] + r[1] * r[1] + r[2] * r[2];
-            let d = d2.sqrt();
-            if d <= 0.0 {
-                continue;
-            }
-            let s = w / w_max;
-            let e = d - dbar;
-            let n = [r[0] / d, r[1] / d, r[2] / d];
-            f.value += s * 0.5 * e * e;
-            for (g, na) in f.gradient.iter_mut().zip(n) {
-                *g += s * e * na;
-            }
-            let a1 = dbar / d;
-            let a0 = 1.0 - a1;
-            let idx = [(0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)];
-            for (h, &(u, v)) in idx.iter().enumerate() {
-                f.hessian[h] += s * (a1 * n[u] * n[v] + if u == v { a0 } else { 0.0 });
-            }
-            if d <= dbar {
-                f.convex = false;
-            }
-            f.count += 1;
+            f.add_pair(q, dbar, w / w_max);
         }
         f.weight = w_max;
         f
+    }
+
+    /// Adds the far agent at `q` with relative weight `s` to the value,
+    /// gradient and Hessian sums, and returns its offset `r = p_k - q` and
+    /// distance `d` (None, and nothing added, at d = 0). At `s = 1` every
+    /// product by `s` is exact, so the single-weight summary is what it was
+    /// before pair weights existed, bit for bit.
+    fn add_pair(&mut self, q: [f64; 3], dbar: f64, s: f64) -> Option<([f64; 3], f64)> {
+        let c = self.centre;
+        let r = [c[0] - q[0], c[1] - q[1], c[2] - q[2]];
+        let d = (r[0] * r[0] + r[1] * r[1] + r[2] * r[2]).sqrt();
+        if d <= 0.0 {
+            return None;
+        }
+        let e = d - dbar;
+        let n = [r[0] / d, r[1] / d, r[2] / d];
+        self.value += s * 0.5 * e * e;
+        for (g, na) in self.gradient.iter_mut().zip(n) {
+            *g += s * e * na;
+        }
+        // H = (dbar/d) n n' + (1 - dbar/d) I
+        let a1 = dbar / d;
+        let a0 = 1.0 - a1;
+        let idx = [(0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)];
+        for (h, &(u, v)) in idx.iter().enumerate() {
+            self.hessian[h] += s * (a1 * n[u] * n[v] + if u == v { a0 } else { 0.0 });
+        }
+        if d <= dbar {
+            self.convex = false;
+        }
+        self.count += 1;
+        Some((r, d))
     }
 
     /// The quadratic model at `p`, weighted.

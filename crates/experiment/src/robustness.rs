@@ -278,17 +278,21 @@ impl Default for RobustnessArgs {
     }
 }
 
-/// The start barycentre of a configuration.
-fn barycentre(cfg: &Config) -> [f64; 3] {
-    let s = swarm_sim::initial_states(cfg);
-    let n = s.len().max(1) as f64;
+/// The mean position of `states` (each term divided by n, in index order).
+fn mean_position(states: &[swarm_model::State]) -> [f64; 3] {
+    let n = states.len().max(1) as f64;
     let mut b = [0.0; 3];
-    for x in &s {
+    for x in states {
         for (bk, xk) in b.iter_mut().zip(x) {
             *bk += xk / n;
         }
     }
     b
+}
+
+/// The start barycentre of a configuration.
+fn barycentre(cfg: &Config) -> [f64; 3] {
+    mean_position(&swarm_sim::initial_states(cfg))
 }
 
 /// The centre of the start grid's cell holding `p` (the grid's points are
@@ -309,15 +313,7 @@ fn barycentre_at(cfg: &Config, t_s: f64) -> Result<[f64; 3], ExperimentError> {
             .map_err(|e| ExperimentError::Failed(format!("aiming the crossing obstacle: {e}")))?;
         sim.apply(&o);
     }
-    let s = sim.states();
-    let n = s.len().max(1) as f64;
-    let mut b = [0.0; 3];
-    for x in s {
-        for (bk, xk) in b.iter_mut().zip(x) {
-            *bk += xk / n;
-        }
-    }
-    Ok(b)
+    Ok(mean_position(sim.states()))
 }
 
 /// The obstacles of `scenario` for the run `cfg`.

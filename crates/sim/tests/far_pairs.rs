@@ -15,10 +15,7 @@ fn late_drift(pairs: FarFieldPairs) -> f64 {
         ..Config::default()
     };
     let mut sim = Simulation::new(&cfg);
-    let barycentre = |s: &Simulation| {
-        let n = s.states().len() as f64;
-        [0, 1, 2].map(|r| s.states().iter().map(|x| x[r]).sum::<f64>() / n)
-    };
+    let barycentre = |s: &Simulation| swarm_control::cluster::barycentre(s.states());
     let at = |t: f64| (t / cfg.dt).round() as u64;
     let mut start = [0.0; 3];
     for k in 0..at(100.0) {

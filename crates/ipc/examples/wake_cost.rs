@@ -127,7 +127,7 @@ fn main() {
         echo(
             || {
                 let end = board.agent_wait(1, Duration::from_secs(2)).unwrap();
-                u64::from(end == swarm_ipc::wake_board::SliceEnd::Woken)
+                u64::from(end != swarm_ipc::wake_board::SliceEnd::Nothing)
             },
             || {
                 board.wake_agents([0]).unwrap();
@@ -215,7 +215,7 @@ fn main() {
         },
         || {
             let end = board.agent_wait(0, Duration::from_secs(1)).unwrap();
-            u64::from(end == swarm_ipc::wake_board::SliceEnd::Woken)
+            u64::from(end != swarm_ipc::wake_board::SliceEnd::Nothing)
         },
     );
     result.push(rt);

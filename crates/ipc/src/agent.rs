@@ -375,7 +375,7 @@ impl AgentPorts {
                 .agent_wait(self.agent, remaining.min(WAIT_SLICE))
                 .map_err(board_wait_error)?;
             check_signal()?;
-            if end == SliceEnd::Woken {
+            if matches!(end, SliceEnd::Woken | SliceEnd::WokenAtTimeout) {
                 return Ok(Wake::Notified);
             }
             if remaining.is_zero() || deadline.is_some_and(|d| Instant::now() >= d) {

@@ -284,6 +284,12 @@ impl Group {
 pub enum SliceEnd {
     /// A wake-up was consumed.
     Woken,
+    /// A wake-up was consumed, but only after the slice had run out: it was
+    /// marked pending while the agent slept and did not end the futex wait.
+    /// Either it raced the timeout or the futex wake-up was lost (the pending
+    /// bit recovered it). Callers treat it as [`SliceEnd::Woken`]; a test
+    /// with a long slice and nothing else going on counts it as lost.
+    WokenAtTimeout,
     /// Nothing yet (timeout, signal or a neighbour's wake-up): check and
     /// wait again if need be.
     Nothing,
@@ -562,11 +568,11 @@ impl WakeBoard {
         if take() {
             return Ok(SliceEnd::Woken);
         }
-        grp.sleep(bit, slice, || grp.pending.load(SeqCst) & bit != 0)?;
-        Ok(if take() {
-            SliceEnd::Woken
-        } else {
-            SliceEnd::Nothing
+        let slept = grp.sleep(bit, slice, || grp.pending.load(SeqCst) & bit != 0)?;
+        Ok(match (take(), slept) {
+            (true, Slept::Woke) => SliceEnd::Woken,
+            (true, Slept::TimedOut) => SliceEnd::WokenAtTimeout,
+            (false, _) => SliceEnd::Nothing,
         })
     }
 }
@@ -663,45 +669,54 @@ mod tests {
         );
     }
 
-    /// `agent_wait` until woken, but failing when a futex wait ran into its
-    /// timeout: in the ping-pong below nothing else happens meanwhile, so
-    /// that is a lost wake-up (which `agent_wait` alone would recover from
-    /// at the slice's end, through the pending bit).
+    /// The real [`WakeBoard::agent_wait`] until woken, failing when a
+    /// wake-up was found only at the slice's end. In the ping-pong below
+    /// nothing else happens meanwhile and the slice is 5 s, so that is a lost
+    /// futex wake-up (which `agent_wait` recovers from through the pending
+    /// bit, a whole slice late).
+    /// (Slices that end with nothing are a neighbour's wake-ups; after 20 s
+    /// of them the partner is gone, e.g. failed its own check.)
     fn wait_or_lost(b: &WakeBoard, agent: usize) -> Result<(), &'static str> {
-        let grp = &b.layout().groups[agent / GROUP_SIZE];
-        let bit = 1u32 << (agent % GROUP_SIZE);
-        loop {
-            if grp.pending.fetch_and(!bit, SeqCst) & bit != 0 {
-                return Ok(());
-            }
-            let pending = || grp.pending.load(SeqCst) & bit != 0;
-            if let Ok(Slept::TimedOut) = grp.sleep(bit, Duration::from_secs(5), pending) {
-                return Err("lost");
+        let start = Instant::now();
+        while start.elapsed() < Duration::from_secs(20) {
+            match b.agent_wait(agent, Duration::from_secs(5)) {
+                Ok(SliceEnd::Woken) => return Ok(()),
+                Ok(SliceEnd::WokenAtTimeout) => return Err("lost"),
+                Ok(SliceEnd::Nothing) => continue,
+                Err(_) => return Err("futex error"),
             }
         }
+        Err("the partner stopped waking this agent")
     }
 
     #[test]
     fn a_sleeping_agent_is_woken_by_another_thread_and_no_wake_up_is_lost() {
-        // Ping-pong between two threads through two agents' bits of one
-        // group. (Dropping the re-check after the sleeping bit is set lost
-        // a wake-up in 2 of 2 runs here.)
-        let (_ns, b) = board(2);
+        // Ping-pong between two threads through two agents' bits, once in
+        // one group (each wake-up also bumps the other's futex word) and once
+        // in two groups. (A wake-up that skips the futex call for a sleeper,
+        // bit 2 masked out of `wake_marked`, fails it as "lost".)
+        for (a, z) in [(0, 1), (0, GROUP_SIZE + 1)] {
+            ping_pong(a, z);
+        }
+    }
+
+    fn ping_pong(a: usize, z: usize) {
+        let (_ns, b) = board(z + 1);
         let b = Arc::new(b);
         let rounds = 100_000;
         let other = {
             let b = Arc::clone(&b);
             std::thread::spawn(move || {
                 for r in 0..rounds {
-                    assert_eq!(wait_or_lost(&b, 1), Ok(()), "round {r}");
-                    b.wake_agents([0]).expect("wake 0");
+                    assert_eq!(wait_or_lost(&b, z), Ok(()), "{a}/{z} round {r}");
+                    b.wake_agents([a]).expect("wake a");
                 }
             })
         };
         let mut calls = 0;
         for r in 0..rounds {
-            calls += b.wake_agents([1]).expect("wake 1");
-            assert_eq!(wait_or_lost(&b, 0), Ok(()), "round {r}");
+            calls += b.wake_agents([z]).expect("wake z");
+            assert_eq!(wait_or_lost(&b, a), Ok(()), "{a}/{z} round {r}");
         }
         other.join().expect("thread");
         // The other thread slept at least sometimes (else this tested nothing).

@@ -11,8 +11,8 @@
 //! |---|---|
 //! | `runs/{rule}-n{n}-seed{S}/` | one run directory per run |
 //! | `packing_runs.csv` | one row per run: rule, n, seed and the `summary.json` keys |
-//! | `packing.csv` | one row per rule and n: mean and max of the final μδ, the share of runs over- and under-packed, mean μp, median nearest-neighbour distance over dbar, time to μa = 1, collisions, minimum distance |
-//! | `packing.md` | mean final μδ per rule (rows) and n (columns), the same for the nearest-neighbour distance, the details, the machine and the command |
+//! | `packing.csv` | one row per rule and n: mean and max of the final μδ, the share of runs over- and under-packed, mean μp, median nearest-neighbour distance over dbar, time to μa = 1, collisions, minimum distance, mean solve time, mean and largest barycentre drift over the last 40% of the run |
+//! | `packing.md` | mean final μδ per rule (rows) and n (columns), the same for the nearest-neighbour distance and the barycentre drift, the details, the machine and the command |
 //! | `packing_mu_delta` (`.png`, `.svg`) | mean final μδ against n, one line per rule |
 //! | `packing_nn` (`.png`, `.svg`) | median nearest-neighbour distance over dbar against n, one line per rule |
 
@@ -236,6 +236,9 @@ pub struct Cell {
     pub min_distance: f64,
     /// Mean solve time (s).
     pub solve_time_mean: Option<f64>,
+    /// Mean and largest barycentre drift over the last 40% of the runs (m).
+    pub drift_mean: Option<f64>,
+    pub drift_max: Option<f64>,
 }
 
 /// Summarise the runs of one rule at one size.
@@ -268,6 +271,11 @@ pub fn cell(sums: &[&Summary]) -> Cell {
             .map(|s| s.min_distance_m)
             .fold(f64::INFINITY, f64::min),
         solve_time_mean: mean(sums.iter().map(|s| s.solve_time_mean_s)),
+        drift_mean: mean(sums.iter().filter_map(|s| s.barycentre_drift_m)),
+        drift_max: sums
+            .iter()
+            .filter_map(|s| s.barycentre_drift_m)
+            .reduce(f64::max),
     }
 }
 
@@ -333,13 +341,13 @@ fn csv(plan: &Plan, cells: &[Vec<Cell>]) -> String {
     let mut csv = String::from(
         "rule,far_field_norm,value,n,runs,mu_delta_mean,mu_delta_max,runs_over_packed,mu_p_mean,\
          nn_distance_median_over_dbar,runs_aggregated,time_to_aggregate_mean_s,collisions,\
-         min_distance_m,solve_time_mean_s\n",
+         min_distance_m,solve_time_mean_s,barycentre_drift_mean_m,barycentre_drift_max_m\n",
     );
     for (rule, row) in plan.rules.iter().zip(cells) {
         for (&n, c) in plan.sizes.iter().zip(row) {
             let _ = writeln!(
                 csv,
-                "{},{},{},{n},{},{},{},{},{},{},{},{},{},{},{}",
+                "{},{},{},{n},{},{},{},{},{},{},{},{},{},{},{},{},{}",
                 rule.name(),
                 rule.norm,
                 rule.value,
@@ -354,6 +362,8 @@ fn csv(plan: &Plan, cells: &[Vec<Cell>]) -> String {
                 c.collisions,
                 c.min_distance,
                 util::csv_opt(c.solve_time_mean),
+                util::csv_opt(c.drift_mean),
+                util::csv_opt(c.drift_max),
             );
         }
     }
@@ -433,35 +443,43 @@ fn markdown(
          fraction).\n",
         args.seeds, args.duration
     );
-    let head = |md: &mut String, what: &str| {
-        let _ = write!(md, "| rule ({what}) |");
+    // One table per quantity: a row per rule, a column per n.
+    let table = |md: &mut String, title: &str, what: &str, cell: &dyn Fn(&Cell) -> String| {
+        let _ = write!(md, "{title}| rule ({what}) |");
         for n in &plan.sizes {
             let _ = write!(md, " n = {n} |");
         }
         md.push_str("\n|---|");
         md.push_str(&"---|".repeat(plan.sizes.len()));
         md.push('\n');
+        for (rule, row) in plan.rules.iter().zip(cells) {
+            let _ = write!(md, "| `{}` |", rule.name());
+            for c in row {
+                let _ = write!(md, " {} |", cell(c));
+            }
+            md.push('\n');
+        }
     };
-    md.push_str("## Mean final μδ (max over seeds in brackets)\n\n");
-    head(&mut md, "mean μδ [max]");
-    for (rule, row) in plan.rules.iter().zip(cells) {
-        let _ = write!(md, "| `{}` |", rule.name());
-        for c in row {
-            let _ = write!(md, " {} [{}] |", go(c.mu_delta_mean), go(c.mu_delta_max));
-        }
-        md.push('\n');
-    }
-    md.push_str(
-        "\n## Median nearest-neighbour distance at the end, over dbar (mean over seeds)\n\n",
+    table(
+        &mut md,
+        "## Mean final μδ (max over seeds in brackets)\n\n",
+        "mean μδ [max]",
+        &|c| format!("{} [{}]", go(c.mu_delta_mean), go(c.mu_delta_max)),
     );
-    head(&mut md, "NN / dbar");
-    for (rule, row) in plan.rules.iter().zip(cells) {
-        let _ = write!(md, "| `{}` |", rule.name());
-        for c in row {
-            let _ = write!(md, " {} |", go(c.nn_over_dbar));
-        }
-        md.push('\n');
-    }
+    table(
+        &mut md,
+        "\n## Median nearest-neighbour distance at the end, over dbar (mean over seeds)\n\n",
+        "NN / dbar",
+        &|c| go(c.nn_over_dbar),
+    );
+    table(
+        &mut md,
+        "\n## Barycentre drift over the last 40% of the run (m, mean over seeds [max])\n\n\
+         A packed swarm should stay where it gathered; per-agent far weights \
+         (`far_field_pairs = agent`) can move it as a whole.\n\n",
+        "drift m [max]",
+        &|c| format!("{} [{}]", go(c.drift_mean), go(c.drift_max)),
+    );
     md.push_str(
         "\n## Details\n\n| rule | n | runs | mean μp | runs over-packed | time to μa = 1 (s, mean) | \
          runs with μa = 1 | collision steps | min distance (m) | mean solve (s) |\n\

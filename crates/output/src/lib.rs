@@ -138,6 +138,12 @@ pub struct Summary {
     /// written before it existed).
     #[serde(default)]
     pub nn_distance_median_m: Option<f64>,
+    /// How far the barycentre moved from 60% of the configured run to its
+    /// end (m): a packed swarm that travels as a whole shows here (absent
+    /// for runs stopped before 60%, and in summaries written before it
+    /// existed).
+    #[serde(default)]
+    pub barycentre_drift_m: Option<f64>,
     pub collisions: u64,
     pub infeasible_solves: u64,
     pub deadline_misses: u64,

@@ -59,6 +59,7 @@ fn summary(n: usize, seed: u64, strategy: &str, mu_p_opt: Option<f64>) -> Summar
         solves: 20_000,
         min_distance_m: 0.5,
         nn_distance_median_m: Some(0.8),
+        barycentre_drift_m: Some(0.01),
         collisions: 0,
         infeasible_solves: 0,
         deadline_misses: 0,

@@ -73,8 +73,15 @@ pub struct Recorder {
     time_to_aggregate: Option<f64>,
     last: Option<StateMetrics>,
     last_positions: Vec<[f64; 3]>,
+    /// The barycentre at 60% of the configured run ([`DRIFT_FROM`]).
+    drift_from: Option<[f64; 3]>,
+    last_barycentre: [f64; 3],
     steps: u64,
 }
+
+/// `barycentre_drift_m` is measured from this fraction of the configured
+/// run to its end: a packed swarm should stay where it gathered.
+pub const DRIFT_FROM: f64 = 0.6;
 
 impl Recorder {
     /// Start recording at `x_0`; `out` is the run directory, into which the
@@ -121,6 +128,8 @@ impl Recorder {
             time_to_aggregate: None,
             last: None,
             last_positions: Vec::new(),
+            drift_from: None,
+            last_barycentre: [0.0; 3],
             steps: 0,
         };
         // Reserve the whole run up front: growing this by doubling copies tens
@@ -149,6 +158,10 @@ impl Recorder {
         solve_times: Option<&[f64]>,
     ) -> std::io::Result<()> {
         let m = state_metrics(states, &self.cost);
+        self.last_barycentre = swarm_control::cluster::barycentre(states);
+        if k == (DRIFT_FROM * self.cfg.steps() as f64).round() as u64 {
+            self.drift_from = Some(self.last_barycentre);
+        }
         if let Some(dir) = &mut self.dir {
             dir.trajectory_states(states)?;
         }
@@ -346,6 +359,9 @@ impl Recorder {
             solves: st.count,
             min_distance_m: self.min_distance,
             nn_distance_median_m: nn_distance_median(&self.last_positions),
+            barycentre_drift_m: self
+                .drift_from
+                .map(|b| swarm_model::distance(&b, &self.last_barycentre)),
             collisions: self.collisions,
             infeasible_solves: self.infeasible,
             deadline_misses: self.deadline_misses,

@@ -207,6 +207,11 @@ named_enum!(
         /// rule from the broadcast states: each pair pulls both ways alike
         /// (as `csmpc_far_field = local` weighs cSMPC's pairs).
         Symmetric => "symmetric",
+        /// `w_i w_j / w̄`, w̄ the mean of every agent's weight: reciprocal
+        /// like `symmetric`, while the pull on i stays about its own rule's
+        /// (`w_i` times its far count), centred on the far agents' centroid
+        /// weighted by their `w_j`.
+        Product => "product",
     }
 );
 
@@ -935,11 +940,11 @@ impl Config {
                 "`local` weights the far pairs with the far field, which `far_field = none` removes",
             ));
         }
-        if self.far_field_pairs == FarFieldPairs::Symmetric && self.far_field == FarField::None {
+        if self.far_field_pairs != FarFieldPairs::Agent && self.far_field == FarField::None {
             return Err(invalid(
                 "far_field_pairs",
                 self.far_field_pairs,
-                "`symmetric` weights the far pairs, which `far_field = none` removes",
+                "pair weights weight the far pairs, which `far_field = none` removes",
             ));
         }
         if self.init_pitch <= 0.0 {

@@ -282,9 +282,9 @@ impl Controller {
                         self.dbar,
                         self.far_weight,
                     ),
-                    FarFieldPairs::Symmetric => {
+                    pairs @ (FarFieldPairs::Symmetric | FarFieldPairs::Product) => {
                         // Every agent's w by the same rule from the same
-                        // states: (w_i + w_j) / 2 is the same number in
+                        // states: the pair's weight is the same number in
                         // i's cost and in j's.
                         let computed;
                         let w = match far_weights {
@@ -294,9 +294,9 @@ impl Controller {
                                 &computed
                             }
                         };
-                        let wi = w.get(i).copied().unwrap_or(0.0);
+                        let mean = mean_weight(w);
                         let pairs: Vec<([f64; 3], f64)> = far
-                            .map(|(j, p)| (p, 0.5 * (wi + w.get(j).copied().unwrap_or(0.0))))
+                            .map(|(j, p)| (p, pair_weight(pairs, w, mean, i, j)))
                             .collect();
                         FarFieldSummary::from_weighted_point_values(centre, &pairs, self.dbar)
                     }
@@ -446,6 +446,39 @@ pub fn model_params(cfg: &Config) -> ModelParams {
     }
 }
 
+/// The mean of every agent's far-field weight (`far_field_pairs = product`
+/// divides by it), summed in index order so that every agent gets the same
+/// bits.
+pub fn mean_weight(w: &[f64]) -> f64 {
+    w.iter().sum::<f64>() / w.len().max(1) as f64
+}
+
+/// The weight far pair (i, j) carries in agent i's local cost, from every
+/// agent's weight `w` ([`Controller::far_weights`]) and their
+/// [`mean_weight`] (`docs/decisions.md`, "A packed swarm that travels"):
+/// - `agent`: w_i;
+/// - `symmetric`: (w_i + w_j) / 2;
+/// - `product`: w_i w_j / w̄. Summed over i's far agents this is w_i |F_i|
+///   times their mean weight over w̄: about agent i's own pull, but centred
+///   on its far agents' centroid weighted by w_j, which makes the pulls of
+///   all agents add up to zero.
+///
+/// The last two are the same bits in i's cost and in j's. A missing weight
+/// counts as 0.
+pub fn pair_weight(pairs: FarFieldPairs, w: &[f64], mean: f64, i: usize, j: usize) -> f64 {
+    let (wi, wj) = (
+        w.get(i).copied().unwrap_or(0.0),
+        w.get(j).copied().unwrap_or(0.0),
+    );
+    match pairs {
+        FarFieldPairs::Agent => wi,
+        FarFieldPairs::Symmetric => 0.5 * (wi + wj),
+        // w_i w_j first: the same bits in both costs.
+        FarFieldPairs::Product if mean > 0.0 => wi * wj / mean,
+        FarFieldPairs::Product => 0.0,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -587,5 +620,82 @@ mod tests {
             ..Config::default()
         });
         assert_eq!(none.far_weights(&[[0.0; 6]; 3]), None);
+    }
+
+    /// `symmetric` and `product`: pair (i, j) weighs the same bits in i's
+    /// cost as (j, i) in j's, so the far field's pulls add up to zero over
+    /// the swarm (with `agent` weights they do not); each agent's summary
+    /// is the weighted sum of its far points, whether the caller passes the
+    /// weights or the problem computes them.
+    #[test]
+    fn pair_weights_are_reciprocal_and_the_pulls_cancel() {
+        use swarm_config::FarFieldPairs;
+        let mut next = crate::testing::uniform(0x9e37_79b9_7f4a_7c15);
+        let mut agent_net = 0.0f64;
+        for pairs in FarFieldPairs::ALL.iter().copied() {
+            let ctl = Controller::new(&Config {
+                far_field_pairs: pairs,
+                ..Config::default()
+            });
+            for trial in 0..30 {
+                let n = 3 + trial % 40;
+                let (states, failed) = crate::testing::random_swarm(&mut next, n, 6.0);
+                let ranks = ctl.ranks(&states);
+                let previous = vec![Vec::new(); n];
+                let view = StepView {
+                    step: 0,
+                    states: &states,
+                    ranks: &ranks,
+                    failed: &failed,
+                    previous: &previous,
+                };
+                let w = ctl.far_weights(&states).expect("far field held");
+                let mean = mean_weight(&w);
+                let mut net = [0.0f64; 3];
+                let mut scale = 0.0f64;
+                for i in 0..n {
+                    let pi = position(&states[i]);
+                    let members = ctl.cluster(&states, i);
+                    let far: Vec<([f64; 3], f64)> = (0..n)
+                        .filter(|&j| j != i && !members.contains(&j))
+                        .map(|j| (position(&states[j]), pair_weight(pairs, &w, mean, i, j)))
+                        .collect();
+                    for &(q, wij) in &far {
+                        for r in 0..3 {
+                            net[r] += wij * (q[r] - pi[r]);
+                            scale = scale.max((wij * (q[r] - pi[r])).abs());
+                        }
+                    }
+                    let pb = ctl.build_problem(&view, i, &|_| None);
+                    let with = ctl.build_problem_with(&view, i, &|_| None, Some(&w));
+                    assert_eq!(pb, with, "{pairs} trial {trial} agent {i}");
+                    if pairs != FarFieldPairs::Agent {
+                        let want = FarFieldSummary::from_weighted_point_values(pi, &far, ctl.dbar);
+                        assert_eq!(pb.far, want, "{pairs} trial {trial} agent {i}");
+                        for j in 0..n {
+                            assert_eq!(
+                                pair_weight(pairs, &w, mean, i, j).to_bits(),
+                                pair_weight(pairs, &w, mean, j, i).to_bits(),
+                                "{pairs} pair {i} {j}"
+                            );
+                        }
+                    }
+                }
+                let net = net.iter().map(|v| v.abs()).fold(0.0, f64::max);
+                if pairs == FarFieldPairs::Agent {
+                    agent_net = agent_net.max(net / scale.max(1e-300));
+                } else {
+                    assert!(
+                        net <= 1e-9 * scale.max(1.0),
+                        "{pairs} trial {trial}: net pull {net}"
+                    );
+                }
+            }
+        }
+        // Per-agent weights leave a net pull (else the contrast is moot).
+        assert!(
+            agent_net > 1e-3,
+            "agent weights: largest net pull {agent_net}"
+        );
     }
 }

@@ -162,9 +162,11 @@ impl Simulation {
         let mut plans: Vec<Option<Plan>> = vec![None; n];
         let mut times = vec![f64::NAN; n];
         let mut infeasible = 0;
-        // Symmetric far pairs need every agent's weight: once per step.
+        // Pair weights need every agent's weight: once per step.
         let far_weights = match self.ctl.far_pairs {
-            FarFieldPairs::Symmetric => self.ctl.far_weights(&self.measured),
+            FarFieldPairs::Symmetric | FarFieldPairs::Product => {
+                self.ctl.far_weights(&self.measured)
+            }
             FarFieldPairs::Agent => None,
         };
         for i in solve_sequence(&ranks) {

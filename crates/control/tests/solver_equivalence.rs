@@ -1,6 +1,7 @@
 //! The fast solver returns exactly the enumerator's optimum: same sequence,
 //! same cost bit for bit, same predicted states, same status; for every
-//! policy and N = 1..4, on at least 1000 random problems each, on problems
+//! policy and N = 1..4, on at least 1000 random problems each (a quarter
+//! of them with per-pair far weights), on problems
 //! at an aggregated swarm's equilibrium (where costs differ only at second
 //! order and the sequences that stay in place tie exactly), and on local
 //! problems recorded from a simulated aggregated 20-agent swarm.
@@ -9,7 +10,9 @@ mod common;
 use common as random_problems;
 
 use swarm_config::Policy;
-use swarm_control::{solve_exhaustive, solve_fast, LocalProblem, Plan, SolveStatus};
+use swarm_control::{
+    solve_exhaustive, solve_fast, FarFieldSummary, LocalProblem, Plan, SolveStatus,
+};
 
 /// Both solvers on one problem; they must agree exactly.
 fn same_plan(pb: &LocalProblem, what: &str) -> Plan {
@@ -32,15 +35,31 @@ fn same_plan(pb: &LocalProblem, what: &str) -> Plan {
     a
 }
 
+/// The far points weighed each on its own, as `far_field_pairs =
+/// symmetric | product` weigh them (weights up to 3, which `product` gives
+/// a swarm's outermost pairs).
+fn pair_weighted(pb: &LocalProblem, far_points: &[[f64; 3]], seed: u64) -> FarFieldSummary {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed ^ 0xfa7);
+    let pairs: Vec<([f64; 3], f64)> = far_points
+        .iter()
+        .map(|&q| (q, rng.gen_range(0.001..3.0)))
+        .collect();
+    FarFieldSummary::from_weighted_point_values(pb.far.centre, &pairs, pb.dbar)
+}
+
 fn check(policy: Policy, horizon: usize, count: u64) -> (u64, u64) {
     let mut infeasible = 0;
     let mut differs_from_hold = 0;
     for seed in 0..count {
-        let (pb, _) = random_problems::problem(
+        let (mut pb, far_points) = random_problems::problem(
             seed * 31 + horizon as u64 * 7 + policy as u64,
             horizon,
             policy,
         );
+        if seed % 4 == 3 {
+            pb.far = pair_weighted(&pb, &far_points, seed);
+        }
         let a = same_plan(&pb, &format!("seed {seed} policy {policy} N {horizon}"));
         if a.status == SolveStatus::InfeasibleFallback {
             infeasible += 1;

@@ -8,6 +8,13 @@ use common::*;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
+/// The `swarm-rogue` fault injector (an example of `swarm-launch`, not an
+/// installed command). Look it up before starting a run: the first lookup
+/// may build it.
+fn rogue_binary() -> std::path::PathBuf {
+    swarm_ipc::testing::example_binary("swarm-launch", "swarm-rogue")
+}
+
 fn run_id(tag: &str) -> String {
     format!("f{}-{tag}", std::process::id())
 }
@@ -276,9 +283,10 @@ fn a_rogue_process_changes_nothing() {
     let base = scratch("rogue");
     let out = base.join("r");
     let id = run_id("rg");
+    let rogue_exe = rogue_binary();
     // 30 000 lockstep steps of 4 agents: a few seconds, longer than the rogue.
     let (mut child, _) = start_run(&id, 4, "--seed 6 --duration 300", &out);
-    let rogue = Command::new(env!("CARGO_BIN_EXE_swarm-rogue"))
+    let rogue = Command::new(&rogue_exe)
         .args(["--run-id", &id, "--agents", "4", "--seconds", "1"])
         .output()
         .expect("run the rogue");
@@ -388,6 +396,7 @@ fn an_observer_hogging_every_reader_degrades_plans_and_kills_no_agent() {
     let base = scratch("hog");
     let out = base.join("r");
     let id = run_id("hog");
+    let rogue_exe = rogue_binary();
     let n = 4;
     let mut child = Command::new(swarm_bin())
         .args([
@@ -417,7 +426,7 @@ fn an_observer_hogging_every_reader_degrades_plans_and_kills_no_agent() {
         .expect("start swarm run");
     let (cmdline, _launcher_stdout) = manual_agent_command(&mut child, 1);
     // Every plan board exists once the launcher printed it (the coordinator created them).
-    let mut hog = Command::new(env!("CARGO_BIN_EXE_swarm-rogue"))
+    let mut hog = Command::new(&rogue_exe)
         .args([
             "--run-id",
             &id,
@@ -497,6 +506,7 @@ fn scribbled_plan_boards_are_rejected_and_every_agent_rejoins() {
     let base = scratch("scribble");
     let out = base.join("r");
     let id = run_id("scr");
+    let rogue_exe = rogue_binary();
     let n = 4;
     let (child, kids) = start_run(
         &id,
@@ -507,7 +517,7 @@ fn scribbled_plan_boards_are_rejected_and_every_agent_rejoins() {
     let coord = find(&kids, "swarm-coordinator");
     // SAFETY: SIGSTOP/SIGCONT to the coordinator this test's launcher started.
     unsafe { libc::kill(coord as i32, libc::SIGSTOP) };
-    let rogue = Command::new(env!("CARGO_BIN_EXE_swarm-rogue"))
+    let rogue = Command::new(&rogue_exe)
         .args([
             "--run-id",
             &id,

@@ -8,6 +8,12 @@ use swarm_ipc::*;
 
 const T: Duration = Duration::from_secs(10);
 
+/// The `ipc-echo` stub (an example of this package, not an installed
+/// command).
+fn echo_binary() -> std::path::PathBuf {
+    swarm_ipc::testing::example_binary("swarm-ipc", "ipc-echo")
+}
+
 /// Kills (by PID, only the children it spawned) whatever is still running
 /// when dropped — on test failure too.
 struct Children(Vec<Option<Child>>);
@@ -21,7 +27,7 @@ impl Children {
         c
     }
     fn add(&mut self, ns: &RunNamespace, n: usize, i: usize) {
-        let child = Proc::new(env!("CARGO_BIN_EXE_ipc-echo"))
+        let child = Proc::new(echo_binary())
             .args([
                 "--run-id",
                 ns.run_id(),
@@ -289,7 +295,7 @@ fn an_agent_killed_more_often_than_it_has_plan_slots_cannot_rejoin() {
         assert!(!kids.wait(life, T).success());
     }
     assert_eq!(coord.hello_count(0) as u64, PLAN_SLOTS);
-    let out = Proc::new(env!("CARGO_BIN_EXE_ipc-echo"))
+    let out = Proc::new(echo_binary())
         .args(["--run-id", ns.run_id(), "--agent", "0", "--agents", "1"])
         .stdin(Stdio::null())
         .output()

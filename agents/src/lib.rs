@@ -614,15 +614,20 @@ impl<T: AgentTransport> Agent<T> {
     }
 }
 
-/// Switches this process to `scheduling` (slower, never wrong, if refused).
-/// Called before the transport opens, so that the agent is under its policy
-/// from its first step on.
+/// Switches this process to `scheduling` (slower, never wrong, if refused)
+/// and, under the fair policies, asks for the short time slice
+/// ([`swarm_sched::SHORT_SLICE`]: picked sooner after a wake-up on a busy
+/// core). Called before the transport opens, so that the agent is under its
+/// policy from its first step on.
 pub fn switch_scheduling(scheduling: Scheduling) {
     if let Err(e) = scheduling.apply() {
         tracing::warn!(
             "cannot switch to --scheduling {}: {e}; running under the inherited policy",
             scheduling.as_str()
         );
+    }
+    if let Err(e) = swarm_sched::request_slice(swarm_sched::SHORT_SLICE) {
+        tracing::warn!("cannot ask for a short time slice: {e}; running with the default one");
     }
 }
 

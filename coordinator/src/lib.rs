@@ -240,6 +240,13 @@ pub fn run(args: &CoordinatorArgs) -> Result<Summary, CoordinatorError> {
     // Validated before anything is created.
     let ns = RunNamespace::of_process(&args.run_id, args.ipc_base.as_deref())
         .map_err(|e| CoordinatorError::Invalid(e.to_string()))?;
+    // Under the fair policies: the short slice, so that the clock's
+    // wake-ups get a busy core back soon (threads started later inherit it).
+    if !fifo {
+        if let Err(e) = swarm_sched::request_slice(swarm_sched::SHORT_SLICE) {
+            tracing::warn!("cannot ask for a short time slice: {e}; running with the default one");
+        }
+    }
     // From the start: agents under SCHED_FIFO must not starve the set-up.
     if fifo {
         swarm_sched::set_own_fifo_priority(swarm_sched::COORDINATOR_PRIORITY).map_err(|e| {

@@ -43,8 +43,93 @@
 //! interrupt handlers on `PREEMPT_RT` kernels. The kernel's real-time
 //! throttling (`/proc/sys/kernel/sched_rt_runtime_us`, 95% by default)
 //! leaves the rest of the machine some time even under a runaway agent.
+//!
+//! **Short slices, without privileges.** Under the fair policies
+//! (`SCHED_BATCH`, `SCHED_OTHER`) Linux 6.12 and later (EEVDF) let any
+//! thread ask for its own time slice (`sched_setattr`'s `sched_runtime`,
+//! clamped by the kernel to 0.1-100 ms; the default is about 0.75-3 ms).
+//! A task's virtual deadline is its eligible time plus its slice, and the
+//! scheduler runs the eligible task with the earliest deadline, so a task
+//! with a short slice is picked sooner whenever it becomes runnable than a
+//! task with the default one: an agent or the coordinator woken while a
+//! compiler, a browser or another user's job holds the core gets it back
+//! at the next scheduling point instead of a slice later. Every agent and
+//! the coordinator ask for [`SHORT_SLICE`] ([`request_slice`]); their bursts
+//! are tens of microseconds, so the short slice costs them nothing.
+//! Earlier kernels accept the call and ignore the value.
 
 use std::io;
+use std::time::Duration;
+
+/// The slice every swarm process asks for under the fair policies: the
+/// kernel's minimum.
+pub const SHORT_SLICE: Duration = Duration::from_micros(100);
+
+/// `struct sched_attr` of `sched_setattr(2)` (its 56-byte version).
+#[repr(C)]
+#[derive(Debug, Default, Clone, Copy)]
+struct SchedAttr {
+    size: u32,
+    policy: u32,
+    flags: u64,
+    nice: i32,
+    priority: u32,
+    runtime: u64,
+    deadline: u64,
+    period: u64,
+    util_min: u32,
+    util_max: u32,
+}
+
+const _: () = assert!(core::mem::size_of::<SchedAttr>() == 56);
+
+fn get_attr(tid: i32) -> io::Result<SchedAttr> {
+    let mut a = SchedAttr::default();
+    // SAFETY: `a` is a writable `sched_attr` of the size passed.
+    let r = unsafe {
+        libc::syscall(
+            libc::SYS_sched_getattr,
+            tid,
+            &mut a as *mut SchedAttr,
+            core::mem::size_of::<SchedAttr>() as u32,
+            0u32,
+        )
+    };
+    if r == 0 {
+        Ok(a)
+    } else {
+        Err(io::Error::last_os_error())
+    }
+}
+
+/// Asks the kernel for a time slice of `slice` for the calling thread
+/// (threads it starts afterwards inherit it), keeping its policy, nice
+/// value and flags; see the crate docs. Needs no permission. Does nothing
+/// under a real-time policy, where slices do not apply.
+pub fn request_slice(slice: Duration) -> io::Result<()> {
+    let mut a = get_attr(0)?;
+    let policy = a.policy as libc::c_int;
+    if policy != libc::SCHED_OTHER && policy != libc::SCHED_BATCH {
+        return Ok(());
+    }
+    a.size = core::mem::size_of::<SchedAttr>() as u32;
+    a.runtime = u64::try_from(slice.as_nanos()).unwrap_or(u64::MAX);
+    // SAFETY: `a` is a valid `sched_attr` for the duration of the call,
+    // which only reads it.
+    let r = unsafe { libc::syscall(libc::SYS_sched_setattr, 0, &a as *const SchedAttr, 0u32) };
+    if r == 0 {
+        Ok(())
+    } else {
+        Err(io::Error::last_os_error())
+    }
+}
+
+/// The time slice of thread `tid` (0: the calling one) as the kernel
+/// reports it (the default one, or the one asked for; zero on kernels
+/// before 6.12).
+pub fn slice_of(tid: i32) -> io::Result<Duration> {
+    Ok(Duration::from_nanos(get_attr(tid)?.runtime))
+}
 
 /// The priority of the coordinator under [`Scheduling::Fifo`].
 pub const COORDINATOR_PRIORITY: i32 = 49;
@@ -354,6 +439,29 @@ fn parent_in_stat(stat: &str) -> Option<u32> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// On a thread of its own, so the test runner's threads keep theirs.
+    #[test]
+    fn a_thread_gets_the_short_slice_it_asks_for_and_keeps_its_policy() {
+        std::thread::spawn(|| {
+            Scheduling::Batch
+                .apply()
+                .expect("SCHED_BATCH is unprivileged");
+            // The kernel's default (1.4 ms on this project's machines).
+            let before = slice_of(0).expect("getattr");
+            assert!(before > SHORT_SLICE, "default slice {before:?}");
+            request_slice(SHORT_SLICE).expect("setattr is unprivileged");
+            // Linux 6.12 and later keep the value (this project's machines
+            // run 6.18); the policy is unchanged.
+            assert_eq!(slice_of(0).expect("getattr"), SHORT_SLICE);
+            assert_eq!(policy_of(0).expect("policy").0, libc::SCHED_BATCH);
+            // A thread started now inherits it.
+            let child = std::thread::spawn(|| slice_of(0).expect("getattr"));
+            assert_eq!(child.join().expect("child"), SHORT_SLICE);
+        })
+        .join()
+        .expect("the probe thread");
+    }
 
     #[derive(Default)]
     struct Recorder {

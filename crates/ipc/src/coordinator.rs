@@ -244,9 +244,7 @@ impl CoordinatorPorts {
         command: Command,
         agents: &[AgentStateMsg],
     ) -> Result<(), PublishError> {
-        if agents.len() > MAX_AGENTS {
-            return Err(PublishError::TooManyAgents { len: agents.len() });
-        }
+        crate::check_broadcast_agents(agents)?;
         let mut sample = self
             .state_pub
             .loan_uninit()
@@ -286,7 +284,7 @@ impl CoordinatorPorts {
     pub fn set_obstacles(&mut self, obstacles: &[ObstacleMsg]) {
         self.obstacles.clear();
         self.obstacles
-            .extend_from_slice(&obstacles[..obstacles.len().min(MAX_OBSTACLES)]);
+            .extend_from_slice(crate::carried_obstacles(obstacles));
     }
 
     /// Sets the plan cut-off every following broadcast carries
@@ -306,9 +304,7 @@ impl CoordinatorPorts {
     /// 32 agents in which one of them sleeps ([`WakeBoard`]). Fails (waking
     /// no one) for an index `>= n`.
     pub fn wake_agents(&mut self, agents: &[usize]) -> Result<(), NotifyError> {
-        if let Some(&agent) = agents.iter().find(|&&a| a >= self.n) {
-            return Err(NotifyError::InvalidAgent { agent });
-        }
+        crate::check_wake_targets(agents, self.n)?;
         self.board
             .wake_agents(agents.iter().copied())
             .map_err(board_notify_error)?;

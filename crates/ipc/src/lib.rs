@@ -176,7 +176,8 @@ pub use msg::*;
 pub use namespace::{CleanupReport, NamespaceError, RemoveError, RunNamespace};
 pub use services::{plan_service, Sizing, PLAN_SLOTS, STATE_SERVICE, WAKE_BOARD};
 pub use transport::{
-    AgentTransport, CoordinatorTransport, DeathProbe, TransportArgs, TransportKind, ZenohMode,
+    carried_obstacles, check_broadcast_agents, check_wake_targets, AgentTransport,
+    CoordinatorTransport, DeathProbe, TransportArgs, TransportKind, ZenohMode,
 };
 pub use wake_board::WakeBoard;
 pub use woken::WokenSet;

@@ -31,7 +31,10 @@ use std::time::Instant;
 
 use crate::error::*;
 use crate::msg::*;
-use crate::transport::{AgentTransport, CoordinatorTransport, DeathProbe};
+use crate::transport::{
+    carried_obstacles, check_broadcast_agents, check_wake_targets, AgentTransport,
+    CoordinatorTransport, DeathProbe,
+};
 use crate::{Wake, WokenSet};
 
 /// What a run on the bus holds.
@@ -346,7 +349,7 @@ impl CoordinatorTransport for MemoryCoordinator {
     fn set_obstacles(&mut self, obstacles: &[ObstacleMsg]) {
         self.obstacles.clear();
         self.obstacles
-            .extend_from_slice(&obstacles[..obstacles.len().min(MAX_OBSTACLES)]);
+            .extend_from_slice(carried_obstacles(obstacles));
     }
 
     fn set_cutoff(&mut self, cutoff_ns: u64) {
@@ -360,9 +363,7 @@ impl CoordinatorTransport for MemoryCoordinator {
         command: Command,
         agents: &[AgentStateMsg],
     ) -> Result<(), PublishError> {
-        if agents.len() > MAX_AGENTS {
-            return Err(PublishError::TooManyAgents { len: agents.len() });
-        }
+        check_broadcast_agents(agents)?;
         let mut msg = Box::new(SwarmStateMsg::ZERO);
         msg.step = step;
         msg.n_agents = agents.len() as u32;
@@ -396,9 +397,7 @@ impl CoordinatorTransport for MemoryCoordinator {
 
     fn wake_agents(&mut self, agents: &[usize]) -> Result<(), NotifyError> {
         let mut b = self.bus.shared.lock();
-        if let Some(&agent) = agents.iter().find(|&&a| a >= b.n) {
-            return Err(NotifyError::InvalidAgent { agent });
-        }
+        check_wake_targets(agents, b.n)?;
         for &a in agents {
             b.agent_pending[a] = true;
         }

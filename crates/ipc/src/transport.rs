@@ -37,6 +37,30 @@ use crate::Wake;
 /// node scan walks every node of the run).
 pub type DeathProbe = Box<dyn FnMut() -> Vec<usize> + Send>;
 
+/// What every [`CoordinatorTransport::publish_state`] checks first: a
+/// broadcast holds at most [`crate::MAX_AGENTS`] agent entries.
+pub fn check_broadcast_agents(agents: &[AgentStateMsg]) -> Result<(), PublishError> {
+    if agents.len() > crate::MAX_AGENTS {
+        return Err(PublishError::TooManyAgents { len: agents.len() });
+    }
+    Ok(())
+}
+
+/// The obstacles a broadcast carries ([`CoordinatorTransport::set_obstacles`]):
+/// the first [`crate::MAX_OBSTACLES`] of `obstacles`.
+pub fn carried_obstacles(obstacles: &[ObstacleMsg]) -> &[ObstacleMsg] {
+    &obstacles[..obstacles.len().min(crate::MAX_OBSTACLES)]
+}
+
+/// What every [`CoordinatorTransport::wake_agents`] checks first (waking no
+/// one when it fails): each index is below `n`.
+pub fn check_wake_targets(agents: &[usize], n: usize) -> Result<(), NotifyError> {
+    match agents.iter().find(|&&a| a >= n) {
+        Some(&agent) => Err(NotifyError::InvalidAgent { agent }),
+        None => Ok(()),
+    }
+}
+
 /// The coordinator's side of the transport.
 pub trait CoordinatorTransport {
     /// Number of agents of the run.

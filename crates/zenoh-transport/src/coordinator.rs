@@ -333,9 +333,7 @@ impl CoordinatorTransport for ZenohCoordinator {
         command: Command,
         agents: &[AgentStateMsg],
     ) -> Result<(), PublishError> {
-        if agents.len() > MAX_AGENTS {
-            return Err(PublishError::TooManyAgents { len: agents.len() });
-        }
+        swarm_ipc::check_broadcast_agents(agents)?;
         self.state.put(
             &self.key,
             wire::state_payload(
@@ -352,7 +350,7 @@ impl CoordinatorTransport for ZenohCoordinator {
     fn set_obstacles(&mut self, obstacles: &[swarm_ipc::ObstacleMsg]) {
         self.obstacles.clear();
         self.obstacles
-            .extend_from_slice(&obstacles[..obstacles.len().min(swarm_ipc::MAX_OBSTACLES)]);
+            .extend_from_slice(swarm_ipc::carried_obstacles(obstacles));
     }
 
     fn set_cutoff(&mut self, cutoff_ns: u64) {
@@ -365,10 +363,7 @@ impl CoordinatorTransport for ZenohCoordinator {
     }
 
     fn wake_agents(&mut self, agents: &[usize]) -> Result<(), NotifyError> {
-        match agents.iter().find(|&&a| a >= self.n) {
-            Some(&agent) => Err(NotifyError::InvalidAgent { agent }),
-            None => Ok(()),
-        }
+        swarm_ipc::check_wake_targets(agents, self.n)
     }
 
     fn expect_sinks(&mut self, _step: u64, _sinks: usize) {}

@@ -17,11 +17,11 @@
 
 use crate::report;
 use crate::runner::{self, Control, Job, Planned};
-use crate::util::{self, go, mean};
+use crate::util::{self, apply_settings, go, mean};
 use crate::{figures, ExperimentError};
 use std::fmt::Write as _;
 use std::path::PathBuf;
-use swarm_config::{Config, Strategy};
+use swarm_config::Strategy;
 use swarm_output::Summary;
 
 /// One ablation variant: name, the settings it changes, what it tests.
@@ -164,14 +164,6 @@ struct Plan {
     workers: usize,
 }
 
-fn apply(cfg: &mut Config, set: &[(&str, &str)]) -> Result<(), ExperimentError> {
-    for (k, v) in set {
-        cfg.set(k, v)
-            .map_err(|e| ExperimentError::Invalid(format!("internal variant setting: {e}")))?;
-    }
-    Ok(())
-}
-
 fn plan(args: &AblationArgs) -> Result<Plan, ExperimentError> {
     util::check_seeds(args.seeds)?;
     util::check_duration(args.duration)?;
@@ -184,43 +176,13 @@ fn plan(args: &AblationArgs) -> Result<Plan, ExperimentError> {
             )));
         }
     }
-    let names = util::split_list(&args.variants);
-    let variants: Vec<&'static Variant> = if names == ["all"] {
-        VARIANTS.iter().collect()
-    } else {
-        let mut v: Vec<&'static Variant> = Vec::new();
-        for n in names.iter() {
-            let found = VARIANTS.iter().find(|x| x.name == *n).ok_or_else(|| {
-                ExperimentError::Invalid(format!(
-                    "--variants: unknown variant {n:?} (expected all or some of: {})",
-                    VARIANTS
-                        .iter()
-                        .map(|x| x.name)
-                        .collect::<Vec<_>>()
-                        .join(", ")
-                ))
-            })?;
-            if v.iter().any(|x| x.name == found.name) {
-                return Err(ExperimentError::Invalid(format!(
-                    "--variants: {n:?} is listed twice"
-                )));
-            }
-            v.push(found);
-        }
-        v
-    };
-    if variants.is_empty() {
-        return Err(ExperimentError::Invalid(format!(
-            "--variants {:?}: no variant given",
-            args.variants
-        )));
-    }
+    let variants = util::pick_variants(&args.variants, VARIANTS, |v| v.name)?;
     let mut base = util::base_config(&args.set)?;
-    apply(&mut base, BASELINE)?;
+    apply_settings(&mut base, BASELINE)?;
     let mut jobs = Vec::new();
     for v in &variants {
         let mut vb = base.clone();
-        apply(&mut vb, v.set)?;
+        apply_settings(&mut vb, v.set)?;
         for seed in 1..=args.seeds as u64 {
             let cfg = util::run_config(&vb, args.agents, seed, args.duration, Strategy::Dsmpc)?;
             jobs.push(Job {
@@ -476,7 +438,7 @@ mod tests {
     #[test]
     fn baseline_is_the_default_configuration() {
         let mut c = swarm_config::Config::default();
-        apply(&mut c, BASELINE).unwrap();
+        apply_settings(&mut c, BASELINE).unwrap();
         assert_eq!(c, swarm_config::Config::default());
     }
 

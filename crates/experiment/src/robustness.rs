@@ -460,45 +460,12 @@ fn plan(args: &RobustnessArgs) -> Result<Plan, ExperimentError> {
     util::check_seeds(args.seeds)?;
     util::check_duration(args.duration)?;
     let workers = util::resolve_jobs(args.jobs)?;
-    let names = util::split_list(&args.variants);
-    let variants: Vec<&'static Variant> = if names == ["all"] {
-        VARIANTS.iter().collect()
-    } else {
-        let mut out: Vec<&'static Variant> = Vec::new();
-        for n in names.iter() {
-            let found = VARIANTS.iter().find(|x| x.name == *n).ok_or_else(|| {
-                ExperimentError::Invalid(format!(
-                    "--variants: unknown variant {n:?} (expected all or some of: {})",
-                    VARIANTS
-                        .iter()
-                        .map(|x| x.name)
-                        .collect::<Vec<_>>()
-                        .join(", ")
-                ))
-            })?;
-            if out.iter().any(|x| x.name == found.name) {
-                return Err(ExperimentError::Invalid(format!(
-                    "--variants: {n:?} is listed twice"
-                )));
-            }
-            out.push(found);
-        }
-        out
-    };
-    if variants.is_empty() {
-        return Err(ExperimentError::Invalid(format!(
-            "--variants {:?}: no variant given",
-            args.variants
-        )));
-    }
+    let variants = util::pick_variants(&args.variants, VARIANTS, |v| v.name)?;
     let base = util::base_config(&args.set)?;
     let mut jobs = Vec::new();
     for var in &variants {
         let mut vb = base.clone();
-        for (k, x) in var.set {
-            vb.set(k, x)
-                .map_err(|e| ExperimentError::Invalid(format!("internal variant setting: {e}")))?;
-        }
+        util::apply_settings(&mut vb, var.set)?;
         for seed in 1..=args.seeds as u64 {
             let duration = args.duration.max(var.min_duration_s);
             let mut cfg = util::run_config(&vb, args.agents, seed, duration, Strategy::Dsmpc)?;

@@ -89,6 +89,54 @@ pub(crate) fn split_list(s: &str) -> Vec<&str> {
         .collect()
 }
 
+/// `--variants`: `all` (every one of `variants`, in order), or a
+/// comma-separated list of distinct names of `variants`, at least one.
+pub(crate) fn pick_variants<'a, V>(
+    spec: &str,
+    variants: &'a [V],
+    name: impl Fn(&V) -> &str,
+) -> Result<Vec<&'a V>, ExperimentError> {
+    let names = split_list(spec);
+    let picked: Vec<&'a V> = if names == ["all"] {
+        variants.iter().collect()
+    } else {
+        let mut out: Vec<&'a V> = Vec::new();
+        for n in names.iter() {
+            let found = variants.iter().find(|x| name(x) == *n).ok_or_else(|| {
+                ExperimentError::Invalid(format!(
+                    "--variants: unknown variant {n:?} (expected all or some of: {})",
+                    variants.iter().map(&name).collect::<Vec<_>>().join(", ")
+                ))
+            })?;
+            if out.iter().any(|x| name(x) == name(found)) {
+                return Err(ExperimentError::Invalid(format!(
+                    "--variants: {n:?} is listed twice"
+                )));
+            }
+            out.push(found);
+        }
+        out
+    };
+    if picked.is_empty() {
+        return Err(ExperimentError::Invalid(format!(
+            "--variants {spec:?}: no variant given"
+        )));
+    }
+    Ok(picked)
+}
+
+/// A variant's own settings on top of `cfg` (a bad one is the study's bug).
+pub(crate) fn apply_settings(
+    cfg: &mut Config,
+    set: &[(&str, &str)],
+) -> Result<(), ExperimentError> {
+    for (k, v) in set {
+        cfg.set(k, v)
+            .map_err(|e| ExperimentError::Invalid(format!("internal variant setting: {e}")))?;
+    }
+    Ok(())
+}
+
 /// `--sizes`: a comma-separated list of distinct swarm sizes, at least one.
 pub(crate) fn parse_sizes(s: &str) -> Result<Vec<usize>, ExperimentError> {
     let mut sizes = Vec::new();

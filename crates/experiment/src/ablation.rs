@@ -16,7 +16,7 @@
 //! | `ablation_{variant}` (`.png`, `.svg`) | μa/μp bands of each variant, the baseline faint behind |
 
 use crate::report;
-use crate::runner::{self, Control, Job, Planned};
+use crate::runner::{self, Control, Job, Planned, RunSettings};
 use crate::util::{self, apply_settings, go, mean};
 use crate::{figures, ExperimentError};
 use std::fmt::Write as _;
@@ -105,6 +105,11 @@ pub const VARIANTS: &[Variant] = &[
 
 /// Flags of `swarm experiment ablation`.
 #[derive(clap::Args, Debug, Clone, PartialEq)]
+// The shared `--set` of [`RunSettings`], with the keys this study refuses.
+#[command(mut_arg("set", |a| a.help(
+    "Override a configuration parameter for every run (TOML key), repeatable; \
+     the keys the variants change are refused"
+)))]
 pub struct AblationArgs {
     /// Output directory (run directories go to DIR/runs/).
     #[arg(long, default_value = "results/ablation")]
@@ -121,13 +126,8 @@ pub struct AblationArgs {
     /// Comma-separated variants, or `all`.
     #[arg(long, default_value = "all")]
     pub variants: String,
-    /// Worker threads (default: the number of available cores).
-    #[arg(long)]
-    pub jobs: Option<usize>,
-    /// Override a configuration parameter for every run (TOML key), repeatable;
-    /// the keys the variants change are refused.
-    #[arg(long = "set", value_name = "KEY=VALUE")]
-    pub set: Vec<String>,
+    #[command(flatten)]
+    pub runs: RunSettings,
     /// A note to print in ablation.md.
     #[arg(long)]
     pub note: Option<String>,
@@ -145,8 +145,7 @@ impl Default for AblationArgs {
             seeds: 5,
             duration: 100.0,
             variants: "all".into(),
-            jobs: None,
-            set: Vec::new(),
+            runs: RunSettings::default(),
             note: None,
             no_figures: false,
         }
@@ -167,8 +166,8 @@ struct Plan {
 fn plan(args: &AblationArgs) -> Result<Plan, ExperimentError> {
     util::check_seeds(args.seeds)?;
     util::check_duration(args.duration)?;
-    let workers = util::resolve_jobs(args.jobs)?;
-    for s in &args.set {
+    let workers = util::resolve_jobs(args.runs.jobs)?;
+    for s in &args.runs.set {
         let k = s.split_once('=').map(|(k, _)| k.trim()).unwrap_or(s);
         if BASELINE.iter().any(|(b, _)| *b == k) {
             return Err(ExperimentError::Invalid(format!(
@@ -177,7 +176,7 @@ fn plan(args: &AblationArgs) -> Result<Plan, ExperimentError> {
         }
     }
     let variants = util::pick_variants(&args.variants, VARIANTS, |v| v.name)?;
-    let mut base = util::base_config(&args.set)?;
+    let mut base = util::base_config(&args.runs.set)?;
     apply_settings(&mut base, BASELINE)?;
     let mut jobs = Vec::new();
     for v in &variants {
@@ -394,7 +393,7 @@ fn markdown(
         args.duration,
         plan.planned.first().map(|p| p.job.cfg.steps()).unwrap_or(0)
     );
-    report::push_overrides(&mut md, &args.set, args.note.as_deref());
+    report::push_overrides(&mut md, &args.runs.set, args.note.as_deref());
     let _ = writeln!(
         md,
         "- solve time measured around the solver call in the single-process simulation, {} run(s) in parallel",
@@ -445,7 +444,10 @@ mod tests {
     #[test]
     fn refuses_varied_keys_and_unknown_variants() {
         let a = AblationArgs {
-            set: vec!["solve_order=ascending".into()],
+            runs: RunSettings {
+                set: vec!["solve_order=ascending".into()],
+                ..Default::default()
+            },
             ..Default::default()
         };
         assert!(matches!(plan(&a), Err(ExperimentError::Invalid(m)) if m.contains("solve_order")));

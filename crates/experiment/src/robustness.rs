@@ -16,7 +16,7 @@
 //! | `robustness_{variant}` (`.png`, `.svg`) | μa/μp bands of each variant, the baseline faint behind |
 
 use crate::report;
-use crate::runner::{self, Control, Job, Planned};
+use crate::runner::{self, Control, Job, Planned, RunSettings};
 use crate::util::{self, g, go, mean};
 use crate::ExperimentError;
 use std::fmt::Write as _;
@@ -251,12 +251,8 @@ pub struct RobustnessArgs {
     /// Comma-separated variants, or `all`.
     #[arg(long, default_value = "all")]
     pub variants: String,
-    /// Worker threads (default: the number of available cores).
-    #[arg(long)]
-    pub jobs: Option<usize>,
-    /// Override a configuration parameter for every run (TOML key), repeatable.
-    #[arg(long = "set", value_name = "KEY=VALUE")]
-    pub set: Vec<String>,
+    #[command(flatten)]
+    pub runs: RunSettings,
     /// Do not draw the figures.
     #[arg(long)]
     pub no_figures: bool,
@@ -271,8 +267,7 @@ impl Default for RobustnessArgs {
             seeds: 3,
             duration: 100.0,
             variants: "all".into(),
-            jobs: None,
-            set: Vec::new(),
+            runs: RunSettings::default(),
             no_figures: false,
         }
     }
@@ -459,9 +454,9 @@ struct Plan {
 fn plan(args: &RobustnessArgs) -> Result<Plan, ExperimentError> {
     util::check_seeds(args.seeds)?;
     util::check_duration(args.duration)?;
-    let workers = util::resolve_jobs(args.jobs)?;
+    let workers = util::resolve_jobs(args.runs.jobs)?;
     let variants = util::pick_variants(&args.variants, VARIANTS, |v| v.name)?;
-    let base = util::base_config(&args.set)?;
+    let base = util::base_config(&args.runs.set)?;
     let mut jobs = Vec::new();
     for var in &variants {
         let mut vb = base.clone();
@@ -770,7 +765,7 @@ fn markdown(
     let _ = writeln!(
         md,
         "- configuration overrides: {}",
-        report::sets_line(&args.set)
+        report::sets_line(&args.runs.set)
     );
     let total_wall: f64 = all.iter().map(|s| s.wall_time_s).sum();
     let _ = writeln!(

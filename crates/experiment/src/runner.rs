@@ -19,6 +19,18 @@ use swarm_config::Config;
 use swarm_output::{read_summary, Summary};
 use swarm_sim::{SimError, SimOptions};
 
+/// `--jobs` and `--set`, the same in every study but `packing`: how many
+/// runs go at once and what every run's configuration starts from.
+#[derive(clap::Args, Debug, Clone, Default, PartialEq)]
+pub struct RunSettings {
+    /// Worker threads (default: the number of available cores).
+    #[arg(long)]
+    pub jobs: Option<usize>,
+    /// Override a configuration parameter for every run (TOML key), repeatable.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+}
+
 /// A per-step hook: (run name, steps done, total steps).
 pub type StepHook<'a> = dyn Fn(&str, u64, u64) + Sync + 'a;
 

@@ -11,7 +11,7 @@
 //! | `fig7_solve_times` (`.png`, `.svg`) | box plot per n of at most ~20 000 solve times subsampled evenly from all that n's solves |
 
 use crate::report;
-use crate::runner::{self, Control, Job, Planned};
+use crate::runner::{self, Control, Job, Planned, RunSettings};
 use crate::util::{self, g, go, mean};
 use crate::{figures, ExperimentError};
 use std::fmt::Write as _;
@@ -45,12 +45,8 @@ pub struct ScalingArgs {
     /// Simulated time per run (s).
     #[arg(long, default_value_t = 100.0)]
     pub duration: f64,
-    /// Worker threads (default: the number of available cores).
-    #[arg(long)]
-    pub jobs: Option<usize>,
-    /// Override a configuration parameter for every run (TOML key), repeatable.
-    #[arg(long = "set", value_name = "KEY=VALUE")]
-    pub set: Vec<String>,
+    #[command(flatten)]
+    pub runs: RunSettings,
     /// Measure inside real agent processes (`swarm run`); not available in this build.
     #[arg(long)]
     pub processes: bool,
@@ -70,8 +66,7 @@ impl Default for ScalingArgs {
             sizes: "10,20,30,40,50,60,70,80,90,100,110,120,130,140,150".into(),
             seeds: 25,
             duration: 100.0,
-            jobs: None,
-            set: Vec::new(),
+            runs: RunSettings::default(),
             processes: false,
             note: None,
             no_figures: false,
@@ -165,10 +160,10 @@ fn plan(args: &ScalingArgs) -> Result<Plan, ExperimentError> {
     let workers = if args.processes {
         1
     } else {
-        util::resolve_jobs(args.jobs)?
+        util::resolve_jobs(args.runs.jobs)?
     };
     let sizes = util::parse_sizes(&args.sizes)?;
-    let base = util::base_config(&args.set)?;
+    let base = util::base_config(&args.runs.set)?;
     let mut jobs = Vec::new();
     // Seed-major order: an interrupted study has whole seeds of every size
     // (re-run with a smaller --seeds to report those), and the workers mix
@@ -403,7 +398,7 @@ fn markdown(
             " — **reduced settings, not the paper's protocol** (n = 10..150, 25 seeds, 100 s)"
         }
     );
-    report::push_overrides(&mut md, &args.set, args.note.as_deref());
+    report::push_overrides(&mut md, &args.runs.set, args.note.as_deref());
     let _ = writeln!(
         md,
         "- solve time measured around the solver call {}, {} run(s) in parallel on {} core(s)",

@@ -14,7 +14,7 @@
 //! | `fig3_dsmpc`, `fig4_trajectories`, `fig5_csmpc`, `fig6_dclf` (`.png`, `.svg`) | the paper's figures, for the strategies that ran |
 
 use crate::report;
-use crate::runner::{self, Control, Job, Planned};
+use crate::runner::{self, Control, Job, Planned, RunSettings};
 use crate::util::{self, g, go, mean};
 use crate::{figures, ExperimentError};
 use std::collections::BTreeMap;
@@ -42,12 +42,8 @@ pub struct Table2Args {
     /// Swarm size n.
     #[arg(long, default_value_t = 20)]
     pub agents: usize,
-    /// Worker threads (default: the number of available cores).
-    #[arg(long)]
-    pub jobs: Option<usize>,
-    /// Override a configuration parameter for every run (TOML key), repeatable.
-    #[arg(long = "set", value_name = "KEY=VALUE")]
-    pub set: Vec<String>,
+    #[command(flatten)]
+    pub runs: RunSettings,
     /// Run fewer seeds for one strategy, e.g. `csmpc=5` (its seeds 1..=5);
     /// repeatable. The report says so.
     #[arg(long = "strategy-seeds", value_name = "STRATEGY=K")]
@@ -69,8 +65,7 @@ impl Default for Table2Args {
             duration: 100.0,
             strategies: DEFAULT_ROWS.into(),
             agents: 20,
-            jobs: None,
-            set: Vec::new(),
+            runs: RunSettings::default(),
             strategy_seeds: Vec::new(),
             note: None,
             no_figures: false,
@@ -177,7 +172,7 @@ struct Plan {
 fn plan(args: &Table2Args) -> Result<Plan, ExperimentError> {
     util::check_seeds(args.seeds)?;
     util::check_duration(args.duration)?;
-    let workers = util::resolve_jobs(args.jobs)?;
+    let workers = util::resolve_jobs(args.runs.jobs)?;
     let names = util::split_list(&args.strategies);
     if names.is_empty() {
         return Err(ExperimentError::Invalid(format!(
@@ -225,7 +220,7 @@ fn plan(args: &Table2Args) -> Result<Plan, ExperimentError> {
             }
         }
     }
-    if args.set.iter().any(|s| {
+    if args.runs.set.iter().any(|s| {
         s.split_once('=')
             .is_some_and(|(k, _)| k.trim() == "csmpc_far_field")
     }) {
@@ -233,7 +228,7 @@ fn plan(args: &Table2Args) -> Result<Plan, ExperimentError> {
             "--set csmpc_far_field: the rows set it (use --strategies csmpc or csmpc-local)".into(),
         ));
     }
-    let base = util::base_config(&args.set)?;
+    let base = util::base_config(&args.runs.set)?;
     let mut jobs = Vec::new();
     for &(s, k) in &strategies {
         let mut row_base = base.clone();
@@ -484,7 +479,7 @@ fn markdown(
             "- **not the paper's protocol** (n = 20, 25 seeds, 100 s): see the values above\n",
         );
     }
-    report::push_overrides(&mut md, &args.set, args.note.as_deref());
+    report::push_overrides(&mut md, &args.runs.set, args.note.as_deref());
     let _ = writeln!(
         md,
         "- solve time: wall time of one local solve (cSMPC: of the central solve), measured around \

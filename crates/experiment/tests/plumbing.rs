@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::SystemTime;
 use swarm_experiment::ablation::{self, AblationArgs};
+use swarm_experiment::runner::RunSettings;
 use swarm_experiment::scaling::{self, ScalingArgs};
 use swarm_experiment::table2::{self, Table2Args};
 use swarm_experiment::{Control, ExperimentError, MEASURED_COLUMNS};
@@ -18,6 +19,13 @@ fn tiny(out: &Path) -> Table2Args {
         duration: 1.0,
         strategies: "dsmpc,dclf".into(),
         agents: 6,
+        runs: two_workers(),
+        ..Default::default()
+    }
+}
+
+fn two_workers() -> RunSettings {
+    RunSettings {
         jobs: Some(2),
         ..Default::default()
     }
@@ -165,7 +173,7 @@ fn table2_files_resume_and_figures() {
 
     // A finished run of another configuration is refused, nothing is touched.
     let mut other = args.clone();
-    other.set = vec!["far_field_weight=0.5".into()];
+    other.runs.set = vec!["far_field_weight=0.5".into()];
     let e = table2::run(&other, &quiet(&stop)).unwrap_err();
     assert!(
         matches!(e, ExperimentError::Invalid(ref m) if m.contains("different configuration")),
@@ -197,7 +205,7 @@ fn interrupted_run_leaves_nothing_half_written() {
     let mut args = tiny(&out);
     args.seeds = 1;
     args.strategies = "dsmpc".into();
-    args.jobs = Some(1);
+    args.runs.jobs = Some(1);
     args.no_figures = true;
     let stop = AtomicBool::new(false);
     let seen = AtomicU64::new(0);
@@ -254,14 +262,14 @@ fn invalid_flags_are_refused_before_writing() {
     assert_invalid_writes_nothing(t(&|a| a.strategies = "dsmpc,foo".into()), &out, "foo");
     assert_invalid_writes_nothing(t(&|a| a.seeds = 0), &out, "--seeds 0");
     assert_invalid_writes_nothing(t(&|a| a.duration = -1.0), &out, "-1");
-    assert_invalid_writes_nothing(t(&|a| a.jobs = Some(0)), &out, "--jobs 0");
+    assert_invalid_writes_nothing(t(&|a| a.runs.jobs = Some(0)), &out, "--jobs 0");
     assert_invalid_writes_nothing(t(&|a| a.agents = 1), &out, "agents");
     assert_invalid_writes_nothing(
-        t(&|a| a.set = vec!["horizon=banana".into()]),
+        t(&|a| a.runs.set = vec!["horizon=banana".into()]),
         &out,
         "banana",
     );
-    assert_invalid_writes_nothing(t(&|a| a.set = vec!["nokey=1".into()]), &out, "nokey");
+    assert_invalid_writes_nothing(t(&|a| a.runs.set = vec!["nokey=1".into()]), &out, "nokey");
     assert_invalid_writes_nothing(
         t(&|a| a.strategy_seeds = vec!["csmpc=2".into()]),
         &out,
@@ -311,7 +319,7 @@ fn scaling_and_ablation_tiny() {
         sizes: "4,8".into(),
         seeds: 2,
         duration: 0.5,
-        jobs: Some(2),
+        runs: two_workers(),
         ..Default::default()
     };
     scaling::run(&s, &quiet(&stop)).unwrap();
@@ -341,7 +349,7 @@ fn scaling_and_ablation_tiny() {
         seeds: 1,
         duration: 0.3,
         variants: "baseline,far-field-none,order-inside-out".into(),
-        jobs: Some(2),
+        runs: two_workers(),
         ..Default::default()
     };
     ablation::run(&a, &quiet(&stop)).unwrap();

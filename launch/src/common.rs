@@ -38,6 +38,56 @@ impl From<ConfigError> for CliError {
     }
 }
 
+/// `invalid FLAG I` unless agent `i` is one of the swarm's.
+pub fn check_agent_index(flag: &str, i: usize, cfg: &Config) -> Result<(), CliError> {
+    if i >= cfg.agents {
+        return Err(CliError::Invalid(format!(
+            "invalid {flag} {i}: the swarm has agents 0..{}",
+            cfg.agents - 1
+        )));
+    }
+    Ok(())
+}
+
+/// The problem dump of `swarm sim` and `swarm run`: one agent's local
+/// problem at one step.
+#[derive(Args, Debug, Clone, Default)]
+pub struct DumpFlags {
+    /// Dump this agent's local problem (with --dump-step) into the run directory.
+    #[arg(long, requires = "dump_step")]
+    pub dump_agent: Option<usize>,
+    /// Step at which to dump (with --dump-agent).
+    #[arg(long, requires = "dump_agent")]
+    pub dump_step: Option<u64>,
+}
+
+impl DumpFlags {
+    /// `invalid --dump-step K` unless step `K` is one of the run's.
+    pub fn check_step(&self, cfg: &Config) -> Result<(), CliError> {
+        if let Some(k) = self.dump_step {
+            if k >= cfg.steps() {
+                return Err(CliError::Invalid(format!(
+                    "invalid --dump-step {k}: the run has steps 0..{}",
+                    cfg.steps() - 1
+                )));
+            }
+        }
+        Ok(())
+    }
+
+    /// The dump asked for, checked against `cfg` (agent first, then step).
+    pub fn request(&self, cfg: &Config) -> Result<Option<swarm_sim::DumpRequest>, CliError> {
+        match (self.dump_agent, self.dump_step) {
+            (Some(agent), Some(step)) => {
+                check_agent_index("--dump-agent", agent, cfg)?;
+                self.check_step(cfg)?;
+                Ok(Some(swarm_sim::DumpRequest { agent, step }))
+            }
+            _ => Ok(None),
+        }
+    }
+}
+
 /// Parameters every run takes. Flags override `--config`, which overrides the defaults.
 #[derive(Args, Debug, Clone, Default)]
 pub struct RunFlags {

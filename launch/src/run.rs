@@ -25,7 +25,7 @@
 //! directory ([`crate::scratch`]) is created exclusively and at the end
 //! loses exactly what the run put there.
 
-use crate::common::{default_out, CliError, RunFlags};
+use crate::common::{check_agent_index, default_out, CliError, DumpFlags, RunFlags};
 use clap::Args;
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
@@ -60,12 +60,8 @@ pub struct RunArgs {
     /// Run id (names the iceoryx2 namespace; default: derived from the PID and time).
     #[arg(long)]
     pub run_id: Option<String>,
-    /// Dump this agent's local problem (with --dump-step) into the run directory.
-    #[arg(long, requires = "dump_step")]
-    pub dump_agent: Option<usize>,
-    /// Step at which to dump (with --dump-agent).
-    #[arg(long, requires = "dump_agent")]
-    pub dump_step: Option<u64>,
+    #[command(flatten)]
+    pub dump: DumpFlags,
     /// Lockstep: seconds without a plan before an agent is declared failed
     /// (0.1 to 86400).
     #[arg(long, default_value_t = 5.0, value_parser = swarm_coordinator::parse_timeout_s)]
@@ -330,15 +326,10 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
     swarm_output::check_target(&out).map_err(|e| CliError::Invalid(e.to_string()))?;
     for (flag, v) in [
         ("--manual-agent", args.manual_agent),
-        ("--dump-agent", args.dump_agent),
+        ("--dump-agent", args.dump.dump_agent),
     ] {
         if let Some(i) = v {
-            if i >= cfg.agents {
-                return Err(CliError::Invalid(format!(
-                    "invalid {flag} {i}: the swarm has agents 0..{}",
-                    cfg.agents - 1
-                )));
-            }
+            check_agent_index(flag, i, &cfg)?;
         }
     }
     check_scheduling(args.agent_scheduling)?;
@@ -353,14 +344,7 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
     if let Some(k) = &args.transport.zenoh_key_file {
         check_key_file(k)?;
     }
-    if let Some(k) = args.dump_step {
-        if k >= cfg.steps() {
-            return Err(CliError::Invalid(format!(
-                "invalid --dump-step {k}: the run has steps 0..{}",
-                cfg.steps() - 1
-            )));
-        }
-    }
+    args.dump.check_step(&cfg)?;
     if !zenoh {
         // The children inherit the raised limit; n agents must fit in it.
         let _ = swarm_ipc::raise_fd_limit();
@@ -605,8 +589,8 @@ fn supervise(
         c.arg("--log-level").arg(&args.process_log_level);
         c.arg("--scheduling").arg(args.agent_scheduling.as_str());
         c.args(&transports.agent);
-        if args.dump_agent == Some(i) {
-            if let Some(k) = args.dump_step {
+        if args.dump.dump_agent == Some(i) {
+            if let Some(k) = args.dump.dump_step {
                 c.arg("--dump-step")
                     .arg(k.to_string())
                     .arg("--dump-dir")

@@ -1,12 +1,12 @@
 //! `swarm sim`: the single-process reference simulation.
 
-use crate::common::{default_out, CliError, RunFlags};
+use crate::common::{default_out, CliError, DumpFlags, RunFlags};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
-use swarm_sim::{DumpRequest, SimError, SimOptions};
+use swarm_sim::{SimError, SimOptions};
 
 /// Flags of `swarm sim`.
 #[derive(Args, Debug)]
@@ -16,12 +16,8 @@ pub struct SimArgs {
     /// Run directory to write (default runs/sim-STRATEGY-nN-seedS).
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Dump this agent's local problem (with --dump-step) into the run directory.
-    #[arg(long, requires = "dump_step")]
-    pub dump_agent: Option<usize>,
-    /// Step at which to dump (with --dump-agent).
-    #[arg(long, requires = "dump_agent")]
-    pub dump_step: Option<u64>,
+    #[command(flatten)]
+    pub dump: DumpFlags,
     /// Do not draw the run's figures nor write its replay.html and trajectories.gif.
     #[arg(long)]
     pub no_plots: bool,
@@ -46,24 +42,7 @@ pub fn run(args: &SimArgs) -> Result<(), CliError> {
     }
     let out = args.out.clone().unwrap_or_else(|| default_out("sim", &cfg));
     swarm_output::check_target(&out).map_err(|e| CliError::Invalid(e.to_string()))?;
-    let dump = match (args.dump_agent, args.dump_step) {
-        (Some(agent), Some(step)) => {
-            if agent >= cfg.agents {
-                return Err(CliError::Invalid(format!(
-                    "invalid --dump-agent {agent}: the swarm has agents 0..{}",
-                    cfg.agents - 1
-                )));
-            }
-            if step >= cfg.steps() {
-                return Err(CliError::Invalid(format!(
-                    "invalid --dump-step {step}: the run has steps 0..{}",
-                    cfg.steps() - 1
-                )));
-            }
-            Some(DumpRequest { agent, step })
-        }
-        _ => None,
-    };
+    let dump = args.dump.request(&cfg)?;
     let stop = Arc::new(AtomicBool::new(false));
     {
         let stop = stop.clone();

@@ -26,6 +26,38 @@ pub fn unit(rng: &mut ChaCha8Rng) -> [f64; 3] {
     }
 }
 
+/// A state at `p0` with roll and pitch drawn by `ang` (bound 0.52 rad, just
+/// inside pi/6) and a random yaw, drawn in that order.
+fn state_at(
+    p0: [f64; 3],
+    rng: &mut ChaCha8Rng,
+    ang: impl Fn(&mut ChaCha8Rng, f64) -> f64,
+) -> [f64; 6] {
+    [
+        p0[0],
+        p0[1],
+        p0[2],
+        ang(rng, 0.52),
+        ang(rng, 0.52),
+        rng.gen_range(-3.1..3.1),
+    ]
+}
+
+/// A neighbour's `horizon` predicted positions from `q`: at rest, or
+/// `step` further along `v` at every step (the first one step on).
+fn track(mut q: [f64; 3], v: [f64; 3], moving: bool, step: f64, horizon: usize) -> Vec<[f64; 3]> {
+    let mut positions = Vec::new();
+    for _ in 0..horizon {
+        if moving {
+            for r in 0..3 {
+                q[r] += step * v[r];
+            }
+        }
+        positions.push(q);
+    }
+    positions
+}
+
 /// A far-field weight: a fixed one (1, 0.1, 0.02) or one of the normalised
 /// rules with a random constant c in [0.5, 20) (which can weigh a few far
 /// agents well above 1).
@@ -69,14 +101,7 @@ pub fn problem(seed: u64, horizon: usize, policy: Policy) -> (LocalProblem, Vec<
             rng.gen_range(-b..b)
         }
     };
-    let state = [
-        p0[0],
-        p0[1],
-        p0[2],
-        ang(&mut rng, 0.52),
-        ang(&mut rng, 0.52),
-        rng.gen_range(-3.1..3.1),
-    ];
+    let state = state_at(p0, &mut rng, ang);
     let tight = rng.gen_bool(0.2);
     let k = rng.gen_range(0..15);
     let mut neighbours = Vec::new();
@@ -87,21 +112,12 @@ pub fn problem(seed: u64, horizon: usize, policy: Policy) -> (LocalProblem, Vec<
         } else {
             rng.gen_range(0.47..0.9)
         };
-        let mut q = [p0[0] + d * dir[0], p0[1] + d * dir[1], p0[2] + d * dir[2]];
-        let mut positions = Vec::new();
+        let q = [p0[0] + d * dir[0], p0[1] + d * dir[1], p0[2] + d * dir[2]];
         let v = unit(&mut rng);
         let moving = rng.gen_bool(0.5);
-        for _ in 0..horizon {
-            if moving {
-                for r in 0..3 {
-                    q[r] += step * v[r];
-                }
-            }
-            positions.push(q);
-        }
         neighbours.push(NeighbourTrack {
             agent: a + 1,
-            positions,
+            positions: track(q, v, moving, step, horizon),
         });
     }
     let mut far_points = Vec::new();
@@ -283,21 +299,11 @@ pub fn equilibrium(seed: u64, horizon: usize, policy: Policy) -> LocalProblem {
     let p0 = [p[0] + off * j[0], p[1] + off * j[1], p[2] + off * j[2]];
     let mut neighbours = Vec::new();
     for (a, q0) in members.iter().enumerate() {
-        let mut q = *q0;
         let v = unit(&mut rng);
         let moving = rng.gen_bool(0.15);
-        let mut positions = Vec::new();
-        for _ in 0..horizon {
-            if moving {
-                for r in 0..3 {
-                    q[r] += step * v[r];
-                }
-            }
-            positions.push(q);
-        }
         neighbours.push(NeighbourTrack {
             agent: a + 1,
-            positions,
+            positions: track(*q0, v, moving, step, horizon),
         });
     }
     let far = FarFieldSummary::from_points(p0, far_points.iter(), DBAR, weight);
@@ -311,14 +317,7 @@ pub fn equilibrium(seed: u64, horizon: usize, policy: Policy) -> LocalProblem {
             rng.gen_range(-b..b)
         }
     };
-    let state = [
-        p0[0],
-        p0[1],
-        p0[2],
-        ang(&mut rng, 0.52),
-        ang(&mut rng, 0.52),
-        rng.gen_range(-3.1..3.1),
-    ];
+    let state = state_at(p0, &mut rng, ang);
     LocalProblem {
         agent: 0,
         step: seed,

@@ -23,46 +23,7 @@ fn run_and_sim_with(
     flags: &[&str],
     run_only: &[&str],
 ) -> (std::path::PathBuf, std::path::PathBuf) {
-    let base = scratch(tag);
-    let (r, s) = (base.join("run"), base.join("sim"));
-    let (rs, ss) = (
-        r.to_string_lossy().into_owned(),
-        s.to_string_lossy().into_owned(),
-    );
-    let id = run_id(tag);
-    let mut a = vec![
-        "run",
-        "--run-id",
-        &id,
-        "--out",
-        &rs,
-        "--no-plots",
-        "--quiet",
-    ];
-    a.extend_from_slice(flags);
-    a.extend_from_slice(run_only);
-    swarm_ok(&a);
-    let mut b = vec!["sim", "--out", &ss, "--no-plots", "--quiet"];
-    b.extend_from_slice(flags);
-    swarm_ok(&b);
-    (r, s)
-}
-
-fn assert_identical(r: &std::path::Path, s: &std::path::Path) {
-    let fr = std::fs::read(r.join("final_state.csv")).expect("run final_state.csv");
-    let fs = std::fs::read(s.join("final_state.csv")).expect("sim final_state.csv");
-    assert!(
-        fr == fs,
-        "final_state.csv differs between swarm run and swarm sim ({} vs {})",
-        r.display(),
-        s.display()
-    );
-    let tr = swarm_output::Trajectory::read(&r.join("trajectory.bin")).expect("run trajectory");
-    let ts = swarm_output::Trajectory::read(&s.join("trajectory.bin")).expect("sim trajectory");
-    assert_eq!(tr.states.len(), ts.states.len());
-    assert!(tr.states == ts.states, "states differ");
-    assert!(tr.modes == ts.modes, "applied modes differ");
-    assert!(tr.modes.iter().any(|&m| m != 1), "nobody moved");
+    run_and_sim_in(&scratch(tag), &run_id(tag), &[], flags, run_only)
 }
 
 #[test]
@@ -84,7 +45,7 @@ fn lockstep_run_is_bit_identical_to_sim() {
                         strategy,
                     ],
                 );
-                assert_identical(&r, &s);
+                assert_same_flight(&r, &s);
                 let sum = summary(&r);
                 assert_eq!(sum["clock"].as_str(), Some("lockstep"));
                 assert_eq!(sum["n_agents"].as_u64(), Some(n.parse().unwrap()));
@@ -140,7 +101,7 @@ fn lockstep_equality_holds_for_other_options() {
         let mut flags = vec!["-n", "6", "--seed", "9", "--duration", "3"];
         flags.extend_from_slice(extra);
         let (r, s) = run_and_sim(&format!("opt{k}"), &flags);
-        assert_identical(&r, &s);
+        assert_same_flight(&r, &s);
     }
 }
 
@@ -199,7 +160,7 @@ fn lockstep_equality_holds_with_every_perturbation_enabled() {
         flags.extend_from_slice(&everything);
         flags.extend_from_slice(extra);
         let (r, s) = run_and_sim(&format!("net{k}"), &flags);
-        assert_identical(&r, &s);
+        assert_same_flight(&r, &s);
         if k == 1 {
             // The obstacle was pressed against, not merely carried along.
             let sum = summary(&s);
@@ -532,7 +493,7 @@ fn fifo_priorities_follow_the_graph_or_fifo_is_refused_clearly() {
         ],
         &["--agent-scheduling", "fifo"],
     );
-    assert_identical(&r, &s);
+    assert_same_flight(&r, &s);
 }
 
 #[test]
@@ -589,7 +550,7 @@ fn manual_agent_end_to_end() {
         "--no-plots",
         "--quiet",
     ]);
-    assert_identical(&out, &sim);
+    assert_same_flight(&out, &sim);
 }
 
 #[test]
@@ -636,7 +597,7 @@ fn two_concurrent_runs_both_complete_correctly() {
             "--no-plots",
             "--quiet",
         ]);
-        assert_identical(&out, &sim);
+        assert_same_flight(&out, &sim);
     }
 }
 

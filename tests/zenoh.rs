@@ -63,52 +63,18 @@ fn metrics_without_timing(dir: &Path) -> Vec<String> {
         .collect()
 }
 
-/// The run in `r` is the simulation in `sm`, byte for byte.
+/// The run in `r` is the simulation in `sm`, byte for byte (`metrics.csv`
+/// but for its timing columns).
 fn assert_same_as_sim(r: &Path, sm: &Path) {
-    let fr = std::fs::read(r.join("final_state.csv")).expect("run final_state.csv");
-    let fs = std::fs::read(sm.join("final_state.csv")).expect("sim final_state.csv");
-    assert!(
-        fr == fs,
-        "final_state.csv differs ({} vs {})",
-        r.display(),
-        sm.display()
-    );
+    assert_same_flight(r, sm);
     let (mr, ms) = (metrics_without_timing(r), metrics_without_timing(sm));
     assert_eq!(mr.len(), ms.len(), "metrics.csv rows");
     assert!(mr == ms, "metrics.csv differs beyond the timing columns");
-    let tr = swarm_output::Trajectory::read(&r.join("trajectory.bin")).expect("run trajectory");
-    let ts = swarm_output::Trajectory::read(&sm.join("trajectory.bin")).expect("sim trajectory");
-    assert!(tr.states == ts.states, "states differ");
-    assert!(tr.modes == ts.modes, "applied modes differ");
-    assert!(tr.modes.iter().any(|&m| m != 1), "nobody moved");
-}
-
-fn sim(out: &Path, flags: &[&str]) {
-    let o = s(out);
-    let mut a = vec!["sim", "--out", &o, "--no-plots", "--quiet"];
-    a.extend_from_slice(flags);
-    swarm_ok(&a);
 }
 
 fn zenoh_run_and_sim(tag: &str, flags: &[&str], run_only: &[&str]) {
-    let base = scratch(tag);
-    let (r, sm) = (base.join("run"), base.join("sim"));
-    let (rs, id) = (s(&r), run_id(tag));
-    let mut a = vec![
-        "run",
-        "--transport",
-        "zenoh",
-        "--run-id",
-        &id,
-        "--out",
-        &rs,
-        "--no-plots",
-        "--quiet",
-    ];
-    a.extend_from_slice(flags);
-    a.extend_from_slice(run_only);
-    swarm_ok(&a);
-    sim(&sm, flags);
+    let zenoh = ["--transport", "zenoh"];
+    let (r, sm) = run_and_sim_in(&scratch(tag), &run_id(tag), &zenoh, flags, run_only);
     assert_same_as_sim(&r, &sm);
     let sum = summary(&r);
     assert_eq!(sum["clock"].as_str(), Some("lockstep"));
@@ -616,7 +582,7 @@ fn a_forger_and_a_second_coordinator_change_nothing() {
     );
     // ... and the trajectory is the simulator's.
     let sm = base.join("sim");
-    sim(&sm, &flags);
+    sim_quietly(&sm, &flags);
     assert_same_as_sim(&out, &sm);
 }
 
@@ -663,7 +629,7 @@ fn manual_agent_over_zenoh_end_to_end() {
     let ast = agent.wait().expect("manual agent");
     assert!(st.success() && ast.success(), "{st:?} {ast:?}");
     let sm = base.join("sim");
-    sim(&sm, &["-n", "3", "--seed", "5", "--duration", "2"]);
+    sim_quietly(&sm, &["-n", "3", "--seed", "5", "--duration", "2"]);
     assert_same_as_sim(&out, &sm);
 }
 
@@ -863,7 +829,7 @@ fn a_swarm_across_a_veth_pair_is_byte_identical_to_sim() {
         "only {tx} bytes left the agents' namespace"
     );
     let sm = base.join("sim");
-    sim(&sm, &["--config", &s(&cfg)]);
+    sim_quietly(&sm, &["--config", &s(&cfg)]);
     assert_same_as_sim(&out, &sm);
 }
 

@@ -48,6 +48,55 @@ pub fn swarm_ok(args: &[&str]) -> String {
     String::from_utf8_lossy(&o.stdout).into_owned()
 }
 
+/// `swarm sim --out OUT --no-plots --quiet FLAGS`, asserted to succeed.
+pub fn sim_quietly(out: &Path, flags: &[&str]) {
+    let o = out.to_string_lossy();
+    let mut a = vec!["sim", "--out", &o, "--no-plots", "--quiet"];
+    a.extend_from_slice(flags);
+    swarm_ok(&a);
+}
+
+/// `swarm run TRANSPORT` with run id `id` into `base/run` and `swarm sim`
+/// into `base/sim`, both with `flags` (`run_only` goes to `swarm run`
+/// alone), each asserted to succeed; returns (run dir, sim dir).
+pub fn run_and_sim_in(
+    base: &Path,
+    id: &str,
+    transport: &[&str],
+    flags: &[&str],
+    run_only: &[&str],
+) -> (PathBuf, PathBuf) {
+    let (r, s) = (base.join("run"), base.join("sim"));
+    let rs = r.to_string_lossy();
+    let mut a = vec!["run"];
+    a.extend_from_slice(transport);
+    a.extend_from_slice(&["--run-id", id, "--out", &rs, "--no-plots", "--quiet"]);
+    a.extend_from_slice(flags);
+    a.extend_from_slice(run_only);
+    swarm_ok(&a);
+    sim_quietly(&s, flags);
+    (r, s)
+}
+
+/// The run in `r` flew the simulation in `s`: `final_state.csv` byte for
+/// byte, every state and applied mode of `trajectory.bin`, and someone moved.
+pub fn assert_same_flight(r: &Path, s: &Path) {
+    let fr = std::fs::read(r.join("final_state.csv")).expect("run final_state.csv");
+    let fs = std::fs::read(s.join("final_state.csv")).expect("sim final_state.csv");
+    assert!(
+        fr == fs,
+        "final_state.csv differs between swarm run and swarm sim ({} vs {})",
+        r.display(),
+        s.display()
+    );
+    let tr = swarm_output::Trajectory::read(&r.join("trajectory.bin")).expect("run trajectory");
+    let ts = swarm_output::Trajectory::read(&s.join("trajectory.bin")).expect("sim trajectory");
+    assert_eq!(tr.states.len(), ts.states.len());
+    assert!(tr.states == ts.states, "states differ");
+    assert!(tr.modes == ts.modes, "applied modes differ");
+    assert!(tr.modes.iter().any(|&m| m != 1), "nobody moved");
+}
+
 pub fn summary(dir: &Path) -> serde_json::Value {
     let text = std::fs::read_to_string(dir.join("summary.json")).expect("summary.json");
     serde_json::from_str(&text).expect("summary.json parses")

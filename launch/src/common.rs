@@ -88,6 +88,30 @@ impl DumpFlags {
     }
 }
 
+/// What `swarm sim` and `swarm run` do with a finished run directory.
+#[derive(Args, Debug, Clone, Default)]
+pub struct FinishFlags {
+    /// Do not draw the run's figures nor write its replay.html and trajectories.gif.
+    #[arg(long)]
+    pub no_plots: bool,
+    /// Print nothing but errors.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+impl FinishFlags {
+    /// Draws the figures of the run in `out` (unless `--no-plots`), then
+    /// prints its summary (unless `--quiet`).
+    pub fn finish(&self, summary: &swarm_output::Summary, out: &std::path::Path) {
+        if !self.no_plots {
+            crate::figures::plot_run_dir(out);
+        }
+        if !self.quiet {
+            crate::report::print_summary(summary, out);
+        }
+    }
+}
+
 /// Parameters every run takes. Flags override `--config`, which overrides the defaults.
 #[derive(Args, Debug, Clone, Default)]
 pub struct RunFlags {

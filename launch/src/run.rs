@@ -25,7 +25,7 @@
 //! directory ([`crate::scratch`]) is created exclusively and at the end
 //! loses exactly what the run put there.
 
-use crate::common::{check_agent_index, default_out, CliError, DumpFlags, RunFlags};
+use crate::common::{check_agent_index, default_out, CliError, DumpFlags, FinishFlags, RunFlags};
 use clap::Args;
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
@@ -76,12 +76,8 @@ pub struct RunArgs {
     /// Respawn an agent process that dies; it rejoins from the current true state.
     #[arg(long)]
     pub restart_failed: bool,
-    /// Do not draw the run's figures nor write its replay.html and trajectories.gif.
-    #[arg(long)]
-    pub no_plots: bool,
-    /// Print nothing but errors.
-    #[arg(long, short)]
-    pub quiet: bool,
+    #[command(flatten)]
+    pub finish: FinishFlags,
     /// Print the resolved configuration (TOML, readable by `--config`) and
     /// exit without starting anything.
     #[arg(long)]
@@ -375,7 +371,7 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
     }
     // Leftovers of runs whose launcher was killed (see `swarm clean`).
     let swept = crate::scratch::sweep(&crate::scratch::sweep_bases());
-    if !args.quiet {
+    if !args.finish.quiet {
         for (dir, id) in &swept.removed {
             eprintln!(
                 "removed the leftovers of run {id} (its launcher is gone): {} and its shared memory",
@@ -428,12 +424,7 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
         }
     }
     let summary = result?;
-    if !args.no_plots {
-        crate::figures::plot_run_dir(&out);
-    }
-    if !args.quiet {
-        crate::report::print_summary(&summary, &out);
-    }
+    args.finish.finish(&summary, &out);
     Ok(())
 }
 
@@ -463,7 +454,7 @@ fn prepare_private(
         .map_err(|e| fail(private.path(), e))?;
     let transports = process_transports(&args.transport, run_id, private)?;
     if zenoh {
-        if !args.quiet {
+        if !args.finish.quiet {
             eprintln!("{}", transports.describe);
         }
     } else {
@@ -475,7 +466,7 @@ fn prepare_private(
             .mkdir("config")
             .and_then(|_| private.write("config/iceoryx2.toml", &ns.iox2_config_toml()))
             .map_err(|e| fail(private.path(), e))?;
-        if !args.quiet {
+        if !args.finish.quiet {
             eprintln!(
                 "run {run_id}: iceoryx2 config for observers (iox2, Python bindings): {}",
                 observer_cfg.display()

@@ -1,6 +1,6 @@
 //! `swarm sim`: the single-process reference simulation.
 
-use crate::common::{default_out, CliError, DumpFlags, RunFlags};
+use crate::common::{default_out, CliError, DumpFlags, FinishFlags, RunFlags};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
@@ -18,12 +18,8 @@ pub struct SimArgs {
     pub out: Option<PathBuf>,
     #[command(flatten)]
     pub dump: DumpFlags,
-    /// Do not draw the run's figures nor write its replay.html and trajectories.gif.
-    #[arg(long)]
-    pub no_plots: bool,
-    /// Print nothing but errors.
-    #[arg(long, short)]
-    pub quiet: bool,
+    #[command(flatten)]
+    pub finish: FinishFlags,
     /// Print the resolved configuration (TOML, readable by `--config`) and
     /// exit without running.
     #[arg(long)]
@@ -48,7 +44,7 @@ pub fn run(args: &SimArgs) -> Result<(), CliError> {
         let stop = stop.clone();
         let _ = ctrlc::set_handler(move || stop.store(true, Ordering::Relaxed));
     }
-    let bar = if args.quiet {
+    let bar = if args.finish.quiet {
         ProgressBar::hidden()
     } else {
         ProgressBar::new(cfg.steps())
@@ -78,11 +74,6 @@ pub fn run(args: &SimArgs) -> Result<(), CliError> {
         SimError::Interrupted { .. } => CliError::Failed(e.to_string()),
         other => CliError::Failed(other.to_string()),
     })?;
-    if !args.no_plots {
-        crate::figures::plot_run_dir(&out);
-    }
-    if !args.quiet {
-        crate::report::print_summary(&summary, &out);
-    }
+    args.finish.finish(&summary, &out);
     Ok(())
 }

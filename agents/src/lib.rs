@@ -112,35 +112,9 @@ pub struct AgentArgs {
 
 pub use swarm_sched::Scheduling;
 
-/// Why an agent stopped other than by the coordinator's command.
-#[derive(Debug)]
-pub enum AgentError {
-    /// Bad arguments or configuration.
-    Invalid(String),
-    /// The transport failed or the coordinator is gone.
-    Failed(String),
-    /// SIGINT/SIGTERM.
-    Terminated,
-}
-
-impl swarm_config::HasExitKind for AgentError {
-    fn exit_kind(&self) -> swarm_config::ExitKind {
-        match self {
-            AgentError::Invalid(_) => swarm_config::ExitKind::Invalid,
-            AgentError::Failed(_) => swarm_config::ExitKind::Failed,
-            AgentError::Terminated => swarm_config::ExitKind::Terminated,
-        }
-    }
-}
-
-impl std::fmt::Display for AgentError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            AgentError::Invalid(m) | AgentError::Failed(m) => f.write_str(m),
-            AgentError::Terminated => f.write_str("terminated by signal"),
-        }
-    }
-}
+/// Why an agent stopped other than by the coordinator's command (the
+/// transport failed or the coordinator is gone: `Failed`).
+pub type AgentError = swarm_config::ProcessError;
 
 /// Where an agent's time goes, summed over its steps (logged at `info` when
 /// it stops; `swarm run --process-log-level info` shows it per agent).

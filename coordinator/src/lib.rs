@@ -123,35 +123,9 @@ pub fn parse_timeout_s(s: &str) -> Result<f64, String> {
     Ok(v)
 }
 
-/// Why a coordinator did not complete its run.
-#[derive(Debug)]
-pub enum CoordinatorError {
-    /// Bad configuration or arguments.
-    Invalid(String),
-    /// Transport or file-system failure.
-    Failed(String),
-    /// SIGINT/SIGTERM.
-    Terminated,
-}
-
-impl swarm_config::HasExitKind for CoordinatorError {
-    fn exit_kind(&self) -> swarm_config::ExitKind {
-        match self {
-            CoordinatorError::Invalid(_) => swarm_config::ExitKind::Invalid,
-            CoordinatorError::Failed(_) => swarm_config::ExitKind::Failed,
-            CoordinatorError::Terminated => swarm_config::ExitKind::Terminated,
-        }
-    }
-}
-
-impl std::fmt::Display for CoordinatorError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            CoordinatorError::Invalid(m) | CoordinatorError::Failed(m) => f.write_str(m),
-            CoordinatorError::Terminated => f.write_str("terminated by signal"),
-        }
-    }
-}
+/// Why a coordinator did not complete its run (a transport or file-system
+/// failure: `Failed`).
+pub type CoordinatorError = swarm_config::ProcessError;
 
 pub(crate) fn failed(e: impl std::fmt::Display) -> CoordinatorError {
     CoordinatorError::Failed(e.to_string())

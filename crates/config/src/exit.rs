@@ -40,6 +40,39 @@ pub trait HasExitKind {
     }
 }
 
+/// Why a process of the swarm, an agent (`swarm_agent::AgentError`) or the
+/// coordinator (`swarm_coordinator::CoordinatorError`), stopped before the
+/// end of its run.
+#[derive(Debug)]
+pub enum ProcessError {
+    /// Bad arguments or configuration.
+    Invalid(String),
+    /// The transport or the file system failed, or (an agent) the
+    /// coordinator is gone.
+    Failed(String),
+    /// SIGINT/SIGTERM.
+    Terminated,
+}
+
+impl HasExitKind for ProcessError {
+    fn exit_kind(&self) -> ExitKind {
+        match self {
+            ProcessError::Invalid(_) => ExitKind::Invalid,
+            ProcessError::Failed(_) => ExitKind::Failed,
+            ProcessError::Terminated => ExitKind::Terminated,
+        }
+    }
+}
+
+impl std::fmt::Display for ProcessError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            ProcessError::Invalid(m) | ProcessError::Failed(m) => f.write_str(m),
+            ProcessError::Terminated => f.write_str("terminated by signal"),
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

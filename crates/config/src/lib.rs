@@ -24,7 +24,7 @@
 //! than [`MAX_CONFIG_BYTES`] is refused before it is parsed.
 
 pub mod exit;
-pub use exit::{ExitKind, HasExitKind, EXIT_FAILURE, EXIT_INVALID};
+pub use exit::{ExitKind, HasExitKind, ProcessError, EXIT_FAILURE, EXIT_INVALID};
 
 use serde::{Deserialize, Serialize};
 use std::fmt;

@@ -25,7 +25,7 @@
 //! directory ([`crate::scratch`]) is created exclusively and at the end
 //! loses exactly what the run put there.
 
-use crate::common::{default_out, CliError, RunFlags};
+use crate::common::{check_agent_index, default_out, CliError, DumpFlags, FinishFlags, RunFlags};
 use clap::Args;
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
@@ -60,12 +60,8 @@ pub struct RunArgs {
     /// Run id (names the iceoryx2 namespace; default: derived from the PID and time).
     #[arg(long)]
     pub run_id: Option<String>,
-    /// Dump this agent's local problem (with --dump-step) into the run directory.
-    #[arg(long, requires = "dump_step")]
-    pub dump_agent: Option<usize>,
-    /// Step at which to dump (with --dump-agent).
-    #[arg(long, requires = "dump_agent")]
-    pub dump_step: Option<u64>,
+    #[command(flatten)]
+    pub dump: DumpFlags,
     /// Lockstep: seconds without a plan before an agent is declared failed
     /// (0.1 to 86400).
     #[arg(long, default_value_t = 5.0, value_parser = swarm_coordinator::parse_timeout_s)]
@@ -80,12 +76,8 @@ pub struct RunArgs {
     /// Respawn an agent process that dies; it rejoins from the current true state.
     #[arg(long)]
     pub restart_failed: bool,
-    /// Do not draw the run's figures nor write its replay.html and trajectories.gif.
-    #[arg(long)]
-    pub no_plots: bool,
-    /// Print nothing but errors.
-    #[arg(long, short)]
-    pub quiet: bool,
+    #[command(flatten)]
+    pub finish: FinishFlags,
     /// Print the resolved configuration (TOML, readable by `--config`) and
     /// exit without starting anything.
     #[arg(long)]
@@ -330,15 +322,10 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
     swarm_output::check_target(&out).map_err(|e| CliError::Invalid(e.to_string()))?;
     for (flag, v) in [
         ("--manual-agent", args.manual_agent),
-        ("--dump-agent", args.dump_agent),
+        ("--dump-agent", args.dump.dump_agent),
     ] {
         if let Some(i) = v {
-            if i >= cfg.agents {
-                return Err(CliError::Invalid(format!(
-                    "invalid {flag} {i}: the swarm has agents 0..{}",
-                    cfg.agents - 1
-                )));
-            }
+            check_agent_index(flag, i, &cfg)?;
         }
     }
     check_scheduling(args.agent_scheduling)?;
@@ -353,14 +340,7 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
     if let Some(k) = &args.transport.zenoh_key_file {
         check_key_file(k)?;
     }
-    if let Some(k) = args.dump_step {
-        if k >= cfg.steps() {
-            return Err(CliError::Invalid(format!(
-                "invalid --dump-step {k}: the run has steps 0..{}",
-                cfg.steps() - 1
-            )));
-        }
-    }
+    args.dump.check_step(&cfg)?;
     if !zenoh {
         // The children inherit the raised limit; n agents must fit in it.
         let _ = swarm_ipc::raise_fd_limit();
@@ -391,7 +371,7 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
     }
     // Leftovers of runs whose launcher was killed (see `swarm clean`).
     let swept = crate::scratch::sweep(&crate::scratch::sweep_bases());
-    if !args.quiet {
+    if !args.finish.quiet {
         for (dir, id) in &swept.removed {
             eprintln!(
                 "removed the leftovers of run {id} (its launcher is gone): {} and its shared memory",
@@ -444,12 +424,7 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
         }
     }
     let summary = result?;
-    if !args.no_plots {
-        crate::figures::plot_run_dir(&out);
-    }
-    if !args.quiet {
-        crate::report::print_summary(&summary, &out);
-    }
+    args.finish.finish(&summary, &out);
     Ok(())
 }
 
@@ -479,7 +454,7 @@ fn prepare_private(
         .map_err(|e| fail(private.path(), e))?;
     let transports = process_transports(&args.transport, run_id, private)?;
     if zenoh {
-        if !args.quiet {
+        if !args.finish.quiet {
             eprintln!("{}", transports.describe);
         }
     } else {
@@ -491,7 +466,7 @@ fn prepare_private(
             .mkdir("config")
             .and_then(|_| private.write("config/iceoryx2.toml", &ns.iox2_config_toml()))
             .map_err(|e| fail(private.path(), e))?;
-        if !args.quiet {
+        if !args.finish.quiet {
             eprintln!(
                 "run {run_id}: iceoryx2 config for observers (iox2, Python bindings): {}",
                 observer_cfg.display()
@@ -605,8 +580,8 @@ fn supervise(
         c.arg("--log-level").arg(&args.process_log_level);
         c.arg("--scheduling").arg(args.agent_scheduling.as_str());
         c.args(&transports.agent);
-        if args.dump_agent == Some(i) {
-            if let Some(k) = args.dump_step {
+        if args.dump.dump_agent == Some(i) {
+            if let Some(k) = args.dump.dump_step {
                 c.arg("--dump-step")
                     .arg(k.to_string())
                     .arg("--dump-dir")

@@ -1,12 +1,12 @@
 //! `swarm sim`: the single-process reference simulation.
 
-use crate::common::{default_out, CliError, RunFlags};
+use crate::common::{default_out, CliError, DumpFlags, FinishFlags, RunFlags};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
-use swarm_sim::{DumpRequest, SimError, SimOptions};
+use swarm_sim::{SimError, SimOptions};
 
 /// Flags of `swarm sim`.
 #[derive(Args, Debug)]
@@ -16,18 +16,10 @@ pub struct SimArgs {
     /// Run directory to write (default runs/sim-STRATEGY-nN-seedS).
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Dump this agent's local problem (with --dump-step) into the run directory.
-    #[arg(long, requires = "dump_step")]
-    pub dump_agent: Option<usize>,
-    /// Step at which to dump (with --dump-agent).
-    #[arg(long, requires = "dump_agent")]
-    pub dump_step: Option<u64>,
-    /// Do not draw the run's figures nor write its replay.html and trajectories.gif.
-    #[arg(long)]
-    pub no_plots: bool,
-    /// Print nothing but errors.
-    #[arg(long, short)]
-    pub quiet: bool,
+    #[command(flatten)]
+    pub dump: DumpFlags,
+    #[command(flatten)]
+    pub finish: FinishFlags,
     /// Print the resolved configuration (TOML, readable by `--config`) and
     /// exit without running.
     #[arg(long)]
@@ -46,30 +38,13 @@ pub fn run(args: &SimArgs) -> Result<(), CliError> {
     }
     let out = args.out.clone().unwrap_or_else(|| default_out("sim", &cfg));
     swarm_output::check_target(&out).map_err(|e| CliError::Invalid(e.to_string()))?;
-    let dump = match (args.dump_agent, args.dump_step) {
-        (Some(agent), Some(step)) => {
-            if agent >= cfg.agents {
-                return Err(CliError::Invalid(format!(
-                    "invalid --dump-agent {agent}: the swarm has agents 0..{}",
-                    cfg.agents - 1
-                )));
-            }
-            if step >= cfg.steps() {
-                return Err(CliError::Invalid(format!(
-                    "invalid --dump-step {step}: the run has steps 0..{}",
-                    cfg.steps() - 1
-                )));
-            }
-            Some(DumpRequest { agent, step })
-        }
-        _ => None,
-    };
+    let dump = args.dump.request(&cfg)?;
     let stop = Arc::new(AtomicBool::new(false));
     {
         let stop = stop.clone();
         let _ = ctrlc::set_handler(move || stop.store(true, Ordering::Relaxed));
     }
-    let bar = if args.quiet {
+    let bar = if args.finish.quiet {
         ProgressBar::hidden()
     } else {
         ProgressBar::new(cfg.steps())
@@ -99,11 +74,6 @@ pub fn run(args: &SimArgs) -> Result<(), CliError> {
         SimError::Interrupted { .. } => CliError::Failed(e.to_string()),
         other => CliError::Failed(other.to_string()),
     })?;
-    if !args.no_plots {
-        crate::figures::plot_run_dir(&out);
-    }
-    if !args.quiet {
-        crate::report::print_summary(&summary, &out);
-    }
+    args.finish.finish(&summary, &out);
     Ok(())
 }

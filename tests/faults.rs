@@ -8,6 +8,22 @@ use common::*;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
+/// The swarms of this binary's tests share the machine, except the
+/// cut-off test's: it measures windows of a millisecond (the waiting
+/// members' markers are due within 2 g = 1.2 ms of the cut-off at T =
+/// 30 ms), which the other tests' swarms, running beside it on two cores,
+/// made it miss (every member woken up to 4 ms late, in CI). So it takes
+/// the machine alone; the others share it among themselves.
+static MACHINE: std::sync::RwLock<()> = std::sync::RwLock::new(());
+
+fn machine_shared() -> std::sync::RwLockReadGuard<'static, ()> {
+    MACHINE.read().unwrap_or_else(|e| e.into_inner())
+}
+
+fn machine_alone() -> std::sync::RwLockWriteGuard<'static, ()> {
+    MACHINE.write().unwrap_or_else(|e| e.into_inner())
+}
+
 /// The `swarm-rogue` fault injector (an example of `swarm-launch`, not an
 /// installed command). Look it up before starting a run: the first lookup
 /// may build it.
@@ -154,6 +170,7 @@ fn run_with_agent_signalled(
 
 #[test]
 fn sigkill_of_an_agent_in_lockstep_run_completes() {
+    let _machine = machine_shared();
     let flags = "--seed 2 --duration 100";
     let s = run_with_agent_signalled("kill-lockstep", "kl", 6, flags, 2, libc::SIGKILL);
     assert_eq!(s["steps"].as_u64(), Some(10_000));
@@ -166,6 +183,7 @@ fn sigkill_of_an_agent_in_lockstep_run_completes() {
 /// the coordinator waited for it, the fault would say so.)
 #[test]
 fn sigterm_of_an_agent_is_a_death_not_a_timeout() {
+    let _machine = machine_shared();
     let flags = "--seed 2 --duration 200 --agent-timeout-s 60";
     let s = run_with_agent_signalled("term-lockstep", "kt", 6, flags, 2, libc::SIGTERM);
     let causes: Vec<&str> = s["faults"]
@@ -182,6 +200,7 @@ fn sigterm_of_an_agent_is_a_death_not_a_timeout() {
 
 #[test]
 fn sigkill_of_an_agent_in_realtime_run_completes() {
+    let _machine = machine_shared();
     let flags = "--seed 3 --duration 4 --clock realtime";
     let s = run_with_agent_signalled("kill-realtime", "kr", 6, flags, 4, libc::SIGKILL);
     assert_eq!(s["steps"].as_u64(), Some(400));
@@ -189,6 +208,7 @@ fn sigkill_of_an_agent_in_realtime_run_completes() {
 
 #[test]
 fn restarted_agent_rejoins_and_plans_again() {
+    let _machine = machine_shared();
     let base = scratch("restart");
     let out = base.join("r");
     let id = run_id("rs");
@@ -221,6 +241,7 @@ fn restarted_agent_rejoins_and_plans_again() {
 
 #[test]
 fn sigkill_of_the_coordinator_leaves_no_agent_behind() {
+    let _machine = machine_shared();
     let base = scratch("kill-coord");
     let out = base.join("r");
     let id = run_id("kc");
@@ -280,6 +301,7 @@ fn sigkill_of_the_coordinator_leaves_no_agent_behind() {
 /// sim` exact on any machine.
 #[test]
 fn a_rogue_process_changes_nothing() {
+    let _machine = machine_shared();
     let base = scratch("rogue");
     let out = base.join("r");
     let id = run_id("rg");
@@ -334,6 +356,7 @@ fn a_rogue_process_changes_nothing() {
 
 #[test]
 fn every_agent_stalled_at_once_fails_and_rejoins_in_realtime() {
+    let _machine = machine_shared();
     // SIGSTOP every agent for longer than three periods: each misses three
     // deadlines in a row and is declared failed, so for a while no agent is
     // active at all. After SIGCONT they plan again and must rejoin — which
@@ -392,6 +415,7 @@ fn every_agent_stalled_at_once_fails_and_rejoins_in_realtime() {
 /// observer is gone, `swarm clean` does (issue 16, item 13).
 #[test]
 fn an_observer_hogging_every_reader_degrades_plans_and_kills_no_agent() {
+    let _machine = machine_shared();
     use std::io::{BufRead, BufReader};
     let base = scratch("hog");
     let out = base.join("r");
@@ -503,6 +527,7 @@ fn an_observer_hogging_every_reader_degrades_plans_and_kills_no_agent() {
 /// plans again right after.
 #[test]
 fn scribbled_plan_boards_are_rejected_and_every_agent_rejoins() {
+    let _machine = machine_shared();
     let base = scratch("scribble");
     let out = base.join("r");
     let id = run_id("scr");
@@ -595,7 +620,8 @@ fn scribbled_plan_boards_are_rejected_and_every_agent_rejoins() {
 /// Issue 17: a late plan makes only its own agent miss. Six agents packed
 /// on the corners of a cube of side 0.5 m (one cluster: r_cl = 0.9 m), on
 /// the realtime clock with T = 30 ms (a step's work is well under a
-/// millisecond, so load cannot make anyone miss; shorter than the
+/// millisecond, so with the machine to itself no one misses by load;
+/// shorter than the
 /// coordinator's first liveness wake-up, 30 ms after the step's start, is
 /// the cut-off at 27 ms, so the members must be woken by the cut-off
 /// itself). The agent every other one waits for (the first of the solve
@@ -608,6 +634,7 @@ fn scribbled_plan_boards_are_rejected_and_every_agent_rejoins() {
 /// steps and was declared failed with it.)
 #[test]
 fn a_stopped_agent_misses_alone_the_members_waiting_for_it_plan_on_time() {
+    let _machine = machine_alone();
     let n = 6;
     let flags = "--seed 5 --duration 3 --clock realtime --set dt=0.03 \
                  --set init_pitch=0.5 --set init_half_width=0.25";

@@ -484,6 +484,38 @@ mod tests {
     use super::*;
     use swarm_config::{Config, FarField, LowerIndex, Strategy};
 
+    /// A random swarm (`crate::testing::random_swarm`) and the rest of a
+    /// step-0 view of it: ranks, no previous plans.
+    struct RandomSwarm {
+        states: Vec<State>,
+        failed: Vec<bool>,
+        ranks: Vec<usize>,
+        previous: Vec<Vec<Mode>>,
+    }
+
+    impl RandomSwarm {
+        fn new(ctl: &Controller, next: &mut impl FnMut() -> f64, n: usize, side: f64) -> Self {
+            let (states, failed) = crate::testing::random_swarm(next, n, side);
+            let ranks = ctl.ranks(&states);
+            RandomSwarm {
+                states,
+                failed,
+                ranks,
+                previous: vec![Vec::new(); n],
+            }
+        }
+
+        fn view(&self) -> StepView<'_> {
+            StepView {
+                step: 0,
+                states: &self.states,
+                ranks: &self.ranks,
+                failed: &self.failed,
+                previous: &self.previous,
+            }
+        }
+    }
+
     /// Random swarms, random failures and random member plans (some of the
     /// wrong length): a problem rebuilt in place over the previous agent's
     /// equals a freshly built one, and so do the dependency sets.
@@ -586,16 +618,8 @@ mod tests {
             let ctl = Controller::new(&cfg);
             for trial in 0..20 {
                 let n = 2 + trial % 25;
-                let (states, failed) = crate::testing::random_swarm(&mut next, n, 4.0);
-                let ranks = ctl.ranks(&states);
-                let previous = vec![Vec::new(); n];
-                let view = StepView {
-                    step: 0,
-                    states: &states,
-                    ranks: &ranks,
-                    failed: &failed,
-                    previous: &previous,
-                };
+                let swarm = RandomSwarm::new(&ctl, &mut next, n, 4.0);
+                let (states, view) = (&swarm.states, swarm.view());
                 let w = ctl.far_weights(&states).expect("far field held");
                 let pw = ctl.central_pair_weights(&states).expect("far field held");
                 for i in 0..n {
@@ -639,16 +663,8 @@ mod tests {
             });
             for trial in 0..30 {
                 let n = 3 + trial % 40;
-                let (states, failed) = crate::testing::random_swarm(&mut next, n, 6.0);
-                let ranks = ctl.ranks(&states);
-                let previous = vec![Vec::new(); n];
-                let view = StepView {
-                    step: 0,
-                    states: &states,
-                    ranks: &ranks,
-                    failed: &failed,
-                    previous: &previous,
-                };
+                let swarm = RandomSwarm::new(&ctl, &mut next, n, 6.0);
+                let (states, view) = (&swarm.states, swarm.view());
                 let w = ctl.far_weights(&states).expect("far field held");
                 let mean = mean_weight(&w);
                 let mut net = [0.0f64; 3];

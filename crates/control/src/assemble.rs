@@ -620,14 +620,14 @@ mod tests {
                 let n = 2 + trial % 25;
                 let swarm = RandomSwarm::new(&ctl, &mut next, n, 4.0);
                 let (states, view) = (&swarm.states, swarm.view());
-                let w = ctl.far_weights(&states).expect("far field held");
-                let pw = ctl.central_pair_weights(&states).expect("far field held");
+                let w = ctl.far_weights(states).expect("far field held");
+                let pw = ctl.central_pair_weights(states).expect("far field held");
                 for i in 0..n {
                     let pb = ctl.build_problem(&view, i, &|_| None);
                     if pb.far.count > 0 {
                         assert_eq!(pb.far.weight.to_bits(), w[i].to_bits(), "{norm} agent {i}");
                     }
-                    let members = ctl.cluster(&states, i);
+                    let members = ctl.cluster(states, i);
                     for j in 0..n {
                         let want = if j == i || members.contains(&j) {
                             1.0
@@ -665,13 +665,13 @@ mod tests {
                 let n = 3 + trial % 40;
                 let swarm = RandomSwarm::new(&ctl, &mut next, n, 6.0);
                 let (states, view) = (&swarm.states, swarm.view());
-                let w = ctl.far_weights(&states).expect("far field held");
+                let w = ctl.far_weights(states).expect("far field held");
                 let mean = mean_weight(&w);
                 let mut net = [0.0f64; 3];
                 let mut scale = 0.0f64;
                 for i in 0..n {
                     let pi = position(&states[i]);
-                    let members = ctl.cluster(&states, i);
+                    let members = ctl.cluster(states, i);
                     let far: Vec<([f64; 3], f64)> = (0..n)
                         .filter(|&j| j != i && !members.contains(&j))
                         .map(|j| (position(&states[j]), pair_weight(pairs, &w, mean, i, j)))

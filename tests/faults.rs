@@ -9,11 +9,11 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 /// The swarms of this binary's tests share the machine, except the
-/// cut-off test's: it measures windows of a millisecond (the waiting
-/// members' markers are due within 2 g = 1.2 ms of the cut-off at T =
-/// 30 ms), which the other tests' swarms, running beside it on two cores,
-/// made it miss (every member woken up to 4 ms late, in CI). So it takes
-/// the machine alone; the others share it among themselves.
+/// cut-off test's: it measures windows of milliseconds (the waiting
+/// members' markers are due within 2 g of the cut-off), which the other
+/// tests' swarms, running beside it on two cores, made it miss (every
+/// member woken up to 4 ms late, in CI). So it takes the machine alone;
+/// the others share it among themselves.
 static MACHINE: std::sync::RwLock<()> = std::sync::RwLock::new(());
 
 fn machine_shared() -> std::sync::RwLockReadGuard<'static, ()> {
@@ -619,24 +619,24 @@ fn scribbled_plan_boards_are_rejected_and_every_agent_rejoins() {
 
 /// Issue 17: a late plan makes only its own agent miss. Six agents packed
 /// on the corners of a cube of side 0.5 m (one cluster: r_cl = 0.9 m), on
-/// the realtime clock with T = 30 ms (a step's work is well under a
-/// millisecond, so with the machine to itself no one misses by load;
-/// shorter than the
-/// coordinator's first liveness wake-up, 30 ms after the step's start, is
-/// the cut-off at 27 ms, so the members must be woken by the cut-off
-/// itself). The agent every other one waits for (the first of the solve
-/// order) is SIGSTOPped for 140 ms, 4-5 periods: it misses those steps
+/// the realtime clock with T = 200 ms. The period is long so that the
+/// waiting members' marker window after the cut-off, 2 g = 0.04 T = 8 ms,
+/// is far above this guest's wake-up latency: at T = 30 ms (2 g = 1.2 ms) a
+/// member woken 1.3 ms after the cut-off missed in about one run of four,
+/// alone on a quiet machine. The agent every other one waits for (the
+/// first of the solve order) is SIGSTOPped for 900 ms, 4-5 periods: it
+/// misses those steps
 /// (and, after `--max-misses` = 3 in a row, is declared failed and
 /// rejoins), but the members waiting for it stop waiting at the cut-off and
 /// plan with its previous plan shifted, so each of them plans every step on
-/// time: zero misses for all of them. (Without the cut-off, or without the
-/// coordinator's wake-up at it, every one of them missed the same three
-/// steps and was declared failed with it.)
+/// time: zero misses for all of them. (At T = 30 ms, without the cut-off
+/// or without the coordinator's wake-up at it, every one of them missed the
+/// same three steps and was declared failed with it.)
 #[test]
 fn a_stopped_agent_misses_alone_the_members_waiting_for_it_plan_on_time() {
     let _machine = machine_alone();
     let n = 6;
-    let flags = "--seed 5 --duration 3 --clock realtime --set dt=0.03 \
+    let flags = "--seed 5 --duration 6 --clock realtime --set dt=0.2 \
                  --set init_pitch=0.5 --set init_half_width=0.25";
     // The agent the others wait for at the start, from the same code the
     // agents use: the one in the most members' dependency sets.
@@ -678,7 +678,7 @@ fn a_stopped_agent_misses_alone_the_members_waiting_for_it_plan_on_time() {
     assert!(cmdline(pid).contains("swarm-agent"), "{}", cmdline(pid));
     // SAFETY: SIGSTOP/SIGCONT to an agent this test's launcher started.
     unsafe { libc::kill(pid as i32, libc::SIGSTOP) };
-    std::thread::sleep(Duration::from_millis(140));
+    std::thread::sleep(Duration::from_millis(900));
     // SAFETY: as above.
     unsafe { libc::kill(pid as i32, libc::SIGCONT) };
     let st = child.wait_with_output().expect("launcher");

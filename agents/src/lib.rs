@@ -600,9 +600,7 @@ pub fn switch_scheduling(scheduling: Scheduling) {
             scheduling.as_str()
         );
     }
-    if let Err(e) = swarm_sched::request_slice(swarm_sched::SHORT_SLICE) {
-        tracing::warn!("cannot ask for a short time slice: {e}; running with the default one");
-    }
+    swarm_sched::use_short_slice();
 }
 
 /// Run one agent until the coordinator says stop.

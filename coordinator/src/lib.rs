@@ -217,9 +217,7 @@ pub fn run(args: &CoordinatorArgs) -> Result<Summary, CoordinatorError> {
     // Under the fair policies: the short slice, so that the clock's
     // wake-ups get a busy core back soon (threads started later inherit it).
     if !fifo {
-        if let Err(e) = swarm_sched::request_slice(swarm_sched::SHORT_SLICE) {
-            tracing::warn!("cannot ask for a short time slice: {e}; running with the default one");
-        }
+        swarm_sched::use_short_slice();
     }
     // From the start: agents under SCHED_FIFO must not starve the set-up.
     if fifo {

@@ -124,6 +124,15 @@ pub fn request_slice(slice: Duration) -> io::Result<()> {
     }
 }
 
+/// [`request_slice`] of [`SHORT_SLICE`], as every swarm process does at
+/// its start; a refusal is logged (the process runs on with the default
+/// slice, slower under load but never wrong).
+pub fn use_short_slice() {
+    if let Err(e) = request_slice(SHORT_SLICE) {
+        tracing::warn!("cannot ask for a short time slice: {e}; running with the default one");
+    }
+}
+
 /// The time slice of thread `tid` (0: the calling one) as the kernel
 /// reports it (the default one, or the one asked for; zero on kernels
 /// before 6.12).

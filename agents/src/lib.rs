@@ -32,6 +32,7 @@ use swarm_control::{
     Controller, Network, Plan, PlanRecord, ProblemDump, Ranker, SolveStatus, StepView, DUMP_FORMAT,
 };
 use swarm_ipc::cutoff::{self, ClockMap};
+use swarm_ipc::verdict::{Verdict, VerdictOp};
 use swarm_ipc::{
     AgentPorts, AgentTransport, PlanMsg, RunNamespace, SwarmStateMsg, TransportArgs, TransportKind,
     AGENT_FAILED, COMMAND_STOP, MAX_HORIZON,
@@ -213,6 +214,9 @@ pub struct Decoded {
     pub marker_at_ns: u64,
     /// See `marker_at_ns`.
     pub release_at_ns: u64,
+    /// The cut-off is decided by the shared verdict words
+    /// (`swarm_ipc::verdict`: realtime on one host), not by markers.
+    pub verdicts: bool,
 }
 
 /// Decode a state broadcast for agent `me` into `d`, reusing its
@@ -535,6 +539,7 @@ impl<T: AgentTransport> Agent<T> {
         };
         self.view.woken_ns = self.view.clock.to_coordinator(received_ns);
         self.view.period = self.period;
+        self.view.verdicts = cut != 0 && self.t.verdict(me, 0, VerdictOp::Read).is_some();
         (self.view.marker_at_ns, self.view.release_at_ns) = if cut == 0 {
             (0, 0)
         } else {
@@ -685,18 +690,50 @@ fn drive<T: AgentTransport>(cfg: &Config, params: AgentParams, t: T) -> Result<(
     outcome
 }
 
+/// At or after the cut-off: seals each missing member
+/// (`swarm_ipc::verdict`). One that was itself waiting (held) or has
+/// committed its plan is still waited for; the others are moved to `cut`
+/// (planned with on their previous plan shifted, as the coordinator
+/// applies them).
+fn seal_missing<T: AgentTransport>(
+    ports: &T,
+    step: u64,
+    missing: &mut Vec<usize>,
+    cut: &mut Vec<usize>,
+) {
+    let before = cut.len();
+    missing.retain(|&j| {
+        let keep = ports.verdict(j, step, VerdictOp::Seal) == Some(Verdict::Counts);
+        if !keep {
+            cut.push(j);
+        }
+        keep
+    });
+    if cut.len() > before {
+        tracing::debug!(
+            step,
+            members = ?&cut[before..],
+            "members sealed out at the cut-off; planning with their previous plans shifted"
+        );
+    }
+}
+
 /// Plans step `d.step` (see [`Agent::step`]): waits for the members that
 /// solve earlier, solves, publishes, wakes, keeps the subscriptions.
 /// Returns a newer broadcast (and when it was received) when the
 /// coordinator moved on meanwhile.
 ///
-/// Realtime (the broadcast carries a cut-off C, `swarm_ipc::cutoff`): a
-/// member's plan counts only by `swarm_ipc::cutoff::plan_counts`; still
-/// waiting at `C + g` the agent publishes its waiting marker, and at
-/// `C + 2g` it stops waiting for the missing members without a marker.
-/// Every member whose plan does not count is planned with on its previous
-/// plan shifted by one step, which is what the coordinator applies to it
-/// for the miss.
+/// Realtime (the broadcast carries a cut-off C): on one host the verdict
+/// words decide (`swarm_ipc::verdict`): the agent marks itself waiting
+/// while it waits, commits its plan before publishing it and each plan it
+/// takes, and at C seals the members still missing; a sealed member that
+/// was waiting itself is waited for, the others are cut. Without verdict
+/// words (Zenoh) a member's plan counts only by
+/// `swarm_ipc::cutoff::plan_counts`; still waiting at `C + g` the agent
+/// publishes its waiting marker, and at `C + 2g` it stops waiting for the
+/// missing members without a marker. Every member whose plan does not
+/// count is planned with on its previous plan shifted by one step, which
+/// is what the coordinator applies to it for the miss.
 fn plan_step<T: AgentTransport>(
     ports: &mut T,
     ctl: &Controller,
@@ -751,6 +788,11 @@ fn plan_step<T: AgentTransport>(
     // This agent's waiting marker of this step, if it published one.
     let mut released_ns = 0u64;
     missing.extend(deps.iter().copied().filter(|&j| ports.has_plan_reader(j)));
+    let verdicts = d.verdicts;
+    let waited = verdicts && !missing.is_empty();
+    if waited {
+        ports.verdict(me, d.step, VerdictOp::BeginWait);
+    }
     let started = Instant::now();
     let spin = d.spins.get(me).copied().unwrap_or(false);
     while !missing.is_empty() {
@@ -764,7 +806,8 @@ fn plan_step<T: AgentTransport>(
             match ports.latest_plan(j) {
                 Ok(Some(p)) if p.step == d.step && p.is_waiting_marker() => {
                     // Blocked behind a late member itself: its plan follows.
-                    if cutoff::marker_counts(p.released_ns, d.cutoff_ns, d.period)
+                    if !verdicts
+                        && cutoff::marker_counts(p.released_ns, d.cutoff_ns, d.period)
                         && !marked.contains(&j)
                     {
                         marked.push(j);
@@ -772,7 +815,9 @@ fn plan_step<T: AgentTransport>(
                     true
                 }
                 Ok(Some(p))
-                    if p.step == d.step && !cutoff::plan_counts(&p, d.cutoff_ns, d.period) =>
+                    if p.step == d.step
+                        && !verdicts
+                        && !cutoff::plan_counts(&p, d.cutoff_ns, d.period) =>
                 {
                     // Too late: the coordinator counts it as a miss and
                     // applies j's previous plan shifted, so do we.
@@ -789,6 +834,19 @@ fn plan_step<T: AgentTransport>(
                         &d.states[j],
                         &ctl.model,
                     ) {
+                        Ok(_)
+                            if verdicts
+                                && ports.verdict(j, d.step, VerdictOp::Commit)
+                                    == Some(Verdict::Cut) =>
+                        {
+                            tracing::debug!(
+                                from = j,
+                                step = d.step,
+                                "member's plan came after its seal"
+                            );
+                            cut.push(j);
+                            false
+                        }
                         Ok(_) => {
                             plans.push(p);
                             false
@@ -820,7 +878,17 @@ fn plan_step<T: AgentTransport>(
             continue;
         }
         let mut wait = Duration::from_millis(200);
-        if d.marker_at_ns != 0 {
+        if verdicts {
+            let now = cutoff::monotonic_ns();
+            if now >= d.cutoff_ns {
+                seal_missing(ports, d.step, missing, cut);
+                if missing.is_empty() {
+                    break;
+                }
+            } else {
+                wait = wait.min(Duration::from_nanos(d.cutoff_ns - now));
+            }
+        } else if d.marker_at_ns != 0 {
             let mut now = cutoff::monotonic_ns();
             if released_ns == 0 && now >= d.marker_at_ns {
                 // Still waiting past the cut-off: say so, so that the
@@ -887,6 +955,9 @@ fn plan_step<T: AgentTransport>(
                 return Ok(Some((s, cutoff::monotonic_ns())));
             }
         }
+    }
+    if waited {
+        ports.verdict(me, d.step, VerdictOp::EndWait);
     }
     times.wait += started.elapsed();
     times.cut_members += cut.len() as u64;
@@ -972,7 +1043,14 @@ fn plan_step<T: AgentTransport>(
     msg.unread = unread.min(u8::MAX as usize) as u8;
     msg.woken_ns = d.woken_ns;
     msg.released_ns = released_ns;
-    // Past the cut-off or not, the plan goes out stamped: the coordinator decides.
+    // Past the cut-off or not, the plan goes out stamped (and committed):
+    // the coordinator decides.
+    if verdicts && ports.verdict(me, d.step, VerdictOp::Commit) == Some(Verdict::Cut) {
+        tracing::debug!(
+            step = d.step,
+            "own plan sealed out: it will count as a miss"
+        );
+    }
     msg.published_ns = d.clock.to_coordinator(cutoff::monotonic_ns());
     ports
         .publish_plan(&msg)

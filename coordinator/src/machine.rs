@@ -49,6 +49,7 @@ use swarm_config::{Clock, Config, Strategy};
 use swarm_control::{Controller, Delivered, Network, Schedule, StepView};
 use swarm_ipc::cutoff;
 use swarm_ipc::validate::check_plan;
+use swarm_ipc::verdict::{Verdict, VerdictOp};
 use swarm_ipc::{
     AgentStateMsg, Command, CoordinatorTransport, PlanMsg, AGENT_ACTIVE, AGENT_FAILED, FLAG_SPIN,
     FLAG_WAKE_COORDINATOR, MAX_HORIZON,
@@ -613,6 +614,19 @@ impl<T: CoordinatorTransport> Coordinator<T> {
         Ok(woken)
     }
 
+    /// Whether a valid plan of step `k` counts (realtime: `swarm_ipc::verdict`
+    /// on one host, committing it if its agent has not; the stamps of
+    /// `swarm_ipc::cutoff::plan_counts` without verdict words).
+    fn counts(&self, p: &PlanMsg, k: u64) -> bool {
+        if self.cutoff_ns == 0 {
+            return true;
+        }
+        match self.t.verdict(p.agent as usize, k, VerdictOp::Commit) {
+            Some(v) => v == Verdict::Counts,
+            None => cutoff::plan_counts(p, self.cutoff_ns, self.period),
+        }
+    }
+
     /// Collects the plans of step `k` until the clock says so.
     fn collect(
         &mut self,
@@ -722,10 +736,7 @@ impl<T: CoordinatorTransport> Coordinator<T> {
                     &self.model,
                 ) {
                     Ok(modes) => {
-                        if plans[i].is_none()
-                            && late[i].is_none()
-                            && !cutoff::plan_counts(&p, self.cutoff_ns, self.period)
-                        {
+                        if plans[i].is_none() && late[i].is_none() && !self.counts(&p, k) {
                             // Stamped too late: the members waiting for it
                             // planned without it, so it is a miss.
                             tracing::debug!(
@@ -817,6 +828,11 @@ impl<T: CoordinatorTransport> Coordinator<T> {
                     let unplanned: Vec<usize> = (0..n)
                         .filter(|&i| plans[i].is_none() && late[i].is_none())
                         .collect();
+                    // On one host the verdicts are fixed now, before the
+                    // agents look (`swarm_ipc::verdict`).
+                    for &i in &unplanned {
+                        self.t.verdict(i, k, VerdictOp::Seal);
+                    }
                     self.t.wake_agents(&unplanned).map_err(failed)?;
                     continue;
                 }

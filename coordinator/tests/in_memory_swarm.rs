@@ -124,3 +124,80 @@ fn agents_refused_every_reader_plan_degraded_and_none_fails() {
     let start = swarm_sim::initial_states(&cfg);
     assert_ne!(got, start, "nobody moved");
 }
+
+/// The agent of `cfg`'s start that the most members wait for, and how many do.
+fn root_of(cfg: &Config) -> (usize, usize) {
+    let n = cfg.agents;
+    let states = swarm_sim::initial_states(cfg);
+    let ctl = swarm_control::Controller::new(cfg);
+    let ranks = ctl.ranks(&states);
+    let (failed, previous) = (vec![false; n], vec![Vec::new(); n]);
+    let view = swarm_control::StepView {
+        step: 0,
+        states: &states,
+        ranks: &ranks,
+        failed: &failed,
+        previous: &previous,
+    };
+    let mut waiting_for = vec![0usize; n];
+    let mut deps = Vec::new();
+    for i in 0..n {
+        ctl.dependencies_into(&view, i, &mut deps);
+        for &j in &deps {
+            waiting_for[j] += 1;
+        }
+    }
+    let root = (0..n).max_by_key(|&j| waiting_for[j]).expect("agents");
+    (root, waiting_for[root])
+}
+
+/// Six agents on the corners of a cube of side 0.5 m (one cluster) on the
+/// realtime clock, T = 200 ms (cut-off C = 180 ms, grace g = 4 ms). At
+/// step 2 the agent every other one waits for is descheduled for 300 ms,
+/// and in every step each other agent runs only 12 ms after it is woken
+/// at or past C (woken there with every other waiting agent, as on a busy
+/// two-core machine). Returns the deadline misses per agent.
+fn stalled_root_misses(bus: MemoryBus) -> (usize, std::collections::BTreeMap<usize, u64>) {
+    let mut cfg = Config {
+        agents: 6,
+        seed: 5,
+        clock: swarm_config::Clock::Realtime,
+        dt: 0.2,
+        init_pitch: 0.5,
+        init_half_width: 0.25,
+        ..Config::default()
+    };
+    cfg.duration_s = 1.6;
+    cfg.validate().expect("configuration");
+    let (root, waiters) = root_of(&cfg);
+    assert_eq!(waiters, cfg.agents - 1, "not one cluster");
+    bus.stall_at_broadcast(root, 2, Duration::from_millis(300));
+    for i in (0..cfg.agents).filter(|&i| i != root) {
+        bus.slow_after_cut_off(i, Duration::from_millis(12));
+    }
+    let (_, summary) = fly_on(&cfg, bus);
+    assert_eq!(summary.collisions, 0);
+    (root, summary.deadline_misses_by_agent)
+}
+
+/// Issue 17: one late agent makes only itself miss, even when the agents
+/// waiting for it get a core only well after the cut-off. The verdict words
+/// (`swarm_ipc::verdict`, as on the iceoryx2 wake board) hold each waiting
+/// agent's plan from the moment it started to wait; with only the stamped
+/// waiting markers (as over Zenoh) every waiting agent had to publish its
+/// marker within 2 g = 8 ms of C, could not, and missed as well.
+#[test]
+fn a_stalled_agent_misses_alone_though_its_waiters_run_late_after_the_cut_off() {
+    let (root, misses) = stalled_root_misses(MemoryBus::with_verdicts(6));
+    assert!(misses.get(&root).is_some_and(|&m| m >= 1), "{misses:?}");
+    assert_eq!(
+        misses.len(),
+        1,
+        "agents other than {root} missed: {misses:?}"
+    );
+
+    // The scenario is the cascade itself: decided by the markers alone,
+    // every agent behind the stalled one misses with it.
+    let (root, misses) = stalled_root_misses(MemoryBus::new(6));
+    assert_eq!(misses.len(), 6, "root {root}: {misses:?}");
+}

@@ -13,6 +13,7 @@ use crate::msg::*;
 use crate::namespace::RunNamespace;
 use crate::services::*;
 use crate::signal;
+use crate::verdict::{Verdict, VerdictOp};
 use crate::wake_board::{BoardError, SliceEnd, WakeBoard};
 
 /// A received state broadcast, read in place from shared memory (zero copy;
@@ -337,6 +338,12 @@ impl AgentPorts {
             .wake_agents(agents.iter().copied())
             .map_err(board_notify_error)?;
         Ok(())
+    }
+
+    /// Agent `agent`'s realtime cut-off verdict for `step` after `op`, on
+    /// the run's wake board ([`crate::verdict`]).
+    pub fn verdict(&self, agent: usize, step: u64, op: VerdictOp) -> Option<Verdict> {
+        self.board.verdict(agent, step, op)
     }
 
     /// Wakes the coordinator, telling it that this agent did.

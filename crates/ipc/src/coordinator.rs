@@ -293,6 +293,17 @@ impl CoordinatorPorts {
         self.cutoff_ns = cutoff_ns;
     }
 
+    /// Agent `agent`'s realtime cut-off verdict for `step` after `op`, on
+    /// the run's wake board ([`crate::verdict`]).
+    pub fn verdict(
+        &self,
+        agent: usize,
+        step: u64,
+        op: crate::verdict::VerdictOp,
+    ) -> Option<crate::verdict::Verdict> {
+        self.board.verdict(agent, step, op)
+    }
+
     /// Wakes every agent. Returns how many agents have the run open (a
     /// SIGKILLed agent counts until it is restarted).
     pub fn wake_all(&mut self) -> Result<usize, NotifyError> {

@@ -9,6 +9,13 @@
 //! `g = GRACE_FRACTION * T`. Every plan is stamped right before it is
 //! published ([`crate::PlanMsg::published_ns`]).
 //!
+//! **On one host the verdict words decide** ([`crate::verdict`]: a word per
+//! agent on the wake board; an agent marks itself waiting when it starts to
+//! wait, and whoever passes C first seals it). The stamped waiting markers
+//! below are the rule of transports without shared memory (Zenoh, across
+//! hosts): with them an agent woken at C must publish its marker by
+//! `C + 2g`, which a busy machine does not grant every waiting agent.
+//!
 //! * At C the coordinator wakes every agent without a plan yet (an agent
 //!   waiting for a member sleeps until that member wakes it, by the wake
 //!   schedule, so it would not even take the broadcast).

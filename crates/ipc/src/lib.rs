@@ -161,6 +161,7 @@ pub mod signal;
 pub mod testing;
 pub mod transport;
 pub mod validate;
+pub mod verdict;
 pub mod wake_board;
 pub mod woken;
 

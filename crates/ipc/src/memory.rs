@@ -35,7 +35,9 @@ use crate::transport::{
     carried_obstacles, check_broadcast_agents, check_wake_targets, AgentTransport,
     CoordinatorTransport, DeathProbe,
 };
+use crate::verdict::{Verdict, VerdictOp};
 use crate::{Wake, WokenSet};
+use core::sync::atomic::AtomicU64;
 
 /// What a run on the bus holds.
 #[derive(Debug)]
@@ -64,6 +66,11 @@ struct Bus {
     refused: Vec<bool>,
     deaths_noticed: bool,
     coordinator_alive: bool,
+    /// Per agent: (step, pause) of [`MemoryBus::stall_at_broadcast`].
+    stalls: Vec<Option<(u64, Duration)>>,
+    /// Per agent: the pause of [`MemoryBus::slow_after_cut_off`], and the
+    /// last step it was paused in.
+    slow: Vec<Option<(Duration, u64)>>,
 }
 
 #[derive(Debug)]
@@ -71,6 +78,9 @@ struct Shared {
     bus: Mutex<Bus>,
     coordinator: Condvar,
     agents: Condvar,
+    /// The realtime cut-off's verdict words ([`crate::verdict`]), if this
+    /// bus has them ([`MemoryBus::with_verdicts`]).
+    verdicts: Option<Vec<AtomicU64>>,
 }
 
 impl Shared {
@@ -94,8 +104,20 @@ pub const fn memory_pid(agent: usize) -> u32 {
 }
 
 impl MemoryBus {
-    /// A bus for `n` agents (1 ..= [`MAX_AGENTS`]; larger is clamped).
+    /// A bus for `n` agents (1 ..= [`MAX_AGENTS`]; larger is clamped),
+    /// without verdict words: the realtime cut-off is decided by the plans'
+    /// stamps and waiting markers, as over Zenoh ([`crate::cutoff`]).
     pub fn new(n: usize) -> MemoryBus {
+        Self::build(n, false)
+    }
+
+    /// A bus for `n` agents with verdict words, as on the iceoryx2 wake
+    /// board: the realtime cut-off is decided by them ([`crate::verdict`]).
+    pub fn with_verdicts(n: usize) -> MemoryBus {
+        Self::build(n, true)
+    }
+
+    fn build(n: usize, verdicts: bool) -> MemoryBus {
         let n = n.clamp(1, MAX_AGENTS);
         MemoryBus {
             shared: Arc::new(Shared {
@@ -116,10 +138,40 @@ impl MemoryBus {
                     refused: vec![false; n],
                     deaths_noticed: false,
                     coordinator_alive: true,
+                    stalls: vec![None; n],
+                    slow: vec![None; n],
                 }),
                 coordinator: Condvar::new(),
                 agents: Condvar::new(),
+                verdicts: verdicts.then(|| (0..n).map(|_| AtomicU64::new(0)).collect()),
             }),
+        }
+    }
+
+    /// Agent `agent`'s verdict for `step` after `op` (a test playing the
+    /// agents does what they would); `None` without verdict words or for
+    /// an agent `>= n`.
+    pub fn verdict(&self, agent: usize, step: u64, op: VerdictOp) -> Option<Verdict> {
+        let w = self.shared.verdicts.as_ref()?.get(agent)?;
+        Some(crate::verdict::apply(w, step, op))
+    }
+
+    /// Agent `agent` is descheduled for `pause` when the broadcast of
+    /// `step` reaches it (its transport hands the broadcast out that much
+    /// later), as a process the kernel did not run.
+    pub fn stall_at_broadcast(&self, agent: usize, step: u64, pause: Duration) {
+        if let Some(s) = self.shared.lock().stalls.get_mut(agent) {
+            *s = Some((step, pause));
+        }
+    }
+
+    /// In every realtime step, agent `agent`'s first return from a wait for
+    /// a wake-up at or after the broadcast's cut-off comes `pause` late: the
+    /// agent is woken at the cut-off (with every other agent waiting) and
+    /// the kernel runs it only then, as on a busy machine.
+    pub fn slow_after_cut_off(&self, agent: usize, pause: Duration) {
+        if let Some(s) = self.shared.lock().slow.get_mut(agent) {
+            *s = Some((pause, 0));
         }
     }
 
@@ -509,6 +561,9 @@ impl CoordinatorTransport for MemoryCoordinator {
     fn deaths_noticed(&mut self) -> bool {
         std::mem::take(&mut self.bus.shared.lock().deaths_noticed)
     }
+    fn verdict(&self, agent: usize, step: u64, op: VerdictOp) -> Option<Verdict> {
+        self.bus.verdict(agent, step, op)
+    }
 }
 
 /// An agent's side of a [`MemoryBus`].
@@ -542,7 +597,16 @@ impl AgentTransport for MemoryAgent {
         });
         if ready && b.broadcast_seq > seen {
             self.seen_seq = b.broadcast_seq;
-            return Ok(b.broadcast.clone());
+            let out = b.broadcast.clone();
+            let stall = match (&out, b.stalls[self.agent]) {
+                (Some(m), Some((k, pause))) if m.step == k => Some(pause),
+                _ => None,
+            };
+            drop(b);
+            if let Some(pause) = stall {
+                std::thread::sleep(pause);
+            }
+            return Ok(out);
         }
         Ok(None)
     }
@@ -631,14 +695,34 @@ impl AgentTransport for MemoryAgent {
         let (mut b, ready) = wait_until(&shared.agents, b, timeout, |b| b.agent_pending[me]);
         if ready {
             b.agent_pending[me] = false;
-            Ok(Wake::Notified)
-        } else {
-            Ok(Wake::TimedOut)
         }
+        let pause = match (&b.broadcast, b.slow[me]) {
+            (Some(m), Some((pause, last)))
+                if m.cutoff_ns != 0
+                    && last != m.step
+                    && crate::cutoff::monotonic_ns() >= m.cutoff_ns =>
+            {
+                b.slow[me] = Some((pause, m.step));
+                Some(pause)
+            }
+            _ => None,
+        };
+        drop(b);
+        if let Some(pause) = pause {
+            std::thread::sleep(pause);
+        }
+        Ok(if ready {
+            Wake::Notified
+        } else {
+            Wake::TimedOut
+        })
     }
 
     fn coordinator_alive(&mut self) -> bool {
         self.bus.shared.lock().coordinator_alive
+    }
+    fn verdict(&self, agent: usize, step: u64, op: VerdictOp) -> Option<Verdict> {
+        self.bus.verdict(agent, step, op)
     }
 }
 

@@ -30,6 +30,7 @@ use core::time::Duration;
 
 use crate::error::*;
 use crate::msg::{AgentStateMsg, Command, ObstacleMsg, PlanMsg, SwarmStateMsg};
+use crate::verdict::{Verdict, VerdictOp};
 use crate::Wake;
 
 /// Finds the agents whose process died, on a thread beside the clock
@@ -139,6 +140,15 @@ pub trait CoordinatorTransport {
     fn spin_cores(&self) -> usize {
         std::thread::available_parallelism().map_or(1, |c| c.get())
     }
+    /// Agent `agent`'s realtime cut-off verdict for `step` after `op`
+    /// ([`crate::verdict`]), where the transport holds verdict words in
+    /// memory every process of the run shares (one host); `None` where it
+    /// does not (Zenoh: the waiting markers decide, [`crate::cutoff`]).
+    /// Default: none.
+    fn verdict(&self, agent: usize, step: u64, op: VerdictOp) -> Option<Verdict> {
+        let _ = (agent, step, op);
+        None
+    }
 }
 
 /// An agent's side of the transport.
@@ -183,6 +193,15 @@ pub trait AgentTransport {
     /// ([`crate::cutoff::ClockMap::from_receipt`]). Default: shared.
     fn shares_clock(&self) -> bool {
         true
+    }
+    /// Agent `agent`'s realtime cut-off verdict for `step` after `op`
+    /// ([`crate::verdict`]), where the transport holds verdict words in
+    /// memory every process of the run shares (one host); `None` where it
+    /// does not (Zenoh: the waiting markers decide, [`crate::cutoff`]).
+    /// Default: none.
+    fn verdict(&self, agent: usize, step: u64, op: VerdictOp) -> Option<Verdict> {
+        let _ = (agent, step, op);
+        None
     }
 }
 
@@ -334,6 +353,9 @@ impl CoordinatorTransport for crate::CoordinatorPorts {
         let n = crate::CoordinatorPorts::n(self);
         Box::new(move || ns.agents_without_live_node(n).unwrap_or_default())
     }
+    fn verdict(&self, agent: usize, step: u64, op: VerdictOp) -> Option<Verdict> {
+        crate::CoordinatorPorts::verdict(self, agent, step, op)
+    }
 }
 
 impl AgentTransport for crate::AgentPorts {
@@ -376,6 +398,9 @@ impl AgentTransport for crate::AgentPorts {
     }
     fn wait_woken(&mut self, timeout: Duration) -> Result<Wake, WaitError> {
         crate::AgentPorts::wait_woken(self, timeout)
+    }
+    fn verdict(&self, agent: usize, step: u64, op: VerdictOp) -> Option<Verdict> {
+        crate::AgentPorts::verdict(self, agent, step, op)
     }
 }
 

@@ -76,7 +76,7 @@ pub const BOARD_NAME: &str = "wake_board";
 /// Written last by the creator: the board is initialised.
 const MAGIC: u32 = 0x5357_4b42; // "SWKB"
 /// Layout version (bumped when [`Layout`] changes).
-const VERSION: u32 = 2;
+const VERSION: u32 = 3;
 
 /// One futex word and the bit sets that go with it (a cache line).
 #[repr(C, align(64))]
@@ -89,7 +89,7 @@ struct Group {
     present: AtomicU32,
 }
 
-/// The segment's layout (`#[repr(C)]`, 704 bytes).
+/// The segment's layout (`#[repr(C)]`, 2752 bytes).
 #[repr(C)]
 struct Layout {
     magic: AtomicU32,
@@ -104,10 +104,14 @@ struct Layout {
     /// The coordinator's gate: `(step as u32) << 32 | sinks still to
     /// finish that step`; see [`WakeBoard::expect_sinks`].
     gate: AtomicU64,
+    _pad_gate: [u64; 3],
+    /// Per agent: its realtime cut-off verdict word ([`crate::verdict`]).
+    verdicts: [AtomicU64; MAX_AGENTS],
 }
 
-const _: () = assert!(core::mem::size_of::<Layout>() == 64 + 64 * GROUPS + 64 + 64);
-const _: () = assert!(core::mem::size_of::<Layout>() == 704);
+const _: () =
+    assert!(core::mem::size_of::<Layout>() == 64 + 64 * GROUPS + 64 + 64 + 8 * MAX_AGENTS);
+const _: () = assert!(core::mem::size_of::<Layout>() == 2752);
 
 /// Opening or creating the board failed.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -476,6 +480,17 @@ impl WakeBoard {
     /// Wakes every agent `0..n`.
     pub fn wake_all_agents(&self) -> Result<usize, i32> {
         self.wake_agents(0..self.n)
+    }
+
+    /// Applies `op` to agent `agent`'s realtime cut-off verdict word for
+    /// `step` ([`crate::verdict`]); `None` for an agent `>= n`.
+    pub fn verdict(
+        &self,
+        agent: usize,
+        step: u64,
+        op: crate::verdict::VerdictOp,
+    ) -> Option<crate::verdict::Verdict> {
+        (agent < self.n).then(|| crate::verdict::apply(&self.layout().verdicts[agent], step, op))
     }
 
     /// Wakes the coordinator on behalf of `agent` (`< MAX_AGENTS`; the

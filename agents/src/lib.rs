@@ -690,12 +690,12 @@ fn drive<T: AgentTransport>(cfg: &Config, params: AgentParams, t: T) -> Result<(
     outcome
 }
 
-/// At or after the cut-off: seals each missing member
-/// (`swarm_ipc::verdict`). One that was itself waiting (held) or has
-/// committed its plan is still waited for; the others are moved to `cut`
-/// (planned with on their previous plan shifted, as the coordinator
-/// applies them).
-fn seal_missing<T: AgentTransport>(
+/// At or after the cut-off: the missing members the coordinator has
+/// sealed as late (`swarm_ipc::verdict`) are moved to `cut` (planned with
+/// on their previous plan shifted, as the coordinator applies them); the
+/// held, committed or not yet sealed ones are still waited for (the
+/// coordinator wakes every agent without a plan once it has sealed).
+fn drop_cut_members<T: AgentTransport>(
     ports: &T,
     step: u64,
     missing: &mut Vec<usize>,
@@ -703,7 +703,7 @@ fn seal_missing<T: AgentTransport>(
 ) {
     let before = cut.len();
     missing.retain(|&j| {
-        let keep = ports.verdict(j, step, VerdictOp::Seal) == Some(Verdict::Counts);
+        let keep = ports.verdict(j, step, VerdictOp::Read) != Some(Verdict::Cut);
         if !keep {
             cut.push(j);
         }
@@ -713,7 +713,7 @@ fn seal_missing<T: AgentTransport>(
         tracing::debug!(
             step,
             members = ?&cut[before..],
-            "members sealed out at the cut-off; planning with their previous plans shifted"
+            "members cut at the cut-off; planning with their previous plans shifted"
         );
     }
 }
@@ -724,10 +724,9 @@ fn seal_missing<T: AgentTransport>(
 /// coordinator moved on meanwhile.
 ///
 /// Realtime (the broadcast carries a cut-off C): on one host the verdict
-/// words decide (`swarm_ipc::verdict`): the agent marks itself waiting
-/// while it waits, commits its plan before publishing it and each plan it
-/// takes, and at C seals the members still missing; a sealed member that
-/// was waiting itself is waited for, the others are cut. Without verdict
+/// words decide (`swarm_ipc::verdict`): the agent commits its plan before
+/// publishing it and each plan it takes; after C it stops waiting for the
+/// members the coordinator cut, and keeps waiting for the held ones. Without verdict
 /// words (Zenoh) a member's plan counts only by
 /// `swarm_ipc::cutoff::plan_counts`; still waiting at `C + g` the agent
 /// publishes its waiting marker, and at `C + 2g` it stops waiting for the
@@ -789,10 +788,6 @@ fn plan_step<T: AgentTransport>(
     let mut released_ns = 0u64;
     missing.extend(deps.iter().copied().filter(|&j| ports.has_plan_reader(j)));
     let verdicts = d.verdicts;
-    let waited = verdicts && !missing.is_empty();
-    if waited {
-        ports.verdict(me, d.step, VerdictOp::BeginWait);
-    }
     let started = Instant::now();
     let spin = d.spins.get(me).copied().unwrap_or(false);
     while !missing.is_empty() {
@@ -879,14 +874,11 @@ fn plan_step<T: AgentTransport>(
         }
         let mut wait = Duration::from_millis(200);
         if verdicts {
-            let now = cutoff::monotonic_ns();
-            if now >= d.cutoff_ns {
-                seal_missing(ports, d.step, missing, cut);
+            if cutoff::monotonic_ns() >= d.cutoff_ns {
+                drop_cut_members(ports, d.step, missing, cut);
                 if missing.is_empty() {
                     break;
                 }
-            } else {
-                wait = wait.min(Duration::from_nanos(d.cutoff_ns - now));
             }
         } else if d.marker_at_ns != 0 {
             let mut now = cutoff::monotonic_ns();
@@ -955,9 +947,6 @@ fn plan_step<T: AgentTransport>(
                 return Ok(Some((s, cutoff::monotonic_ns())));
             }
         }
-    }
-    if waited {
-        ports.verdict(me, d.step, VerdictOp::EndWait);
     }
     times.wait += started.elapsed();
     times.cut_members += cut.len() as u64;

@@ -627,6 +627,25 @@ impl<T: CoordinatorTransport> Coordinator<T> {
         }
     }
 
+    /// At the cut-off of step `k`, on a transport with verdict words:
+    /// every agent not committed is held if a member it waits for
+    /// (`deps`) has not committed either, else cut (`swarm_ipc::verdict`).
+    fn seal(&mut self, k: u64, deps: &[Vec<usize>]) {
+        let t = &self.t;
+        if t.verdict(0, k, VerdictOp::Read).is_none() {
+            return; // no verdict words: the stamps and markers decide
+        }
+        let committed: Vec<bool> = (0..self.n)
+            .map(|i| t.verdict(i, k, VerdictOp::Read) == Some(Verdict::Counts))
+            .collect();
+        let mut out = Vec::new();
+        swarm_ipc::verdict::seal(&committed, deps, |i, op| t.verdict(i, k, op), &mut out);
+        let cut = out.iter().filter(|v| **v == Verdict::Cut).count();
+        if cut > 0 {
+            tracing::debug!(step = k, cut, "agents cut at the cut-off");
+        }
+    }
+
     /// Collects the plans of step `k` until the clock says so.
     fn collect(
         &mut self,
@@ -697,6 +716,7 @@ impl<T: CoordinatorTransport> Coordinator<T> {
             || (probing_left > 0 && full_drain)
         {
             buf.clear();
+            let drained_all = full_drain;
             if full_drain {
                 self.t.drain_plans(&mut buf).map_err(failed)?;
                 full_drain = false;
@@ -794,6 +814,13 @@ impl<T: CoordinatorTransport> Coordinator<T> {
             }
             let now = Instant::now();
             if now >= deadline {
+                if !drained_all {
+                    // Every plan that came before the step closes counts,
+                    // also those of agents no wake-up named (the agents
+                    // waiting for them planned with them).
+                    full_drain = true;
+                    continue;
+                }
                 break;
             }
             if now >= next_liveness || self.t.deaths_noticed() {
@@ -830,9 +857,7 @@ impl<T: CoordinatorTransport> Coordinator<T> {
                         .collect();
                     // On one host the verdicts are fixed now, before the
                     // agents look (`swarm_ipc::verdict`).
-                    for &i in &unplanned {
-                        self.t.verdict(i, k, VerdictOp::Seal);
-                    }
+                    self.seal(k, &schedule.deps);
                     self.t.wake_agents(&unplanned).map_err(failed)?;
                     continue;
                 }

@@ -39,6 +39,9 @@ enum Act {
     /// `cutoff_ns + r` (`PlanMsg::released_ns`), after which its plan
     /// counts if the marker was before `C + 2g`.
     PlanReleased(u8, i64, i64),
+    /// A valid plan `Plan(m)` that does not wake the coordinator (a member
+    /// some sink waits for; [`MemoryBus::write_plan_quietly`]).
+    PlanQuietly(u8),
 }
 
 /// A valid plan of agent `i` for the broadcast `msg`: modes `m, m+1, ...`
@@ -108,6 +111,7 @@ fn fly(
             match script(msg.step, i) {
                 Act::Plan(m) => bus.write_plan(plan_for(msg, i, m, pid, &model)),
                 Act::Silent => {}
+                Act::PlanQuietly(m) => bus.write_plan_quietly(plan_for(msg, i, m, pid, &model)),
                 Act::ForgedThenPlan(m) => {
                     let honest = plan_for(msg, i, m, pid, &model);
                     let mut forged = honest;
@@ -259,6 +263,36 @@ fn a_plan_stamped_after_the_cut_off_is_a_miss() {
     let by_agent: Vec<(usize, u64)> = o.summary.deadline_misses_by_agent.into_iter().collect();
     assert_eq!(by_agent, vec![(0, 1), (1, 1), (2, 1)]);
     assert!(o.summary.faults.is_empty(), "{:?}", o.summary.faults);
+}
+
+/// A plan that came in time is never a miss because the coordinator was
+/// late to look: here it is descheduled past the step's deadline, and then
+/// woken by another agent's wake-up, which names only that agent. Before,
+/// it closed the step without draining the quiet agent's plan (drained in
+/// the next step, it was a miss, and the coordinator applied the shifted
+/// previous plan where the agents waiting for it had planned with its
+/// plan); now it drains every plan once more before it closes the step.
+#[test]
+fn an_on_time_plan_counts_though_the_coordinator_looks_after_the_deadline() {
+    let cfg = config(3, Clock::Realtime, 8);
+    let period = Duration::from_secs_f64(cfg.dt);
+    let bus_hook = move |k: u64, bus: &MemoryBus, _: &mut Vec<u32>| {
+        if k == 5 {
+            bus.stall_coordinator(5, period * 2);
+        }
+    };
+    let o = fly(
+        &cfg,
+        realtime_rules(),
+        |k, i| match (k, i) {
+            (5, 0) => Act::PlanQuietly(7),
+            _ => Act::Plan(2),
+        },
+        bus_hook,
+    );
+    assert!(o.reports[5].missed.is_empty(), "{:?}", o.reports[5]);
+    assert_eq!(o.reports[5].applied[0], mode(7));
+    assert_eq!(o.summary.deadline_misses, 0, "{:?}", o.summary);
 }
 
 #[test]

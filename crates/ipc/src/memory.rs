@@ -66,6 +66,8 @@ struct Bus {
     refused: Vec<bool>,
     deaths_noticed: bool,
     coordinator_alive: bool,
+    /// (step, pause) of [`MemoryBus::stall_coordinator`].
+    coordinator_stall: Option<(u64, Duration)>,
     /// Per agent: (step, pause) of [`MemoryBus::stall_at_broadcast`].
     stalls: Vec<Option<(u64, Duration)>>,
     /// Per agent: the pause of [`MemoryBus::slow_after_cut_off`], and the
@@ -138,6 +140,7 @@ impl MemoryBus {
                     refused: vec![false; n],
                     deaths_noticed: false,
                     coordinator_alive: true,
+                    coordinator_stall: None,
                     stalls: vec![None; n],
                     slow: vec![None; n],
                 }),
@@ -240,6 +243,25 @@ impl MemoryBus {
         drop(b);
         self.shared.agents.notify_all();
         self.wake_coordinator(plan.agent as usize);
+    }
+
+    /// Writes `plan` without waking the coordinator: a member's plan, which
+    /// the coordinator drains when a sink waiting for it wakes it, or in a
+    /// full drain.
+    pub fn write_plan_quietly(&self, plan: PlanMsg) {
+        let mut b = self.shared.lock();
+        let i = (plan.agent as usize).min(b.n - 1);
+        b.plans[i] = plan;
+        b.written[i] += 1;
+        drop(b);
+        self.shared.agents.notify_all();
+    }
+
+    /// The coordinator is descheduled for `pause` in its first wait while
+    /// it collects step `step`: the wait returns only then (woken, if a
+    /// wake-up is pending by then).
+    pub fn stall_coordinator(&self, step: u64, pause: Duration) {
+        self.shared.lock().coordinator_stall = Some((step, pause));
     }
 
     /// Writes `plan` only when the coordinator next waits (a plan that
@@ -471,6 +493,15 @@ impl CoordinatorTransport for MemoryCoordinator {
             b.written[i] += 1;
             b.woken.insert(i);
             b.coordinator_pending = true;
+        }
+        let step = b.broadcast.as_ref().map(|m| m.step);
+        if let Some((k, pause)) = b.coordinator_stall {
+            if step == Some(k) {
+                b.coordinator_stall = None;
+                drop(b);
+                std::thread::sleep(pause);
+                b = shared.lock();
+            }
         }
         let (mut b, ready) = wait_until(&shared.coordinator, b, timeout, |b| b.coordinator_pending);
         if ready {

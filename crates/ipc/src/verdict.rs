@@ -8,31 +8,37 @@
 //! marker within `2 g` (0.4 ms at T = 10 ms) of C to keep its own plan
 //! counting. Every such agent is woken at C at once; on two cores most of
 //! them were not even running by `C + 2 g`, so one late agent made 30-50
-//! of the agents behind it miss too (`docs/speed.md`). Here an agent says
-//! "I am waiting" when it starts to wait, long before C, by one atomic
-//! store; whoever passes C first fixes the verdict.
+//! of the agents behind it miss too (`docs/speed.md`). Here nothing is
+//! asked of a blocked agent at C: the coordinator decides from the step's
+//! dependency graph, which it computed for the wake schedule anyway.
 //!
-//! **Protocol.** Agent j's word is `(k as u32) << 32 | phase` for the step
-//! k it last touched:
+//! **Protocol.** Agent j's word is `(k as u32) << 32 | phase` for the last
+//! step k it was decided in:
 //!
-//! * j starts waiting for members: `Waiting` ([`VerdictOp::BeginWait`]);
-//!   it has all of them (or stopped waiting): `Running`
-//!   ([`VerdictOp::EndWait`]);
-//! * right before j publishes its plan, and whoever sees that plan first
-//!   (a member, the coordinator), **commits** it: `Done`
-//!   ([`VerdictOp::Commit`]);
-//! * at or after C, the coordinator (every agent without a plan) and each
-//!   agent waiting for j **seals** j ([`VerdictOp::Seal`]): a `Waiting` j
-//!   becomes `Held` (blocked behind a late member itself: its plan counts
-//!   whenever it comes by the deadline, and the members waiting for it keep
-//!   waiting), anything not yet decided becomes `Cut` (late: its plan does
-//!   not count; it is planned with, and applied, on its previous plan
-//!   shifted).
+//! * right before j publishes its plan of step k, j **commits** it, and so
+//!   does whoever sees that plan first (a member, the coordinator):
+//!   `Done` ([`VerdictOp::Commit`]);
+//! * at C the coordinator, before it wakes the agents without a plan,
+//!   reads which agents have committed and seals each other agent i: if
+//!   one of the members i waits for had not committed either, i is
+//!   blocked behind a late agent and is **held** ([`VerdictOp::Hold`]: its
+//!   plan counts whenever it comes by the deadline, and the members waiting
+//!   for it keep waiting); otherwise i is late itself and is **cut**
+//!   ([`VerdictOp::Cut`]: its plan does not count; the agents waiting for
+//!   it plan with it, and the coordinator applies it, on its previous plan
+//!   shifted by one step);
+//! * an agent still waiting for a member after C reads the member's word
+//!   ([`VerdictOp::Read`]): cut, it stops waiting for it; held or
+//!   committed, it keeps waiting; undecided, the coordinator has not
+//!   sealed yet and will wake it when it has.
 //!
-//! `Done`, `Held` and `Cut` are final for the step: every operation is a
-//! compare-and-swap that leaves a final word alone, so the first commit or
-//! seal wins and every later reader sees the same verdict. A plan counts
-//! if and only if its agent's word is `Done` or `Held` for its step
+//! So a chain behind a late agent is held level by level, whatever its
+//! agents were doing at C (asleep, not yet woken, not yet running), and
+//! only the late agent misses. Every operation is a compare-and-swap that
+//! leaves a decided word (`Done`, `Held`, `Cut` of that step) alone, so the
+//! first commit or seal wins and every later reader sees the same verdict;
+//! a commit that beats the seal counts, even after C. A plan counts if and
+//! only if its agent's word is `Done` or `Held` for its step
 //! ([`Verdict::Counts`]); it must still reach the coordinator by the
 //! deadline, as any plan. A word of a later step than the one asked about
 //! is left alone and means `Cut` (the asker is behind).
@@ -52,15 +58,13 @@ use core::sync::atomic::{AtomicU64, Ordering::SeqCst};
 pub enum VerdictOp {
     /// Only look.
     Read,
-    /// The agent starts waiting for members' plans.
-    BeginWait,
-    /// The agent stopped waiting (its members' plans are in, or cut).
-    EndWait,
     /// The plan is (about to be) published, or was seen: it counts unless
     /// sealed already.
     Commit,
-    /// The cut-off has passed: decide.
-    Seal,
+    /// Seal: blocked behind a late member at the cut-off, the plan counts.
+    Hold,
+    /// Seal: late itself at the cut-off, the plan does not count.
+    Cut,
 }
 
 /// A word's verdict for one step.
@@ -68,18 +72,15 @@ pub enum VerdictOp {
 pub enum Verdict {
     /// Not decided yet (no plan committed, not sealed).
     Open,
-    /// The plan counts: committed before the seal, or its agent was
-    /// waiting when sealed (the plan follows).
+    /// The plan counts: committed before the seal, or held at it.
     Counts,
-    /// Sealed while neither committed nor waiting: the plan does not count.
+    /// Sealed as late: the plan does not count.
     Cut,
 }
 
-const WAITING: u32 = 1;
-const RUNNING: u32 = 2;
-const DONE: u32 = 3;
-const HELD: u32 = 4;
-const CUT: u32 = 5;
+const DONE: u32 = 1;
+const HELD: u32 = 2;
+const CUT: u32 = 3;
 
 fn verdict_of(phase: u32) -> Verdict {
     match phase {
@@ -90,31 +91,25 @@ fn verdict_of(phase: u32) -> Verdict {
 }
 
 /// Applies `op` to `word` for step `step` and returns the step's verdict
-/// afterwards (see the module doc). Lock-free: one load and one
+/// afterwards (see the module doc). Lock-free: one load and at most one
 /// compare-and-swap, retried only when another process changed the word
 /// in between.
 pub fn apply(word: &AtomicU64, step: u64, op: VerdictOp) -> Verdict {
     let tag = step as u32;
     let mut cur = word.load(SeqCst);
     loop {
-        let (at, phase) = ((cur >> 32) as u32, cur as u32);
-        if at != tag {
-            // Later step (wrapping): the asker is behind; never touched.
-            if (at.wrapping_sub(tag) as i32) > 0 {
-                return Verdict::Cut;
-            }
+        let at = (cur >> 32) as u32;
+        // A later step (wrapping): the asker is behind; never touched.
+        if at != tag && (at.wrapping_sub(tag) as i32) > 0 {
+            return Verdict::Cut;
         }
-        let this = if at == tag { phase } else { 0 };
-        let final_ = matches!(this, DONE | HELD | CUT);
+        let this = if at == tag { cur as u32 } else { 0 };
         let next = match op {
-            _ if final_ => return verdict_of(this),
-            VerdictOp::Read => return verdict_of(this),
-            VerdictOp::BeginWait => WAITING,
-            VerdictOp::EndWait if this == WAITING => RUNNING,
-            VerdictOp::EndWait => return verdict_of(this),
+            _ if this != 0 => return verdict_of(this),
+            VerdictOp::Read => return Verdict::Open,
             VerdictOp::Commit => DONE,
-            VerdictOp::Seal if this == WAITING => HELD,
-            VerdictOp::Seal => CUT,
+            VerdictOp::Hold => HELD,
+            VerdictOp::Cut => CUT,
         };
         let new = (u64::from(tag) << 32) | u64::from(next);
         match word.compare_exchange(cur, new, SeqCst, SeqCst) {
@@ -124,9 +119,41 @@ pub fn apply(word: &AtomicU64, step: u64, op: VerdictOp) -> Verdict {
     }
 }
 
+/// The coordinator's seal at the cut-off of step `step`: `committed[i]`
+/// says whether agent i's word was committed when it looked (`deps[i]`: the
+/// members i waits for). Each agent not committed is held if one of its
+/// members was not committed either, else cut. Returns the verdict each
+/// agent's word has after the seal (`op` applies it to agent i's word).
+pub fn seal(
+    committed: &[bool],
+    deps: &[Vec<usize>],
+    mut op: impl FnMut(usize, VerdictOp) -> Option<Verdict>,
+    out: &mut Vec<Verdict>,
+) {
+    out.clear();
+    for (i, &done) in committed.iter().enumerate() {
+        let v = if done {
+            Verdict::Counts
+        } else {
+            let blocked = deps.get(i).is_some_and(|d| {
+                d.iter()
+                    .any(|&j| !committed.get(j).copied().unwrap_or(true))
+            });
+            let how = if blocked {
+                VerdictOp::Hold
+            } else {
+                VerdictOp::Cut
+            };
+            op(i, how).unwrap_or(Verdict::Open)
+        };
+        out.push(v);
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+    use Verdict as V;
     use VerdictOp::*;
 
     fn run(ops: &[(u64, VerdictOp)]) -> Vec<Verdict> {
@@ -135,65 +162,73 @@ mod tests {
     }
 
     #[test]
-    fn a_plan_committed_before_the_seal_counts() {
-        use Verdict::*;
+    fn a_plan_committed_before_the_seal_counts_and_the_first_decision_stays() {
         assert_eq!(
-            run(&[(3, Read), (3, Commit), (3, Seal), (3, Read)]),
-            [Open, Counts, Counts, Counts]
+            run(&[(3, Read), (3, Commit), (3, Cut), (3, Read)]),
+            [V::Open, V::Counts, V::Counts, V::Counts]
         );
-        // Waited, had its members, then committed: counts.
         assert_eq!(
-            run(&[(3, BeginWait), (3, EndWait), (3, Commit), (3, Seal)]),
-            [Open, Open, Counts, Counts]
+            run(&[(3, Hold), (3, Commit), (3, Cut), (3, Read)]),
+            [V::Counts, V::Counts, V::Counts, V::Counts]
         );
-    }
-
-    #[test]
-    fn an_agent_waiting_at_the_seal_is_held_and_its_plan_counts() {
-        use Verdict::*;
         assert_eq!(
-            run(&[
-                (3, BeginWait),
-                (3, Seal),
-                (3, EndWait),
-                (3, Commit),
-                (3, Read)
-            ]),
-            [Open, Counts, Counts, Counts, Counts]
-        );
-    }
-
-    #[test]
-    fn an_agent_neither_waiting_nor_done_at_the_seal_is_cut_for_good() {
-        use Verdict::*;
-        // Never started the step (its word is the previous step's Done).
-        assert_eq!(
-            run(&[(2, Commit), (3, Seal), (3, BeginWait), (3, Commit)]),
-            [Counts, Cut, Cut, Cut]
-        );
-        // Stopped waiting before the cut-off, then stalled.
-        assert_eq!(
-            run(&[(3, BeginWait), (3, EndWait), (3, Seal), (3, Commit)]),
-            [Open, Open, Cut, Cut]
+            run(&[(3, Cut), (3, Commit), (3, Hold), (3, Read)]),
+            [V::Cut, V::Cut, V::Cut, V::Cut]
         );
     }
 
     #[test]
     fn each_step_starts_open_and_a_later_step_is_never_overwritten() {
-        use Verdict::*;
         assert_eq!(
-            run(&[(3, Seal), (4, Read), (4, Commit), (3, Seal), (3, Commit)]),
-            [Cut, Open, Counts, Cut, Cut]
+            run(&[(3, Cut), (4, Read), (4, Commit), (3, Cut), (3, Commit)]),
+            [V::Cut, V::Open, V::Counts, V::Cut, V::Cut]
         );
         let w = AtomicU64::new(0);
         apply(&w, 4, Commit);
         let before = w.load(SeqCst);
-        assert_eq!(apply(&w, 3, BeginWait), Cut);
+        assert_eq!(apply(&w, 3, Hold), V::Cut);
         assert_eq!(w.load(SeqCst), before, "a step-3 op touched step 4's word");
         // Wrapping tags: step 2^32 is later than step 2^32 - 1.
         let w = AtomicU64::new(0);
         apply(&w, 1 << 32, Commit);
-        assert_eq!(apply(&w, (1 << 32) - 1, Seal), Cut);
+        assert_eq!(apply(&w, (1 << 32) - 1, Cut), V::Cut);
+    }
+
+    /// A chain 0 <- 1 <- 2 <- 3 (3 waits for 0, 1, 2), and 4 waiting for 0
+    /// only: 1 is late while 0 has committed. Only 1 is cut; 2 and 3 are
+    /// held behind it (whatever they were doing), 0 and 4 count.
+    #[test]
+    fn the_seal_cuts_the_late_agent_and_holds_the_chain_behind_it() {
+        let deps = vec![vec![], vec![0], vec![0, 1], vec![0, 1, 2], vec![0]];
+        let words: Vec<AtomicU64> = (0..5).map(|_| AtomicU64::new(0)).collect();
+        let k = 7;
+        apply(&words[0], k, Commit);
+        apply(&words[4], k, Commit);
+        let committed: Vec<bool> = words
+            .iter()
+            .map(|w| apply(w, k, Read) == V::Counts)
+            .collect();
+        let mut out = Vec::new();
+        seal(
+            &committed,
+            &deps,
+            |i, op| Some(apply(&words[i], k, op)),
+            &mut out,
+        );
+        assert_eq!(out, [V::Counts, V::Cut, V::Counts, V::Counts, V::Counts]);
+        // 2 and 3 are held, not committed: their plans, when they come, count.
+        assert_eq!(apply(&words[2], k, Commit), V::Counts);
+        assert_eq!(apply(&words[1], k, Commit), V::Cut);
+        // The root itself late: it alone is cut.
+        let words: Vec<AtomicU64> = (0..5).map(|_| AtomicU64::new(0)).collect();
+        let committed = vec![false; 5];
+        seal(
+            &committed,
+            &deps,
+            |i, op| Some(apply(&words[i], k, op)),
+            &mut out,
+        );
+        assert_eq!(out, [V::Cut, V::Counts, V::Counts, V::Counts, V::Counts]);
     }
 
     /// The first of a racing commit and seal wins, and every thread sees
@@ -203,24 +238,22 @@ mod tests {
         for round in 0..200u64 {
             let w = std::sync::Arc::new(AtomicU64::new(0));
             let k = round + 1;
-            apply(&w, k, BeginWait);
-            apply(&w, k, EndWait);
             let threads: Vec<_> = (0..4)
                 .map(|t| {
                     let w = w.clone();
                     std::thread::spawn(move || {
-                        let op = if t % 2 == 0 { Commit } else { Seal };
+                        let op = if t % 2 == 0 { Commit } else { Cut };
                         apply(&w, k, op)
                     })
                 })
                 .collect();
-            let seen: Vec<Verdict> = threads.into_iter().map(|t| t.join().unwrap()).collect();
+            let seen: Vec<V> = threads.into_iter().map(|t| t.join().unwrap()).collect();
             assert!(
                 seen.iter().all(|v| *v == seen[0]),
                 "round {round}: {seen:?}"
             );
             assert_eq!(apply(&w, k, Read), seen[0]);
-            assert_ne!(seen[0], Verdict::Open);
+            assert_ne!(seen[0], V::Open);
         }
     }
 }

@@ -191,6 +191,13 @@ named_enum!(
         /// `kappa` (`swarm_control::RADIAL_CORE_KAPPA`), which presses a
         /// large swarm's core that the radial rule alone leaves loose.
         RadialCore => "radial-core",
+        /// `radial-core` whose core stiffness grows with the number of
+        /// layers pressing on the agent: `kappa = DEPTH_KAPPA_SLOPE *
+        /// max(0, cbrt(|F_i| / DEPTH_KAPPA_FAR0) - 1)` (constants in
+        /// `swarm_control`): 0 in a swarm of ~20, ~1 at ~100. A large
+        /// packing's frozen disorder leaves it looser than the optimum by
+        /// more the more bulk it has, so its core is pressed more.
+        RadialDepth => "radial-depth",
     }
 );
 

@@ -37,9 +37,9 @@ pub use fast::{solve_fast, solve_fast_with_stats, SearchStats};
 pub use network::{Delivered, Network};
 pub use policy::SwitchingPolicy;
 pub use problem::{
-    exact_far_field, FarFieldSummary, FarMoments, FarWeight, LocalProblem, NeighbourTrack,
-    ObstacleState, ObstacleTrack, Plan, PlanRecord, ProblemDump, ProblemError, DUMP_FORMAT,
-    RADIAL_CORE_KAPPA,
+    depth_kappa, exact_far_field, FarFieldSummary, FarMoments, FarWeight, LocalProblem,
+    NeighbourTrack, ObstacleState, ObstacleTrack, Plan, PlanRecord, ProblemDump, ProblemError,
+    DEPTH_KAPPA_FAR0, DEPTH_KAPPA_SLOPE, DUMP_FORMAT, RADIAL_CORE_KAPPA,
 };
 pub use schedule::Schedule;
 pub use swarm_clf::SolveStatus;

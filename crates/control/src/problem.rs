@@ -125,6 +125,17 @@ impl FarMoments {
 /// core trap relative to the radial rule's trap at one rms radius (where
 /// `rho = 1`). Chosen by a sweep (`docs/decisions.md`, "Far field").
 pub const RADIAL_CORE_KAPPA: f64 = 1.0;
+/// `far_field_norm = radial-depth`: kappa's slope per unit of
+/// `cbrt(|F_i| / DEPTH_KAPPA_FAR0) - 1` (`docs/decisions.md`, "Far field").
+pub const DEPTH_KAPPA_SLOPE: f64 = 1.3;
+/// `far_field_norm = radial-depth`: the far-agent count below which kappa
+/// is 0 (a packed swarm of ~20 has ~12 far agents per agent).
+pub const DEPTH_KAPPA_FAR0: f64 = 16.0;
+
+/// kappa of `far_field_norm = radial-depth` for `far` far agents.
+pub fn depth_kappa(far: usize) -> f64 {
+    DEPTH_KAPPA_SLOPE * ((far as f64 / DEPTH_KAPPA_FAR0).cbrt() - 1.0).max(0.0)
+}
 
 impl FarWeight {
     /// The weight of a configuration's far field.
@@ -146,7 +157,10 @@ impl FarWeight {
                 FarFieldNorm::Count => gain / m.count as f64,
                 FarFieldNorm::FirstMoment => gain * dbar / m.sum_d,
                 FarFieldNorm::SecondMoment => gain * dbar * dbar / m.sum_d2,
-                FarFieldNorm::Spread | FarFieldNorm::Radial | FarFieldNorm::RadialCore => {
+                FarFieldNorm::Spread
+                | FarFieldNorm::Radial
+                | FarFieldNorm::RadialCore
+                | FarFieldNorm::RadialDepth => {
                     let s = m.scatter();
                     if s <= 0.0 {
                         // One far agent has no scatter (and no centroid to
@@ -156,6 +170,9 @@ impl FarWeight {
                     let depth = match norm {
                         FarFieldNorm::Radial => m.depth_squared(s).powi(2),
                         FarFieldNorm::RadialCore => RADIAL_CORE_KAPPA + m.depth_squared(s).powi(2),
+                        FarFieldNorm::RadialDepth => {
+                            depth_kappa(m.count) + m.depth_squared(s).powi(2)
+                        }
                         _ => 1.0,
                     };
                     gain * dbar * dbar * depth / s

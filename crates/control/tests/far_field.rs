@@ -123,6 +123,15 @@ fn normalised_weights_follow_their_formulas() {
                 FarFieldNorm::RadialCore,
                 c * dbar * dbar * (swarm_control::RADIAL_CORE_KAPPA + rho2 * rho2) / scatter,
             ),
+            (
+                FarFieldNorm::RadialDepth,
+                c * dbar
+                    * dbar
+                    * (swarm_control::DEPTH_KAPPA_SLOPE
+                        * ((k / swarm_control::DEPTH_KAPPA_FAR0).cbrt() - 1.0).max(0.0)
+                        + rho2 * rho2)
+                    / scatter,
+            ),
         ] {
             let rule = FarWeight::Normalised { norm, gain: c };
             let f = FarFieldSummary::from_points(p0, pts.iter(), dbar, rule);

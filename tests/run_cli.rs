@@ -946,6 +946,51 @@ fn the_main_job_reproduces_the_committed_final_state() {
     );
 }
 
+/// `swarm bench realtime --keep` leaves each run's directory, numbered, with
+/// the miss report a user reads (`docs/debugging.md`); without it they are
+/// removed.
+#[test]
+fn bench_realtime_keep_leaves_every_run_with_its_miss_report() {
+    let base = scratch("bench-kept");
+    let out = swarm(&[
+        "bench",
+        "realtime",
+        "--sizes",
+        "2",
+        "--duration",
+        "0.5",
+        "--repeats",
+        "2",
+        "--keep",
+        "--out",
+        base.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{out:?}");
+    for k in 1..=2 {
+        let run = base.join(format!("run-iceoryx2-n2-{k}"));
+        for f in ["misses.csv", "summary.json", "metrics.csv"] {
+            assert!(run.join(f).is_file(), "{} has no {f}", run.display());
+        }
+    }
+    let plain = base.join("plain");
+    let out = swarm(&[
+        "bench",
+        "realtime",
+        "--sizes",
+        "2",
+        "--duration",
+        "0.5",
+        "--out",
+        plain.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{out:?}");
+    let left: Vec<_> = std::fs::read_dir(&plain)
+        .map(|d| d.filter_map(Result::ok).map(|e| e.file_name()).collect())
+        .unwrap_or_default();
+    assert!(left.is_empty(), "left behind: {left:?}");
+    let _ = std::fs::remove_dir_all(&base);
+}
+
 /// `swarm bench` never deletes a directory it did not create: `--out`
 /// given a user's directory (soak), or one holding a directory of a
 /// run's name that is not a run's (realtime), keeps the user's files; the

@@ -165,6 +165,12 @@ pub struct BenchFlags {
     /// median pair); realtime: runs per size (one row each).
     #[arg(long, default_value_t = 1)]
     pub repeats: usize,
+    /// Keep every run's directory under `--out` (its `misses.csv`,
+    /// `metrics.csv`, `summary.json`: what a miss report reads), numbered
+    /// in the order the bench ran them (`run-iceoryx2-n50-1`, ...); without
+    /// it each run's directory is removed once its summary is read.
+    #[arg(long)]
+    pub keep: bool,
     /// The agents' scheduling policy of the runs (`swarm run
     /// --agent-scheduling`; default: its default, batch).
     #[arg(long, value_enum)]
@@ -271,7 +277,13 @@ fn one(
         .unwrap_or_default();
     // Not cleared first: the run replaces a previous run there and refuses
     // anything else; the finished run is removed below.
-    let dir = flags.out.join(format!("{kind}{label}-n{n}"));
+    let dir = if flags.keep {
+        static RUNS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+        let k = RUNS.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+        flags.out.join(format!("{kind}{label}-n{n}-{k}"))
+    } else {
+        flags.out.join(format!("{kind}{label}-n{n}"))
+    };
     let mut cmd = Command::new(swarm_exe()?);
     cmd.arg(kind)
         .arg("--no-plots")
@@ -312,7 +324,9 @@ fn one(
     }
     let s = swarm_output::read_summary(&dir.join("summary.json"))
         .map_err(|e| CliError::Failed(e.to_string()))?;
-    let _ = std::fs::remove_dir_all(&dir);
+    if !flags.keep {
+        let _ = std::fs::remove_dir_all(&dir);
+    }
     Ok(s)
 }
 

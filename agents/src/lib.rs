@@ -419,6 +419,8 @@ pub struct Agent<T: AgentTransport> {
     view: Decoded,
     scratch: Scratch,
     previous_within: Option<f64>,
+    /// The transport has verdict words (`swarm_ipc::verdict`: one host).
+    has_verdicts: bool,
     /// The imperfect network's rule, applied to the members' plans
     /// (`swarm_control::network`); None for a perfect network.
     net: Option<Network>,
@@ -455,6 +457,7 @@ impl<T: AgentTransport> Agent<T> {
             || shifted_stand_in
             || cfg.clock == Clock::Realtime)
             .then_some(ctl.r_cl);
+        let has_verdicts = t.verdict(params.agent, 0, VerdictOp::Read).is_some();
         Ok(Agent {
             t,
             ctl,
@@ -467,6 +470,7 @@ impl<T: AgentTransport> Agent<T> {
             view: Decoded::default(),
             scratch: Scratch::default(),
             previous_within,
+            has_verdicts,
             net,
         })
     }
@@ -539,7 +543,7 @@ impl<T: AgentTransport> Agent<T> {
         };
         self.view.woken_ns = self.view.clock.to_coordinator(received_ns);
         self.view.period = self.period;
-        self.view.verdicts = cut != 0 && self.t.verdict(me, 0, VerdictOp::Read).is_some();
+        self.view.verdicts = cut != 0 && self.has_verdicts;
         (self.view.marker_at_ns, self.view.release_at_ns) = if cut == 0 {
             (0, 0)
         } else {

@@ -236,12 +236,7 @@ impl MemoryBus {
     /// out of range is written to the last agent's slot) and wakes the
     /// coordinator as that agent.
     pub fn write_plan(&self, plan: PlanMsg) {
-        let mut b = self.shared.lock();
-        let i = (plan.agent as usize).min(b.n - 1);
-        b.plans[i] = plan;
-        b.written[i] += 1;
-        drop(b);
-        self.shared.agents.notify_all();
+        self.write_plan_quietly(plan);
         self.wake_coordinator(plan.agent as usize);
     }
 

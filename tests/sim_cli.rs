@@ -118,40 +118,49 @@ fn summary_has_every_contract_key() {
         .starts_with("published"));
 }
 
-/// `far_field_norm = none` is the far field every result before the
-/// normalised default was made with: it must still fly those runs exactly.
-/// The fixture is `results/table2/runs/dsmpc-seed1/final_state.csv` as
-/// committed with that far field (n = 20, seed 1, 100 s).
+/// Each earlier default far field still flies its committed runs exactly:
+/// `far_field_norm = none` (w = 1, every result before the normalised
+/// rules) and `far_field_norm = radial` (Table II and the scaling study
+/// until `saturated` became the default). The fixtures are
+/// `results/table2/runs/dsmpc-seed1/final_state.csv` as committed with each
+/// (n = 20, seed 1, 100 s).
 #[test]
-fn unnormalised_far_field_reproduces_the_earlier_default_byte_for_byte() {
-    let base = scratch("far-none");
-    let dir = base.join("run");
-    let d = dir.to_string_lossy().into_owned();
-    swarm_ok(&[
-        "sim",
-        "-n",
-        "20",
-        "--seed",
-        "1",
-        "--duration",
-        "100",
-        "--set",
-        "far_field_norm=none",
-        "--out",
-        &d,
-        "--no-plots",
-        "--quiet",
-    ]);
-    let got = std::fs::read(dir.join("final_state.csv")).expect("final_state.csv");
-    let want = std::fs::read(
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("../tests/data/dsmpc-n20-seed1-far-unnormalised.final_state.csv"),
-    )
-    .expect("fixture");
-    assert!(
-        got == want,
-        "far_field_norm = none no longer flies the earlier default"
-    );
+fn earlier_default_far_fields_reproduce_their_runs_byte_for_byte() {
+    let base = scratch("far-earlier");
+    for (norm, fixture) in [
+        ("none", "dsmpc-n20-seed1-far-unnormalised.final_state.csv"),
+        ("radial", "dsmpc-n20-seed1-far-radial.final_state.csv"),
+    ] {
+        let dir = base.join(norm);
+        let d = dir.to_string_lossy().into_owned();
+        let set = format!("far_field_norm={norm}");
+        swarm_ok(&[
+            "sim",
+            "-n",
+            "20",
+            "--seed",
+            "1",
+            "--duration",
+            "100",
+            "--set",
+            &set,
+            "--out",
+            &d,
+            "--no-plots",
+            "--quiet",
+        ]);
+        let got = std::fs::read(dir.join("final_state.csv")).expect("final_state.csv");
+        let want = std::fs::read(
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join("../tests/data")
+                .join(fixture),
+        )
+        .expect("fixture");
+        assert!(
+            got == want,
+            "far_field_norm = {norm} no longer flies its earlier runs"
+        );
+    }
     let _ = std::fs::remove_dir_all(&base);
 }
 

@@ -198,6 +198,15 @@ named_enum!(
         /// packing's frozen disorder leaves it looser than the optimum by
         /// more the more bulk it has, so its core is pressed more.
         RadialDepth => "radial-depth",
+        /// `radial-depth` whose surface stiffening saturates:
+        /// `w_i = c dbar^2 (kappa + min(rho_i^2, RHO2_CAP)^2) / sum_j
+        /// |p_j - pbar|^2` (`swarm_control::RHO2_CAP`, 2.5, 1.5 times a
+        /// uniform ball's surface value 5/3). A packed agent never reaches
+        /// the cap; a straggler, or a small swarm's surface agent whose few
+        /// far agents sit on the opposite side, is pulled no harder than at
+        /// the cap, so it does not press its neighbours towards dlow. The
+        /// default (`docs/decisions.md`, "Far field: a saturating pull").
+        Saturated => "saturated",
     }
 );
 
@@ -517,7 +526,7 @@ impl Default for Config {
             lower_index: LowerIndex::Hold,
             far_field: FarField::Held,
             far_field_weight: 1.0,
-            far_field_norm: FarFieldNorm::Radial,
+            far_field_norm: FarFieldNorm::Saturated,
             far_field_gain: DEFAULT_FAR_FIELD_GAIN,
             csmpc_far_field: CsmpcFarField::Eq9,
             far_field_pairs: FarFieldPairs::Agent,

@@ -39,7 +39,7 @@ pub use policy::SwitchingPolicy;
 pub use problem::{
     depth_kappa, exact_far_field, FarFieldSummary, FarMoments, FarWeight, LocalProblem,
     NeighbourTrack, ObstacleState, ObstacleTrack, Plan, PlanRecord, ProblemDump, ProblemError,
-    DEPTH_KAPPA_FAR0, DEPTH_KAPPA_SLOPE, DUMP_FORMAT, RADIAL_CORE_KAPPA,
+    DEPTH_KAPPA_FAR0, DEPTH_KAPPA_SLOPE, DUMP_FORMAT, RADIAL_CORE_KAPPA, RHO2_CAP,
 };
 pub use schedule::Schedule;
 pub use swarm_clf::SolveStatus;

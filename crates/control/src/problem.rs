@@ -132,6 +132,11 @@ pub const DEPTH_KAPPA_SLOPE: f64 = 1.3;
 /// is 0 (a packed swarm of ~20 has ~12 far agents per agent).
 pub const DEPTH_KAPPA_FAR0: f64 = 16.0;
 
+/// `far_field_norm = saturated`: the value at which `rho_i^2` saturates,
+/// 1.5 times a uniform ball's surface value (5/3). Chosen by a sweep
+/// (`docs/decisions.md`, "Far field: a saturating pull").
+pub const RHO2_CAP: f64 = 2.5;
+
 /// kappa of `far_field_norm = radial-depth` for `far` far agents.
 pub fn depth_kappa(far: usize) -> f64 {
     DEPTH_KAPPA_SLOPE * ((far as f64 / DEPTH_KAPPA_FAR0).cbrt() - 1.0).max(0.0)
@@ -160,7 +165,8 @@ impl FarWeight {
                 FarFieldNorm::Spread
                 | FarFieldNorm::Radial
                 | FarFieldNorm::RadialCore
-                | FarFieldNorm::RadialDepth => {
+                | FarFieldNorm::RadialDepth
+                | FarFieldNorm::Saturated => {
                     let s = m.scatter();
                     if s <= 0.0 {
                         // One far agent has no scatter (and no centroid to
@@ -172,6 +178,9 @@ impl FarWeight {
                         FarFieldNorm::RadialCore => RADIAL_CORE_KAPPA + m.depth_squared(s).powi(2),
                         FarFieldNorm::RadialDepth => {
                             depth_kappa(m.count) + m.depth_squared(s).powi(2)
+                        }
+                        FarFieldNorm::Saturated => {
+                            depth_kappa(m.count) + m.depth_squared(s).min(RHO2_CAP).powi(2)
                         }
                         _ => 1.0,
                     };

@@ -89,16 +89,19 @@ fn summary_matches_exact_sum() {
 #[test]
 fn normalised_weights_follow_their_formulas() {
     let dbar = random_problems::DBAR;
-    let mut checked = 0;
+    let (mut checked, mut saturated) = (0, 0);
     for seed in 0..300 {
         let (pb, pts) = random_problems::problem(seed + 20_000, 3, Policy::Full);
         if pts.len() < 2 {
             continue;
         }
-        let p0 = pb.far.centre;
-        let d: Vec<f64> = pts.iter().map(|q| swarm_model::distance(&p0, q)).collect();
         let k = pts.len() as f64;
         let centroid = [0, 1, 2].map(|r| pts.iter().map(|q| q[r]).sum::<f64>() / k);
+        // Every other problem is evaluated five times as far from the far
+        // centroid, where `saturated` saturates.
+        let stretch = if seed % 2 == 1 { 5.0 } else { 1.0 };
+        let p0 = [0, 1, 2].map(|r| centroid[r] + stretch * (pb.far.centre[r] - centroid[r]));
+        let d: Vec<f64> = pts.iter().map(|q| swarm_model::distance(&p0, q)).collect();
         let scatter: f64 = pts
             .iter()
             .map(|q| swarm_model::distance_squared(q, &centroid))
@@ -107,6 +110,7 @@ fn normalised_weights_follow_their_formulas() {
         // rho^2: p0's squared distance from the centroid over the mean
         // squared distance of the far points from it.
         let rho2 = swarm_model::distance_squared(&p0, &centroid) / (scatter / k);
+        saturated += usize::from(rho2 > swarm_control::RHO2_CAP);
         for (norm, want) in [
             (FarFieldNorm::Count, c / k),
             (FarFieldNorm::FirstMoment, c * dbar / d.iter().sum::<f64>()),
@@ -132,6 +136,15 @@ fn normalised_weights_follow_their_formulas() {
                         + rho2 * rho2)
                     / scatter,
             ),
+            (
+                FarFieldNorm::Saturated,
+                c * dbar
+                    * dbar
+                    * (swarm_control::DEPTH_KAPPA_SLOPE
+                        * ((k / swarm_control::DEPTH_KAPPA_FAR0).cbrt() - 1.0).max(0.0)
+                        + rho2.min(swarm_control::RHO2_CAP).powi(2))
+                    / scatter,
+            ),
         ] {
             let rule = FarWeight::Normalised { norm, gain: c };
             let f = FarFieldSummary::from_points(p0, pts.iter(), dbar, rule);
@@ -146,6 +159,11 @@ fn normalised_weights_follow_their_formulas() {
         checked += 1;
     }
     assert!(checked > 200, "{checked}");
+    // Both branches of `saturated` are exercised.
+    assert!(
+        saturated > 10 && checked - saturated > 10,
+        "{saturated} of {checked}"
+    );
 }
 
 /// `far_field_pairs = symmetric`: a summary whose far points carry their

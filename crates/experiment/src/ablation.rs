@@ -39,7 +39,7 @@ pub const BASELINE: &[(&str, &str)] = &[
     ("lower_index", "hold"),
     ("solve_order", "descending"),
     ("far_field", "held"),
-    ("far_field_norm", "radial"),
+    ("far_field_norm", "saturated"),
     ("far_field_gain", "0.35"),
     ("far_field_weight", "1.0"),
 ];
@@ -82,9 +82,19 @@ pub const VARIANTS: &[Variant] = &[
         what: "the default far-field rule at twice its constant",
     },
     Variant {
+        name: "far-radial",
+        set: &[("far_field_norm", "radial")],
+        what: "the radial rule, rho_i^2 unsaturated and no core trap: the previous default",
+    },
+    Variant {
+        name: "far-radial-depth",
+        set: &[("far_field_norm", "radial-depth")],
+        what: "the default rule without the saturation of rho_i^2",
+    },
+    Variant {
         name: "far-spread-c2",
         set: &[("far_field_norm", "spread"), ("far_field_gain", "2.0")],
-        what: "the spread trap (stiffness the same at every depth), c = 2: the earlier default",
+        what: "the spread trap (stiffness the same at every depth), c = 2: an earlier default",
     },
     Variant {
         name: "far-unnormalised-w1",

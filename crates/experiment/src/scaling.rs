@@ -10,6 +10,7 @@
 //! | `scaling.md` | the table, the ratio mean(largest n)/mean(smallest n) next to the paper's growth, the settings, the machine and the command |
 //! | `fig7_solve_times` (`.png`, `.svg`) | box plot per n of at most ~20 000 solve times subsampled evenly from all that n's solves |
 
+use crate::packing;
 use crate::report;
 use crate::runner::{self, Control, Job, Planned, RunSettings};
 use crate::util::{self, g, go, mean};
@@ -237,13 +238,15 @@ pub fn run(args: &ScalingArgs, ctl: &Control) -> Result<(), ExperimentError> {
     let mut csv = String::from(
         "n,runs,solves,solve_time_mean_s,solve_time_p50_s,solve_time_p99_s,solve_time_max_s,\
          mu_a_mean,mu_p_mean,mu_delta_mean,mu_delta_time_mean,runs_aggregated,time_to_aggregate_mean_s,\
-         collisions,infeasible_solves,wall_time_per_step_s\n",
+         collisions,infeasible_solves,wall_time_per_step_s,mu_delta_max,runs_mu_delta_over_0.25,\
+         nn_distance_median_over_dbar,min_distance_m\n",
     );
     for (st, sums) in &per {
         let tta: Vec<f64> = sums.iter().filter_map(|s| s.time_to_aggregate_s).collect();
+        let cell = packing::cell(sums);
         let _ = writeln!(
             csv,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
             st.n,
             st.runs,
             st.solves,
@@ -260,6 +263,10 @@ pub fn run(args: &ScalingArgs, ctl: &Control) -> Result<(), ExperimentError> {
             sums.iter().map(|s| s.collisions).sum::<u64>(),
             sums.iter().map(|s| s.infeasible_solves).sum::<u64>(),
             util::csv_opt(mean(sums.iter().map(|s| s.wall_time_per_step_s))),
+            util::csv_opt(cell.mu_delta_max),
+            over_quarter(sums),
+            util::csv_opt(cell.nn_over_dbar),
+            cell.min_distance,
         );
     }
     util::write_atomic(&out.join("scaling.csv"), &csv)?;
@@ -274,6 +281,45 @@ pub fn run(args: &ScalingArgs, ctl: &Control) -> Result<(), ExperimentError> {
 
     let md = markdown(args, &plan, &per, &summaries, &stats, &fig_lines);
     report::finish(out, "scaling.md", &md, fig_err, "the figure")
+}
+
+/// Final μδ above which a run counts as badly packed (issue bar: none).
+const MU_DELTA_BAD: f64 = 0.25;
+
+/// Runs of one size whose final μδ exceeds [`MU_DELTA_BAD`].
+fn over_quarter(sums: &[&Summary]) -> usize {
+    sums.iter()
+        .filter(|s| s.mu_delta.is_some_and(|d| d > MU_DELTA_BAD))
+        .count()
+}
+
+/// The packed structure at the end, per size: how close to the optimum
+/// (μδ), how evenly spaced (median nearest-neighbour distance over dbar),
+/// how close any pair came.
+fn packing_table(md: &mut String, per: &[(SizeStats, Vec<&Summary>)]) {
+    md.push_str(
+        "Packing at the end (μδ = |μp - μp_opt| / μp_opt; NN = each run's median \
+         nearest-neighbour distance over dbar, averaged over runs):\n\n",
+    );
+    md.push_str(
+        "| n | μδ mean | μδ max | runs μδ > 0.25 | μp mean | NN / dbar | min distance (m) |\n",
+    );
+    md.push_str("|---|---|---|---|---|---|---|\n");
+    for (st, sums) in per {
+        let c = packing::cell(sums);
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {} | {} | {} | {} |",
+            st.n,
+            go(c.mu_delta_mean),
+            go(c.mu_delta_max),
+            over_quarter(sums),
+            go(c.mu_p_mean),
+            go(c.nn_over_dbar),
+            g(c.min_distance),
+        );
+    }
+    md.push('\n');
 }
 
 fn markdown(
@@ -320,6 +366,7 @@ fn markdown(
         );
     }
     md.push('\n');
+    packing_table(&mut md, per);
     let smallest = per.iter().min_by_key(|(s, _)| s.n);
     let largest = per.iter().max_by_key(|(s, _)| s.n);
     if let (Some((a, _)), Some((b, _))) = (smallest, largest) {

@@ -197,6 +197,7 @@ pub(crate) const SUMMARY_KEYS: &[&str] = &[
     "solve_time_max_s",
     "solves",
     "min_distance_m",
+    "nn_distance_median_m",
     "collisions",
     "infeasible_solves",
     "deadline_misses",

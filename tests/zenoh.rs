@@ -686,6 +686,65 @@ fn bad_zenoh_flags_are_refused_naming_the_value() {
     assert!(err.contains("--zenoh-key-file"), "{err}");
 }
 
+/// A `ZENOH_RUNTIME` that Zenoh cannot read made every process panic
+/// (exit 101) as it opened its session; it is now refused before anything
+/// starts, naming the value, by `swarm run` and by each process alone.
+#[test]
+fn a_bad_zenoh_runtime_variable_is_refused_naming_the_value() {
+    let _turn = one_at_a_time();
+    let base = scratch("zruntime");
+    let out = base.join("never");
+    let key = key_file(&base, 7);
+    let cfg = config_file(&base, 2, 1, 1.0, false);
+    for value in ["garbage", "(rx: (worker_threads: 0))"] {
+        let r = Command::new(swarm_bin())
+            .args([
+                "run",
+                "-n",
+                "2",
+                "--duration",
+                "1",
+                "--quiet",
+                "--out",
+                &s(&out),
+            ])
+            .args(["--transport", "zenoh"])
+            .env("ZENOH_RUNTIME", value)
+            .output()
+            .expect("swarm run");
+        let err = String::from_utf8_lossy(&r.stderr);
+        assert_eq!(r.status.code(), Some(2), "{value}: {err}");
+        assert!(
+            err.contains("ZENOH_RUNTIME") && err.contains(value) && !err.contains("panicked"),
+            "{value}: {err}"
+        );
+        assert!(!out.exists(), "output written under {value}");
+        let zenoh = ["--zenoh-key-file", &s(&key)];
+        let port = format!("tcp/127.0.0.1:{}", free_port());
+        for (who, mut c) in [
+            ("coordinator", {
+                let mut c = coordinator("zr", &cfg, &out, &zenoh);
+                c.args(["--zenoh-listen", &port]);
+                c
+            }),
+            ("agent", {
+                let mut c = agent("zr", 0, &cfg, &zenoh);
+                c.args(["--zenoh-connect", &port]);
+                c
+            }),
+        ] {
+            let r = c.env("ZENOH_RUNTIME", value).output().expect(who);
+            let err = String::from_utf8_lossy(&r.stderr);
+            assert_eq!(r.status.code(), Some(2), "{who} under {value}: {err}");
+            assert!(
+                err.contains(value) && !err.contains("panicked"),
+                "{who}: {err}"
+            );
+        }
+        assert!(!out.exists(), "output written under {value}");
+    }
+}
+
 /// Network namespaces and a veth pair, removed on drop (a veth still in
 /// the root namespace too, should the test fail before moving it).
 struct Netns {

@@ -340,6 +340,10 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
     if let Some(k) = &args.transport.zenoh_key_file {
         check_key_file(k)?;
     }
+    #[cfg(feature = "zenoh")]
+    if zenoh {
+        swarm_zenoh::runtime::check_env().map_err(|e| CliError::Invalid(e.to_string()))?;
+    }
     args.dump.check_step(&cfg)?;
     if !zenoh {
         // The children inherit the raised limit; n agents must fit in it.

@@ -41,6 +41,7 @@ mod error;
 pub mod key;
 pub mod keys;
 mod latest;
+pub mod runtime;
 pub mod settings;
 mod shared;
 pub mod wire;

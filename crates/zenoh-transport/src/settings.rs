@@ -47,7 +47,9 @@ fn check_endpoints(flag: &'static str, values: &[String]) -> Result<(), ZenohErr
 
 impl Settings {
     /// From the command line; `default_mode` when `--zenoh-mode` is absent.
+    /// `ZENOH_RUNTIME`, if set, is checked too ([`crate::runtime`]).
     pub fn from_args(a: &TransportArgs, default_mode: ZenohMode) -> Result<Settings, ZenohError> {
+        crate::runtime::check_env()?;
         let key_file = a.zenoh_key_file.as_ref().ok_or_else(|| {
             ZenohError::InvalidSettings(
                 "--zenoh-key-file is required with --transport zenoh (32 hex digits, the same file for every process of the run)"

@@ -613,3 +613,39 @@ fn print_config_shows_the_resolved_configuration_and_reads_back() {
     assert!(run.contains("clock = \"realtime\""), "{run}");
     let _ = std::fs::remove_dir_all(&base);
 }
+
+/// `tools/packed_structure.py` (the figures of docs/decisions.md, "A
+/// saturating pull") reads committed runs: seed 1 at n = 10 has its
+/// neighbours at 0.80 dbar and an arrangement below μp_opt at
+/// uncompressed contacts; a run of another far-field rule is refused with
+/// exit 2 and nothing on standard output.
+#[test]
+fn packed_structure_tool_reads_the_committed_scaling_runs() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let tool = root.join("tools/packed_structure.py");
+    let run = |dir: &str| {
+        std::process::Command::new("python3")
+            .arg(&tool)
+            .arg(root.join(dir))
+            .output()
+            .expect("python3 runs")
+    };
+    let out = run("results/scaling/runs/n10-seed1");
+    assert!(out.status.success(), "{out:?}");
+    let text = String::from_utf8_lossy(&out.stdout);
+    let row: Vec<f64> = text
+        .lines()
+        .nth(1)
+        .expect("a row")
+        .split(',')
+        .skip(1)
+        .map(|v| v.parse().expect("a number"))
+        .collect();
+    let (nn, mu_p, at_dbar, vs_opt) = (row[0], row[1], row[2], row[3]);
+    assert!((nn - 0.80).abs() < 0.005, "{text}");
+    assert!(at_dbar < mu_p && vs_opt < -0.2, "{text}");
+    let refused = run("results/scaling-radial/runs/n10-seed1");
+    assert_eq!(refused.status.code(), Some(2), "{refused:?}");
+    assert!(refused.stdout.is_empty(), "{refused:?}");
+    assert!(String::from_utf8_lossy(&refused.stderr).contains("'radial'"));
+}

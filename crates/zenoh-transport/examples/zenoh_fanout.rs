@@ -12,9 +12,9 @@
 //! main thread through a mutex and condition variable (as the agent's
 //! board does), and the main thread puts one plan-sized reply (504 bytes)
 //! on `floor/plan/<i>`; the round ends when the parent's callback has
-//! counted K replies and woken the parent's thread. The same session
-//! settings as the transport (multicast scouting and timestamping off,
-//! express publishers that block on congestion); no authentication tags,
+//! counted K replies and woken the parent's thread. The transport's own
+//! session settings (`Settings::zenoh_config`) and publishers (express,
+//! blocking on congestion); no authentication tags,
 //! no validation, no neighbour plans, no solving: Zenoh's part alone.
 //!
 //! Printed: the round's mean wall time and the CPU time (user + system, all
@@ -29,6 +29,8 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Condvar, Mutex};
 use std::time::{Duration, Instant};
 
+use swarm_ipc::ZenohMode;
+use swarm_zenoh::{RunKey, Settings};
 use zenoh::qos::CongestionControl;
 use zenoh::sample::Sample;
 use zenoh::{Config, Wait};
@@ -43,23 +45,16 @@ const QUIT: u64 = u64::MAX;
 /// a late reply to one is not counted in the next).
 const CONNECT: u64 = 1 << 62;
 
-fn config(mode: &str, listen: &[String], connect: &[String]) -> Result<Config, String> {
-    let mut c = Config::default();
-    let list = |v: &[String]| {
-        let quoted: Vec<String> = v.iter().map(|e| format!("\"{e}\"")).collect();
-        format!("[{}]", quoted.join(","))
-    };
-    for (k, v) in [
-        ("mode", format!("\"{mode}\"")),
-        ("listen/endpoints", list(listen)),
-        ("connect/endpoints", list(connect)),
-        ("scouting/multicast/enabled", "false".into()),
-        ("timestamping/enabled", "false".into()),
-    ] {
-        c.insert_json5(k, &v)
-            .map_err(|e| format!("{k} = {v}: {e}"))?;
+/// The transport's own session configuration ([`Settings::zenoh_config`]).
+fn config(mode: ZenohMode, listen: &[String], connect: &[String]) -> Result<Config, String> {
+    Settings {
+        mode,
+        listen: listen.to_vec(),
+        connect: connect.to_vec(),
+        key: RunKey::from_bytes([0; 16]),
     }
-    Ok(c)
+    .zenoh_config()
+    .map_err(|e| e.to_string())
 }
 
 /// User + system time of this process (every thread) so far.
@@ -76,7 +71,7 @@ fn cpu_time() -> Duration {
 type Board = Arc<(Mutex<Option<u64>>, Condvar)>;
 
 fn child(i: usize, endpoint: &str) -> Result<(), String> {
-    let session = zenoh::open(config("client", &[], &[endpoint.to_string()])?)
+    let session = zenoh::open(config(ZenohMode::Client, &[], &[endpoint.to_string()])?)
         .wait()
         .map_err(|e| e.to_string())?;
     let board: Board = Arc::new((Mutex::new(None), Condvar::new()));
@@ -155,9 +150,13 @@ struct Counts {
 fn parent(k: usize, rounds: u64) -> Result<(), String> {
     let port = 17000 + (std::process::id() % 20000) as u16;
     let endpoint = format!("tcp/127.0.0.1:{port}");
-    let session = zenoh::open(config("peer", std::slice::from_ref(&endpoint), &[])?)
-        .wait()
-        .map_err(|e| e.to_string())?;
+    let session = zenoh::open(config(
+        ZenohMode::Peer,
+        std::slice::from_ref(&endpoint),
+        &[],
+    )?)
+    .wait()
+    .map_err(|e| e.to_string())?;
     let counts = Arc::new(Counts {
         round: AtomicU64::new(0),
         replies: AtomicU64::new(0),

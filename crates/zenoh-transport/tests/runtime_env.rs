@@ -6,19 +6,20 @@
 
 use std::process::Command;
 
+use swarm_ipc::ZenohMode;
+use swarm_zenoh::{RunKey, Settings};
+
 const CHILD: &str = "SWARM_ZENOH_RUNTIME_CHILD";
 
-fn config(mode: &str, listen: &str, connect: &str) -> zenoh::Config {
-    let mut c = zenoh::Config::default();
-    for (k, v) in [
-        ("mode", format!("\"{mode}\"")),
-        ("listen/endpoints", listen.to_string()),
-        ("connect/endpoints", connect.to_string()),
-        ("scouting/multicast/enabled", "false".to_string()),
-    ] {
-        c.insert_json5(k, &v).expect("a valid setting");
+fn config(mode: ZenohMode, listen: &[String], connect: &[String]) -> zenoh::Config {
+    Settings {
+        mode,
+        listen: listen.to_vec(),
+        connect: connect.to_vec(),
+        key: RunKey::from_bytes([0; 16]),
     }
-    c
+    .zenoh_config()
+    .expect("a valid configuration")
 }
 
 /// In a child: two sessions over a loopback link and one message between
@@ -35,8 +36,8 @@ fn open_a_session_under_the_env() {
         .and_then(|l| l.local_addr())
         .expect("a free port")
         .port();
-    let endpoint = format!("[\"tcp/127.0.0.1:{port}\"]");
-    let a = zenoh::open(config("peer", &endpoint, "[]"))
+    let endpoint = vec![format!("tcp/127.0.0.1:{port}")];
+    let a = zenoh::open(config(ZenohMode::Peer, &endpoint, &[]))
         .wait()
         .expect("a session");
     let (tx, rx) = std::sync::mpsc::channel();
@@ -47,7 +48,7 @@ fn open_a_session_under_the_env() {
         })
         .wait()
         .expect("a subscriber");
-    let b = zenoh::open(config("client", "[]", &endpoint))
+    let b = zenoh::open(config(ZenohMode::Client, &[], &endpoint))
         .wait()
         .expect("a client session");
     // Repeated until it arrives: the subscription may still be on its way.

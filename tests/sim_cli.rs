@@ -127,9 +127,12 @@ fn summary_has_every_contract_key() {
 #[test]
 fn earlier_default_far_fields_reproduce_their_runs_byte_for_byte() {
     let base = scratch("far-earlier");
+    // The rules that were the default before `shell`, each at the constant
+    // it flew with (0.35; `none` ignores it).
     for (norm, fixture) in [
         ("none", "dsmpc-n20-seed1-far-unnormalised.final_state.csv"),
         ("radial", "dsmpc-n20-seed1-far-radial.final_state.csv"),
+        ("saturated", "dsmpc-n20-seed1-far-saturated.final_state.csv"),
     ] {
         let dir = base.join(norm);
         let d = dir.to_string_lossy().into_owned();
@@ -144,6 +147,8 @@ fn earlier_default_far_fields_reproduce_their_runs_byte_for_byte() {
             "100",
             "--set",
             &set,
+            "--set",
+            "far_field_gain=0.35",
             "--out",
             &d,
             "--no-plots",
@@ -630,7 +635,7 @@ fn packed_structure_tool_reads_the_committed_scaling_runs() {
             .output()
             .expect("python3 runs")
     };
-    let out = run("results/scaling/runs/n10-seed1");
+    let out = run("results/scaling-saturated/runs/n10-seed1");
     assert!(out.status.success(), "{out:?}");
     let text = String::from_utf8_lossy(&out.stdout);
     let row: Vec<f64> = text

@@ -18,12 +18,16 @@ directory under `results/*/runs/` does). Per run it prints:
   the median and 90th percentile of |net force| / the larger of the two:
   how closely the far field (`far_field_norm = saturated`) and the local
   pair terms (eqs. 6-7, pairs within r_cl) balance at the end. A last
-  line gives them over the agents of all the runs together.
+  line gives them over the agents of all the runs together;
+* `moment`: the second moment `sum_i |p_i - b|^2 / (n nn^2)`, the
+  arrangement's spread at unit neighbour distance (what a pull towards
+  the swarm makes small, where eq. 19 wants its largest radius small).
 
-The far-field weight is the `saturated` rule of crates/control/src/problem.rs
-(`RHO2_CAP`, `DEPTH_KAPPA_SLOPE`, `DEPTH_KAPPA_FAR0` below must match it);
-runs of another rule are refused. Used by docs/decisions.md ("A saturating
-pull").
+The far-field weight is the `saturated` or the `shell` rule of
+crates/control/src/problem.rs and crates/control/src/shell.rs (`RHO2_CAP`,
+`DEPTH_KAPPA_SLOPE`, `DEPTH_KAPPA_FAR0`, `SHELL_STEP`, `SHELL_POWER` below
+must match them); runs of another rule are refused. Used by
+docs/decisions.md ("A saturating pull", "A round surface").
 """
 
 import csv
@@ -37,6 +41,9 @@ from pathlib import Path
 RHO2_CAP = 2.5
 DEPTH_KAPPA_SLOPE = 1.3
 DEPTH_KAPPA_FAR0 = 16.0
+SHELL_STEP = 0.1
+SHELL_POWER = 3
+RULES = ("saturated", "shell")
 
 
 def load(run):
@@ -55,7 +62,7 @@ def norm(v):
 
 
 def far_weight(p, far, cfg):
-    """w_i of `saturated` for agent p and its far agents."""
+    """w_i of `saturated`, or `shell`'s far-set part, for agent p."""
     dbar, c = cfg["dbar"], cfg["far_field_gain"]
     k = len(far)
     centre = [sum(q[m] for q in far) / k for m in range(3)]
@@ -64,10 +71,23 @@ def far_weight(p, far, cfg):
         return c * dbar * dbar / sum(norm(sub(q, p)) ** 2 for q in far)
     rho2 = k * norm(sub(p, centre)) ** 2 / scatter
     kappa = DEPTH_KAPPA_SLOPE * max((k / DEPTH_KAPPA_FAR0) ** (1 / 3) - 1.0, 0.0)
+    if cfg["far_field_norm"] == "shell":
+        kappa = 0.0
     return c * dbar * dbar * (kappa + min(rho2, RHO2_CAP) ** 2) / scatter
 
 
-def forces(i, pts, cfg):
+def shell_factors(pts):
+    """sigma_i of `shell` for every agent (1 + (u_i / SHELL_STEP)^SHELL_POWER)."""
+    n = len(pts)
+    b = [sum(p[m] for p in pts) / n for m in range(3)]
+    radii = [norm(sub(p, b)) for p in pts]
+    r_med = sorted(radii)[n // 2]
+    if r_med <= 0.0:
+        return [1.0] * n
+    return [1.0 + (max(0.0, r / r_med - 1.0) / SHELL_STEP) ** SHELL_POWER for r in radii]
+
+
+def forces(i, pts, cfg, sigma):
     """(far pull, local push) on agent i: gradients of its cost terms."""
     dbar, dlow, r_cl = cfg["dbar"], cfg["dlow"], cfg["r_cl"]
     p = pts[i]
@@ -89,15 +109,16 @@ def forces(i, pts, cfg):
         else:
             far.append(q)
             far_sum = [a + e * x / d for a, x in zip(far_sum, r)]
-    w = far_weight(p, far, cfg) if far else 0.0
+    w = far_weight(p, far, cfg) * sigma[i] if far else 0.0
     return [w * x for x in far_sum], local
 
 
 def structure(run):
     cfg, pts = load(run)
-    if cfg.get("far_field_norm") != "saturated":
-        raise ValueError(f"far_field_norm is {cfg.get('far_field_norm')!r}, not 'saturated'")
+    if cfg.get("far_field_norm") not in RULES:
+        raise ValueError(f"far_field_norm is {cfg.get('far_field_norm')!r}, not one of {RULES}")
     n, dbar = len(pts), cfg["dbar"]
+    sigma = shell_factors(pts) if cfg["far_field_norm"] == "shell" else [1.0] * n
     b = [sum(p[m] for p in pts) / n for m in range(3)]
     radius = max(norm(sub(p, b)) for p in pts)
     nn = statistics.median(
@@ -106,7 +127,7 @@ def structure(run):
     density = lambda r: n * dbar**3 / (2 * r + dbar) ** 3
     rel = []
     for i in range(n):
-        f, l = forces(i, pts, cfg)
+        f, l = forces(i, pts, cfg, sigma)
         big = max(norm(f), norm(l))
         if big > 0.1:
             rel.append(norm([x + y for x, y in zip(f, l)]) / big)
@@ -116,6 +137,7 @@ def structure(run):
         "mu_p_at_dbar": density(radius * dbar / nn),
         "opt": json.loads((run / "summary.json").read_text())["mu_p_opt"],
         "rel": rel,
+        "moment": sum(norm(sub(p, b)) ** 2 for p in pts) / (n * nn * nn),
     }
 
 
@@ -137,14 +159,14 @@ def main(args):
         except (OSError, KeyError, ValueError) as e:
             print(f"error: {a}: {e}", file=sys.stderr)
             return 2
-    print("run,nn_over_dbar,mu_p,mu_p_at_dbar,at_dbar_vs_opt,balance_median,balance_p90")
+    print("run,nn_over_dbar,mu_p,mu_p_at_dbar,at_dbar_vs_opt,balance_median,balance_p90,moment")
     for name, s in rows:
         med, p90 = median_p90(s["rel"])
         vs = s["mu_p_at_dbar"] / s["opt"] - 1
-        print(f"{name},{s['nn']:.4f},{s['mu_p']:.4f},{s['mu_p_at_dbar']:.4f},{vs:.4f},{med:.4f},{p90:.4f}")
+        print(f"{name},{s['nn']:.4f},{s['mu_p']:.4f},{s['mu_p_at_dbar']:.4f},{vs:.4f},{med:.4f},{p90:.4f},{s['moment']:.4f}")
     pooled = [r for _, s in rows for r in s["rel"]]
     med, p90 = median_p90(pooled)
-    print(f"all,,,,,{med:.4f},{p90:.4f}")
+    print(f"all,,,,,{med:.4f},{p90:.4f},")
     return 0
 
 

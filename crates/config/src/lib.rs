@@ -34,7 +34,7 @@ use std::str::FromStr;
 pub const MAX_AGENTS: usize = 256;
 /// Default constant c of the normalised far field (chosen by measurement:
 /// `swarm experiment packing`, `results/packing/`).
-pub const DEFAULT_FAR_FIELD_GAIN: f64 = 0.35;
+pub const DEFAULT_FAR_FIELD_GAIN: f64 = 0.12;
 /// Largest constant c of the normalised far field accepted.
 pub const MAX_FAR_FIELD_GAIN: f64 = 1000.0;
 /// Longest horizon the message contract carries; the exhaustive solver
@@ -204,9 +204,19 @@ named_enum!(
         /// uniform ball's surface value 5/3). A packed agent never reaches
         /// the cap; a straggler, or a small swarm's surface agent whose few
         /// far agents sit on the opposite side, is pulled no harder than at
-        /// the cap, so it does not press its neighbours towards dlow. The
-        /// default (`docs/decisions.md`, "Far field: a saturating pull").
+        /// the cap, so it does not press its neighbours towards dlow
+        /// (`docs/decisions.md`, "Far field: a saturating pull").
         Saturated => "saturated",
+        /// `saturated` without the core trap (kappa = 0), times a shell
+        /// factor that pulls the agents outside the swarm's median radius
+        /// harder: `w_i = c dbar^2 min(rho_i^2, RHO2_CAP)^2 (1 + (u_i /
+        /// SHELL_STEP)^SHELL_POWER) / sum_j |p_j - pbar|^2`, with
+        /// `u_i = max(0, |p_i - b| / r_med - 1)`, b the barycentre of all
+        /// agents and r_med their median distance from it
+        /// (`swarm_control::shell`). It presses the bumps of the swarm's
+        /// surface, which set eq. 19's radius, instead of the whole swarm.
+        /// The default (`docs/decisions.md`, "Far field: a round surface").
+        Shell => "shell",
     }
 );
 
@@ -526,7 +536,7 @@ impl Default for Config {
             lower_index: LowerIndex::Hold,
             far_field: FarField::Held,
             far_field_weight: 1.0,
-            far_field_norm: FarFieldNorm::Saturated,
+            far_field_norm: FarFieldNorm::Shell,
             far_field_gain: DEFAULT_FAR_FIELD_GAIN,
             csmpc_far_field: CsmpcFarField::Eq9,
             far_field_pairs: FarFieldPairs::Agent,

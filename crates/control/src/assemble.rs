@@ -276,12 +276,19 @@ impl Controller {
                     (j != i && !member).then(|| (j, position(x)))
                 });
                 match self.far_pairs {
-                    FarFieldPairs::Agent => FarFieldSummary::from_point_values(
-                        centre,
-                        far.map(|(_, p)| p),
-                        self.dbar,
-                        self.far_weight,
-                    ),
+                    FarFieldPairs::Agent => {
+                        let mut f = FarFieldSummary::from_point_values(
+                            centre,
+                            far.map(|(_, p)| p),
+                            self.dbar,
+                            self.far_weight,
+                        );
+                        if self.far_weight.uses_shell() {
+                            let u = crate::shell::excess_of(view.states, i);
+                            f.weight *= self.far_weight.shell_factor(u);
+                        }
+                        f
+                    }
                     pairs @ (FarFieldPairs::Symmetric | FarFieldPairs::Product) => {
                         // Every agent's w by the same rule from the same
                         // states: the pair's weight is the same number in
@@ -367,10 +374,18 @@ impl Controller {
                 moments[j].add(r.map(|v| -v), d);
             }
         }
+        let excess = if self.far_weight.uses_shell() {
+            crate::shell::excesses(states)
+        } else {
+            vec![0.0; n]
+        };
         Some(
             moments
                 .iter()
-                .map(|m| self.far_weight.weight(m, self.dbar))
+                .zip(excess)
+                .map(|(m, u)| {
+                    self.far_weight.weight(m, self.dbar) * self.far_weight.shell_factor(u)
+                })
                 .collect(),
         )
     }
@@ -598,6 +613,59 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// Under `shell`, agent i's weight is `saturated`'s without the core
+    /// trap (below 16 far agents kappa is 0, so `saturated`'s own) times
+    /// `1 + (u_i / 0.1)^3`, with `u_i` agent i's distance from the
+    /// barycentre over the median distance, minus 1 (0 inside it),
+    /// computed here by sorting.
+    #[test]
+    fn shell_weight_is_the_saturated_weight_times_the_shell_factor() {
+        use swarm_config::FarFieldNorm;
+        let mut next = crate::testing::uniform(0x5e11);
+        let rule = |norm| {
+            Controller::new(&Config {
+                far_field_norm: norm,
+                far_field_gain: 0.12,
+                ..Config::default()
+            })
+        };
+        let (shell, saturated) = (rule(FarFieldNorm::Shell), rule(FarFieldNorm::Saturated));
+        let mut outside = 0;
+        for trial in 0..30 {
+            let n = 3 + trial % 14;
+            let swarm = RandomSwarm::new(&shell, &mut next, n, 4.0);
+            let view = swarm.view();
+            let p: Vec<[f64; 3]> = swarm.states.iter().map(position).collect();
+            let b: Vec<f64> = (0..3)
+                .map(|r| p.iter().map(|q| q[r]).sum::<f64>() / n as f64)
+                .collect();
+            let radius = |q: &[f64; 3]| {
+                ((q[0] - b[0]).powi(2) + (q[1] - b[1]).powi(2) + (q[2] - b[2]).powi(2)).sqrt()
+            };
+            let mut sorted: Vec<f64> = p.iter().map(radius).collect();
+            sorted.sort_by(f64::total_cmp);
+            let r_med = sorted[n / 2];
+            for (i, pi) in p.iter().enumerate() {
+                let (a, s) = (
+                    shell.build_problem(&view, i, &|_| None).far,
+                    saturated.build_problem(&view, i, &|_| None).far,
+                );
+                if a.count == 0 {
+                    continue;
+                }
+                let u = (radius(pi) / r_med - 1.0).max(0.0);
+                outside += usize::from(u > 0.05);
+                let want = s.weight * (1.0 + (u / 0.1).powi(3));
+                assert!(
+                    (a.weight - want).abs() <= 1e-9 * want,
+                    "trial {trial} agent {i}: {} vs {want} (u {u})",
+                    a.weight
+                );
+            }
+        }
+        assert!(outside > 20, "{outside} agents outside the median radius");
     }
 
     /// `far_weights` is, agent by agent, the weight `build_problem` puts

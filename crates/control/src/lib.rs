@@ -29,6 +29,7 @@ pub mod network;
 pub mod policy;
 pub mod problem;
 pub mod schedule;
+pub mod shell;
 
 pub use assemble::{model_params, shifted_into, Controller, StepView};
 pub use cluster::Ranker;
@@ -42,6 +43,7 @@ pub use problem::{
     DEPTH_KAPPA_FAR0, DEPTH_KAPPA_SLOPE, DUMP_FORMAT, RADIAL_CORE_KAPPA, RHO2_CAP,
 };
 pub use schedule::Schedule;
+pub use shell::{shell_factor, SHELL_POWER, SHELL_STEP};
 pub use swarm_clf::SolveStatus;
 
 /// Helpers shared by the unit tests of this crate.

@@ -48,10 +48,14 @@ pub struct NeighbourTrack {
 /// Normalised(second-moment, c)  w_i = c dbar^2 / sum_{j in F_i} d_ij^2
 /// Normalised(spread, c)         w_i = c dbar^2 / sum_{j in F_i} |p_j - pbar_i|^2
 /// Normalised(radial, c)         w_i = c dbar^2 rho_i^4 / sum_{j in F_i} |p_j - pbar_i|^2
+/// Normalised(saturated, c)      w_i = c dbar^2 (kappa(|F_i|) + min(rho_i^2, 2.5)^2) / sum_{j in F_i} |p_j - pbar_i|^2
+/// Normalised(shell, c)          w_i = c dbar^2 min(rho_i^2, 2.5)^2 sigma_i / sum_{j in F_i} |p_j - pbar_i|^2
 /// ```
 ///
 /// with `rho_i^2 = |F_i| |p_i - pbar_i|^2 / sum_{j in F_i} |p_j - pbar_i|^2`
-/// (agent i's distance from the far centroid over their rms radius).
+/// (agent i's distance from the far centroid over their rms radius) and
+/// `sigma_i` the shell factor of agent i's distance from the swarm's
+/// barycentre ([`crate::shell`]; [`FarWeight::shell_factor`]).
 ///
 /// (`pbar_i` the far agents' centroid; with `r_j = p_j - p_i`,
 /// `sum |p_j - pbar_i|^2 = sum |r_j|^2 - |sum r_j|^2 / |F_i|`.)
@@ -151,8 +155,33 @@ impl FarWeight {
         }
     }
 
+    /// The factor agent i's far-set weight ([`Self::weight`]) is multiplied
+    /// by, for its excess `u_i` over the swarm's median radius
+    /// ([`crate::shell`]): [`crate::shell_factor`] under `shell`, 1 under
+    /// every other rule.
+    pub fn shell_factor(self, excess: f64) -> f64 {
+        match self {
+            FarWeight::Normalised {
+                norm: FarFieldNorm::Shell,
+                ..
+            } => crate::shell_factor(excess),
+            _ => 1.0,
+        }
+    }
+
+    /// True when the weight needs the swarm's radii ([`Self::shell_factor`]).
+    pub fn uses_shell(self) -> bool {
+        matches!(
+            self,
+            FarWeight::Normalised {
+                norm: FarFieldNorm::Shell,
+                ..
+            }
+        )
+    }
+
     /// `w_i` for a far set with these moments (any value when it is empty:
-    /// an empty far field contributes nothing).
+    /// an empty far field contributes nothing), before the shell factor.
     pub fn weight(self, m: &FarMoments, dbar: f64) -> f64 {
         match self {
             FarWeight::Fixed(w) => w,
@@ -166,7 +195,8 @@ impl FarWeight {
                 | FarFieldNorm::Radial
                 | FarFieldNorm::RadialCore
                 | FarFieldNorm::RadialDepth
-                | FarFieldNorm::Saturated => {
+                | FarFieldNorm::Saturated
+                | FarFieldNorm::Shell => {
                     let s = m.scatter();
                     if s <= 0.0 {
                         // One far agent has no scatter (and no centroid to
@@ -182,6 +212,7 @@ impl FarWeight {
                         FarFieldNorm::Saturated => {
                             depth_kappa(m.count) + m.depth_squared(s).min(RHO2_CAP).powi(2)
                         }
+                        FarFieldNorm::Shell => m.depth_squared(s).min(RHO2_CAP).powi(2),
                         _ => 1.0,
                     };
                     gain * dbar * dbar * depth / s

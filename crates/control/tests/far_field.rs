@@ -145,6 +145,12 @@ fn normalised_weights_follow_their_formulas() {
                         + rho2.min(swarm_control::RHO2_CAP).powi(2))
                     / scatter,
             ),
+            // The far-set part; the shell factor is the swarm's (tested
+            // with the controller, crates/control/src/assemble.rs).
+            (
+                FarFieldNorm::Shell,
+                c * dbar * dbar * rho2.min(swarm_control::RHO2_CAP).powi(2) / scatter,
+            ),
         ] {
             let rule = FarWeight::Normalised { norm, gain: c };
             let f = FarFieldSummary::from_points(p0, pts.iter(), dbar, rule);

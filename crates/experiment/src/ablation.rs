@@ -39,8 +39,8 @@ pub const BASELINE: &[(&str, &str)] = &[
     ("lower_index", "hold"),
     ("solve_order", "descending"),
     ("far_field", "held"),
-    ("far_field_norm", "saturated"),
-    ("far_field_gain", "0.35"),
+    ("far_field_norm", "shell"),
+    ("far_field_gain", "0.12"),
     ("far_field_weight", "1.0"),
 ];
 
@@ -73,23 +73,28 @@ pub const VARIANTS: &[Variant] = &[
     },
     Variant {
         name: "far-gain-half",
-        set: &[("far_field_gain", "0.175")],
+        set: &[("far_field_gain", "0.06")],
         what: "the default far-field rule at half its constant",
     },
     Variant {
         name: "far-gain-double",
-        set: &[("far_field_gain", "0.7")],
+        set: &[("far_field_gain", "0.24")],
         what: "the default far-field rule at twice its constant",
     },
     Variant {
+        name: "far-saturated",
+        set: &[("far_field_norm", "saturated"), ("far_field_gain", "0.35")],
+        what: "the saturated rule (with its core trap, no shell factor), c = 0.35: the previous default",
+    },
+    Variant {
         name: "far-radial",
-        set: &[("far_field_norm", "radial")],
-        what: "the radial rule, rho_i^2 unsaturated and no core trap: the previous default",
+        set: &[("far_field_norm", "radial"), ("far_field_gain", "0.35")],
+        what: "the radial rule, rho_i^2 unsaturated, no core trap, no shell factor, c = 0.35: an earlier default",
     },
     Variant {
         name: "far-radial-depth",
-        set: &[("far_field_norm", "radial-depth")],
-        what: "the default rule without the saturation of rho_i^2",
+        set: &[("far_field_norm", "radial-depth"), ("far_field_gain", "0.35")],
+        what: "the saturated rule without the saturation of rho_i^2, c = 0.35",
     },
     Variant {
         name: "far-spread-c2",

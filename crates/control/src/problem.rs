@@ -160,12 +160,10 @@ impl FarWeight {
     /// ([`crate::shell`]): [`crate::shell_factor`] under `shell`, 1 under
     /// every other rule.
     pub fn shell_factor(self, excess: f64) -> f64 {
-        match self {
-            FarWeight::Normalised {
-                norm: FarFieldNorm::Shell,
-                ..
-            } => crate::shell_factor(excess),
-            _ => 1.0,
+        if self.uses_shell() {
+            crate::shell_factor(excess)
+        } else {
+            1.0
         }
     }
 

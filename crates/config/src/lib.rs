@@ -780,7 +780,8 @@ impl Config {
 
     /// Points of the start grid inside the cube, per axis.
     pub fn grid_points_per_axis(&self) -> usize {
-        ((2.0 * self.init_half_width / self.init_pitch) + 1e-9).floor() as usize + 1
+        // `as` saturates (a cube too wide for a usize has usize::MAX).
+        (((2.0 * self.init_half_width / self.init_pitch) + 1e-9).floor() as usize).saturating_add(1)
     }
 
     /// Check every condition of SPEC §1-§3 (see the crate doc).
@@ -987,7 +988,7 @@ impl Config {
             ));
         }
         self.validate_robustness()?;
-        let points = self.grid_points_per_axis().pow(3);
+        let points = self.grid_points_per_axis().saturating_pow(3);
         if self.agents > points {
             return Err(invalid(
                 "agents",

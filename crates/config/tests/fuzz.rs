@@ -90,3 +90,17 @@ proptest! {
         }
     }
 }
+
+/// A start cube so wide that its grid has more points than a usize holds
+/// (found by `set_never_panics`): `validate` answers instead of
+/// overflowing in the grid's point count.
+#[test]
+fn a_start_cube_wider_than_usize_validates_without_overflow() {
+    let mut cfg = Config::default();
+    cfg.set("init_half_width", "1321123")
+        .expect("a finite positive width");
+    let _ = cfg.validate();
+    cfg.set("init_half_width", "1e300")
+        .expect("a finite positive width");
+    let _ = cfg.validate();
+}

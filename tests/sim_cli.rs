@@ -120,19 +120,33 @@ fn summary_has_every_contract_key() {
 
 /// Each earlier default far field still flies its committed runs exactly:
 /// `far_field_norm = none` (w = 1, every result before the normalised
-/// rules) and `far_field_norm = radial` (Table II and the scaling study
-/// until `saturated` became the default). The fixtures are
+/// rules), `far_field_norm = radial` (Table II and the scaling study
+/// until `saturated` became the default), `saturated` (until `shell`) and
+/// `shell` (until `shell-floor`). The fixtures are
 /// `results/table2/runs/dsmpc-seed1/final_state.csv` as committed with each
 /// (n = 20, seed 1, 100 s).
 #[test]
 fn earlier_default_far_fields_reproduce_their_runs_byte_for_byte() {
     let base = scratch("far-earlier");
-    // The rules that were the default before `shell`, each at the constant
-    // it flew with (0.35; `none` ignores it).
-    for (norm, fixture) in [
-        ("none", "dsmpc-n20-seed1-far-unnormalised.final_state.csv"),
-        ("radial", "dsmpc-n20-seed1-far-radial.final_state.csv"),
-        ("saturated", "dsmpc-n20-seed1-far-saturated.final_state.csv"),
+    // The rules that were the default before `shell-floor`, each at the
+    // constant it flew with (`none` ignores it).
+    for (norm, gain, fixture) in [
+        (
+            "none",
+            "0.35",
+            "dsmpc-n20-seed1-far-unnormalised.final_state.csv",
+        ),
+        (
+            "radial",
+            "0.35",
+            "dsmpc-n20-seed1-far-radial.final_state.csv",
+        ),
+        (
+            "saturated",
+            "0.35",
+            "dsmpc-n20-seed1-far-saturated.final_state.csv",
+        ),
+        ("shell", "0.12", "dsmpc-n20-seed1-far-shell.final_state.csv"),
     ] {
         let dir = base.join(norm);
         let d = dir.to_string_lossy().into_owned();
@@ -148,7 +162,7 @@ fn earlier_default_far_fields_reproduce_their_runs_byte_for_byte() {
             "--set",
             &set,
             "--set",
-            "far_field_gain=0.35",
+            &format!("far_field_gain={gain}"),
             "--out",
             &d,
             "--no-plots",

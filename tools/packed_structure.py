@@ -23,10 +23,10 @@ directory under `results/*/runs/` does). Per run it prints:
   arrangement's spread at unit neighbour distance (what a pull towards
   the swarm makes small, where eq. 19 wants its largest radius small).
 
-The far-field weight is the `saturated` or the `shell` rule of
+The far-field weight is the `saturated`, `shell` or `shell-floor` rule of
 crates/control/src/problem.rs and crates/control/src/shell.rs (`RHO2_CAP`,
-`DEPTH_KAPPA_SLOPE`, `DEPTH_KAPPA_FAR0`, `SHELL_STEP`, `SHELL_POWER` below
-must match them); runs of another rule are refused. Used by
+`DEPTH_KAPPA_SLOPE`, `DEPTH_KAPPA_FAR0`, `SHELL_STEP`, `SHELL_POWER`,
+`EASE_POWER` below must match them); runs of another rule are refused. Used by
 docs/decisions.md ("A saturating pull", "A round surface").
 """
 
@@ -43,7 +43,9 @@ DEPTH_KAPPA_SLOPE = 1.3
 DEPTH_KAPPA_FAR0 = 16.0
 SHELL_STEP = 0.1
 SHELL_POWER = 3
-RULES = ("saturated", "shell")
+EASE_POWER = 3
+RULES = ("saturated", "shell", "shell-floor")
+SHELLS = ("shell", "shell-floor")
 
 
 def load(run):
@@ -62,7 +64,7 @@ def norm(v):
 
 
 def far_weight(p, far, cfg):
-    """w_i of `saturated`, or `shell`'s far-set part, for agent p."""
+    """w_i of `saturated`, or the far-set part of `shell` / `shell-floor`."""
     dbar, c = cfg["dbar"], cfg["far_field_gain"]
     k = len(far)
     centre = [sum(q[m] for q in far) / k for m in range(3)]
@@ -71,23 +73,38 @@ def far_weight(p, far, cfg):
         return c * dbar * dbar / sum(norm(sub(q, p)) ** 2 for q in far)
     rho2 = k * norm(sub(p, centre)) ** 2 / scatter
     kappa = DEPTH_KAPPA_SLOPE * max((k / DEPTH_KAPPA_FAR0) ** (1 / 3) - 1.0, 0.0)
-    if cfg["far_field_norm"] == "shell":
+    if cfg["far_field_norm"] in SHELLS:
         kappa = 0.0
-    return c * dbar * dbar * (kappa + min(rho2, RHO2_CAP) ** 2) / scatter
+    floor = k * dbar * dbar if cfg["far_field_norm"] == "shell-floor" else 0.0
+    return c * dbar * dbar * (kappa + min(rho2, RHO2_CAP) ** 2) / max(scatter, floor)
 
 
-def shell_factors(pts):
-    """sigma_i of `shell` for every agent (1 + (u_i / SHELL_STEP)^SHELL_POWER)."""
+def tighter_than_contact(far, dbar):
+    """True when the far set's scatter about its centroid is below |F| dbar^2."""
+    k = len(far)
+    centre = [sum(q[m] for q in far) / k for m in range(3)]
+    return sum(norm(sub(q, centre)) ** 2 for q in far) < k * dbar * dbar
+
+
+def radius_ratios(pts):
+    """|p_i - b| / r_med for every agent (1 when r_med is 0)."""
     n = len(pts)
     b = [sum(p[m] for p in pts) / n for m in range(3)]
     radii = [norm(sub(p, b)) for p in pts]
     r_med = sorted(radii)[n // 2]
     if r_med <= 0.0:
         return [1.0] * n
-    return [1.0 + (max(0.0, r / r_med - 1.0) / SHELL_STEP) ** SHELL_POWER for r in radii]
+    return [r / r_med for r in radii]
 
 
-def forces(i, pts, cfg, sigma):
+def shell_factor(ratio, eased):
+    """sigma_i: 1 + (u_i / SHELL_STEP)^SHELL_POWER, or `shell-floor`'s easing."""
+    if eased and ratio < 1.0:
+        return max(0.0, ratio) ** EASE_POWER
+    return 1.0 + (max(0.0, ratio - 1.0) / SHELL_STEP) ** SHELL_POWER
+
+
+def forces(i, pts, cfg, ratios):
     """(far pull, local push) on agent i: gradients of its cost terms."""
     dbar, dlow, r_cl = cfg["dbar"], cfg["dlow"], cfg["r_cl"]
     p = pts[i]
@@ -109,7 +126,12 @@ def forces(i, pts, cfg, sigma):
         else:
             far.append(q)
             far_sum = [a + e * x / d for a, x in zip(far_sum, r)]
-    w = far_weight(p, far, cfg) * sigma[i] if far else 0.0
+    if not far:
+        return [0.0] * 3, local
+    w = far_weight(p, far, cfg)
+    if cfg["far_field_norm"] in SHELLS:
+        eased = cfg["far_field_norm"] == "shell-floor" and tighter_than_contact(far, dbar)
+        w *= shell_factor(ratios[i], eased)
     return [w * x for x in far_sum], local
 
 
@@ -118,7 +140,7 @@ def structure(run):
     if cfg.get("far_field_norm") not in RULES:
         raise ValueError(f"far_field_norm is {cfg.get('far_field_norm')!r}, not one of {RULES}")
     n, dbar = len(pts), cfg["dbar"]
-    sigma = shell_factors(pts) if cfg["far_field_norm"] == "shell" else [1.0] * n
+    ratios = radius_ratios(pts)
     b = [sum(p[m] for p in pts) / n for m in range(3)]
     radius = max(norm(sub(p, b)) for p in pts)
     nn = statistics.median(
@@ -127,7 +149,7 @@ def structure(run):
     density = lambda r: n * dbar**3 / (2 * r + dbar) ** 3
     rel = []
     for i in range(n):
-        f, l = forces(i, pts, cfg, sigma)
+        f, l = forces(i, pts, cfg, ratios)
         big = max(norm(f), norm(l))
         if big > 0.1:
             rel.append(norm([x + y for x, y in zip(f, l)]) / big)

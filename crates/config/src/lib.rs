@@ -217,6 +217,18 @@ named_enum!(
         /// surface, which set eq. 19's radius, instead of the whole swarm.
         /// The default (`docs/decisions.md`, "Far field: a round surface").
         Shell => "shell",
+        /// `shell` corrected for a swarm too small to have an interior.
+        /// When agent i's far set is tighter than one contact (`sum_j
+        /// |p_j - pbar|^2 < |F_i| dbar^2`, the ~4 far agents of an agent in
+        /// a packed swarm of 10), the scatter in `w_i`'s denominator is
+        /// taken as `|F_i| dbar^2` and an agent inside the median radius
+        /// is eased by `(|p_i - b| / r_med)^EASE_POWER`
+        /// (`swarm_control::shell`): every agent of such a swarm belongs
+        /// to its surface, and the optimal packing is a shell. An agent
+        /// whose far set is wider than a contact (every agent of a packed
+        /// swarm from n = 30 on) gets `shell`'s weight bit for bit
+        /// (`docs/decisions.md`, "A swarm without an interior").
+        ShellFloor => "shell-floor",
     }
 );
 
@@ -536,7 +548,7 @@ impl Default for Config {
             lower_index: LowerIndex::Hold,
             far_field: FarField::Held,
             far_field_weight: 1.0,
-            far_field_norm: FarFieldNorm::Shell,
+            far_field_norm: FarFieldNorm::ShellFloor,
             far_field_gain: DEFAULT_FAR_FIELD_GAIN,
             csmpc_far_field: CsmpcFarField::Eq9,
             far_field_pairs: FarFieldPairs::Agent,

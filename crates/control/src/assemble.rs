@@ -277,15 +277,15 @@ impl Controller {
                 });
                 match self.far_pairs {
                     FarFieldPairs::Agent => {
-                        let mut f = FarFieldSummary::from_point_values(
+                        let (mut f, moments) = FarFieldSummary::with_moments(
                             centre,
                             far.map(|(_, p)| p),
                             self.dbar,
                             self.far_weight,
                         );
                         if self.far_weight.uses_shell() {
-                            let u = crate::shell::excess_of(view.states, i);
-                            f.weight *= self.far_weight.shell_factor(u);
+                            let ratio = crate::shell::ratio_of(view.states, i);
+                            f.weight *= self.far_weight.shell_factor(ratio, &moments, self.dbar);
                         }
                         f
                     }
@@ -374,17 +374,18 @@ impl Controller {
                 moments[j].add(r.map(|v| -v), d);
             }
         }
-        let excess = if self.far_weight.uses_shell() {
-            crate::shell::excesses(states)
+        let ratios = if self.far_weight.uses_shell() {
+            crate::shell::ratios(states)
         } else {
             vec![0.0; n]
         };
         Some(
             moments
                 .iter()
-                .zip(excess)
-                .map(|(m, u)| {
-                    self.far_weight.weight(m, self.dbar) * self.far_weight.shell_factor(u)
+                .zip(ratios)
+                .map(|(m, ratio)| {
+                    self.far_weight.weight(m, self.dbar)
+                        * self.far_weight.shell_factor(ratio, m, self.dbar)
                 })
                 .collect(),
         )
@@ -666,6 +667,89 @@ mod tests {
             }
         }
         assert!(outside > 20, "{outside} agents outside the median radius");
+    }
+
+    /// Under `shell-floor`, agent i's weight is `shell`'s bit for bit when
+    /// its far set's scatter about its centroid (computed here from the
+    /// far agents' positions) is at least `|F_i| dbar^2`; below it, the
+    /// far-set part is `saturated`'s times scatter / (|F_i| dbar^2), and an
+    /// agent inside the median radius has `(r_i / r_med)^3` in place of
+    /// the shell factor. Both branches, and both sides of the median, are
+    /// exercised.
+    #[test]
+    fn shell_floor_is_shell_unless_the_far_set_is_tighter_than_a_contact() {
+        use swarm_config::FarFieldNorm;
+        let mut next = crate::testing::uniform(0xf100_5e11);
+        let rule = |norm| {
+            Controller::new(&Config {
+                far_field_norm: norm,
+                far_field_gain: 0.12,
+                ..Config::default()
+            })
+        };
+        let floor = rule(FarFieldNorm::ShellFloor);
+        let (shell, saturated) = (rule(FarFieldNorm::Shell), rule(FarFieldNorm::Saturated));
+        let dbar = Config::default().dbar;
+        let (mut wide, mut eased, mut pressed) = (0, 0, 0);
+        for trial in 0..60 {
+            let n = 3 + trial % 14;
+            let side = if trial % 2 == 0 {
+                4.0
+            } else {
+                1.2 + 0.05 * n as f64
+            };
+            let swarm = RandomSwarm::new(&floor, &mut next, n, side);
+            let view = swarm.view();
+            let p: Vec<[f64; 3]> = swarm.states.iter().map(position).collect();
+            let ratios = crate::shell::ratios(&swarm.states);
+            for (i, &u) in ratios.iter().enumerate() {
+                let a = floor.build_problem(&view, i, &|_| None).far;
+                if a.count < 2 {
+                    continue;
+                }
+                let members = floor.cluster(&swarm.states, i);
+                let far: Vec<[f64; 3]> = (0..n)
+                    .filter(|&j| j != i && !members.contains(&j))
+                    .map(|j| p[j])
+                    .collect();
+                let k = far.len() as f64;
+                let c: Vec<f64> = (0..3)
+                    .map(|r| far.iter().map(|q| q[r]).sum::<f64>() / k)
+                    .collect();
+                let scatter: f64 = far
+                    .iter()
+                    .map(|q| (0..3).map(|r| (q[r] - c[r]).powi(2)).sum::<f64>())
+                    .sum();
+                let sh = shell.build_problem(&view, i, &|_| None).far;
+                if scatter >= k * dbar * dbar {
+                    wide += 1;
+                    assert_eq!(
+                        a.weight.to_bits(),
+                        sh.weight.to_bits(),
+                        "trial {trial} agent {i}"
+                    );
+                    continue;
+                }
+                let s = saturated.build_problem(&view, i, &|_| None).far;
+                let factor = if u < 1.0 {
+                    eased += 1;
+                    u.powi(3)
+                } else {
+                    pressed += 1;
+                    1.0 + ((u - 1.0) / 0.1).powi(3)
+                };
+                let want = s.weight * scatter / (k * dbar * dbar) * factor;
+                assert!(
+                    (a.weight - want).abs() <= 1e-9 * want.abs().max(1e-300),
+                    "trial {trial} agent {i}: {} vs {want} (ratio {u}, scatter {scatter})",
+                    a.weight
+                );
+            }
+        }
+        assert!(
+            wide > 20 && eased > 20 && pressed > 10,
+            "{wide} {eased} {pressed}"
+        );
     }
 
     /// `far_weights` is, agent by agent, the weight `build_problem` puts

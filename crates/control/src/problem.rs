@@ -117,6 +117,19 @@ impl FarMoments {
         k * off2 / scatter
     }
 
+    /// `|F_i| dbar^2`: the scatter of a far set whose agents sit one
+    /// contact from their centroid (rms).
+    pub fn contact_scatter(&self, dbar: f64) -> f64 {
+        self.count as f64 * dbar * dbar
+    }
+
+    /// True when the far agents' scatter about their centroid is below
+    /// [`Self::contact_scatter`]: a swarm too small to have an interior
+    /// (`far_field_norm = shell-floor`).
+    pub fn tighter_than_contact(&self, dbar: f64) -> bool {
+        self.count > 0 && self.scatter() < self.contact_scatter(dbar)
+    }
+
     /// `sum_j |p_j - pbar|^2`, the far agents' scatter about their centroid.
     pub fn scatter(&self) -> f64 {
         let s = self.sum_r;
@@ -159,11 +172,29 @@ impl FarWeight {
     /// by, for its excess `u_i` over the swarm's median radius
     /// ([`crate::shell`]): [`crate::shell_factor`] under `shell`, 1 under
     /// every other rule.
-    pub fn shell_factor(self, excess: f64) -> f64 {
-        if self.uses_shell() {
-            crate::shell_factor(excess)
-        } else {
-            1.0
+    ///
+    /// `ratio` is agent i's `|p_i - b| / r_med` ([`crate::shell::ratio_of`])
+    /// and `m` its far set: under `shell-floor`, an agent inside the median
+    /// radius whose far set is tighter than a contact
+    /// ([`FarMoments::tighter_than_contact`]) is eased by
+    /// [`crate::shell::ease_factor`].
+    pub fn shell_factor(self, ratio: f64, m: &FarMoments, dbar: f64) -> f64 {
+        match self {
+            FarWeight::Normalised {
+                norm: FarFieldNorm::Shell,
+                ..
+            } => crate::shell_factor(crate::shell::excess_of_ratio(ratio)),
+            FarWeight::Normalised {
+                norm: FarFieldNorm::ShellFloor,
+                ..
+            } => {
+                if ratio < 1.0 && m.tighter_than_contact(dbar) {
+                    crate::shell::ease_factor(ratio)
+                } else {
+                    crate::shell_factor(crate::shell::excess_of_ratio(ratio))
+                }
+            }
+            _ => 1.0,
         }
     }
 
@@ -172,7 +203,7 @@ impl FarWeight {
         matches!(
             self,
             FarWeight::Normalised {
-                norm: FarFieldNorm::Shell,
+                norm: FarFieldNorm::Shell | FarFieldNorm::ShellFloor,
                 ..
             }
         )
@@ -194,7 +225,8 @@ impl FarWeight {
                 | FarFieldNorm::RadialCore
                 | FarFieldNorm::RadialDepth
                 | FarFieldNorm::Saturated
-                | FarFieldNorm::Shell => {
+                | FarFieldNorm::Shell
+                | FarFieldNorm::ShellFloor => {
                     let s = m.scatter();
                     if s <= 0.0 {
                         // One far agent has no scatter (and no centroid to
@@ -210,10 +242,16 @@ impl FarWeight {
                         FarFieldNorm::Saturated => {
                             depth_kappa(m.count) + m.depth_squared(s).min(RHO2_CAP).powi(2)
                         }
-                        FarFieldNorm::Shell => m.depth_squared(s).min(RHO2_CAP).powi(2),
+                        FarFieldNorm::Shell | FarFieldNorm::ShellFloor => {
+                            m.depth_squared(s).min(RHO2_CAP).powi(2)
+                        }
                         _ => 1.0,
                     };
-                    gain * dbar * dbar * depth / s
+                    let scatter = match norm {
+                        FarFieldNorm::ShellFloor => s.max(m.contact_scatter(dbar)),
+                        _ => s,
+                    };
+                    gain * dbar * dbar * depth / scatter
                 }
             },
         }
@@ -275,6 +313,17 @@ impl FarFieldSummary {
         dbar: f64,
         weight: impl Into<FarWeight>,
     ) -> FarFieldSummary {
+        Self::with_moments(centre, points, dbar, weight).0
+    }
+
+    /// [`Self::from_point_values`] and the far set's [`FarMoments`] (what
+    /// the shell factor of `shell-floor` asks of it).
+    pub fn with_moments(
+        centre: [f64; 3],
+        points: impl IntoIterator<Item = [f64; 3]>,
+        dbar: f64,
+        weight: impl Into<FarWeight>,
+    ) -> (FarFieldSummary, FarMoments) {
         let mut f = FarFieldSummary::empty(centre);
         let mut moments = FarMoments::default();
         for q in points {
@@ -284,7 +333,7 @@ impl FarFieldSummary {
         }
         moments.count = f.count;
         f.weight = weight.into().weight(&moments, dbar);
-        f
+        (f, moments)
     }
 
     /// The far pairs of `points`, each `(position, pair weight)`, summed

@@ -89,7 +89,7 @@ fn summary_matches_exact_sum() {
 #[test]
 fn normalised_weights_follow_their_formulas() {
     let dbar = random_problems::DBAR;
-    let (mut checked, mut saturated) = (0, 0);
+    let (mut checked, mut saturated, mut floored) = (0, 0, 0);
     for seed in 0..300 {
         let (pb, pts) = random_problems::problem(seed + 20_000, 3, Policy::Full);
         if pts.len() < 2 {
@@ -97,6 +97,16 @@ fn normalised_weights_follow_their_formulas() {
         }
         let k = pts.len() as f64;
         let centroid = [0, 1, 2].map(|r| pts.iter().map(|q| q[r]).sum::<f64>() / k);
+        // Every third problem's far points are drawn in to a fifth of their
+        // spread about their centroid, tighter than a contact (where
+        // `shell-floor` floors the scatter).
+        let pts: Vec<[f64; 3]> = if seed % 3 == 2 {
+            pts.iter()
+                .map(|q| [0, 1, 2].map(|r| centroid[r] + 0.2 * (q[r] - centroid[r])))
+                .collect()
+        } else {
+            pts
+        };
         // Every other problem is evaluated five times as far from the far
         // centroid, where `saturated` saturates.
         let stretch = if seed % 2 == 1 { 5.0 } else { 1.0 };
@@ -111,6 +121,7 @@ fn normalised_weights_follow_their_formulas() {
         // squared distance of the far points from it.
         let rho2 = swarm_model::distance_squared(&p0, &centroid) / (scatter / k);
         saturated += usize::from(rho2 > swarm_control::RHO2_CAP);
+        floored += usize::from(scatter < k * dbar * dbar);
         for (norm, want) in [
             (FarFieldNorm::Count, c / k),
             (FarFieldNorm::FirstMoment, c * dbar / d.iter().sum::<f64>()),
@@ -151,6 +162,11 @@ fn normalised_weights_follow_their_formulas() {
                 FarFieldNorm::Shell,
                 c * dbar * dbar * rho2.min(swarm_control::RHO2_CAP).powi(2) / scatter,
             ),
+            (
+                FarFieldNorm::ShellFloor,
+                c * dbar * dbar * rho2.min(swarm_control::RHO2_CAP).powi(2)
+                    / scatter.max(k * dbar * dbar),
+            ),
         ] {
             let rule = FarWeight::Normalised { norm, gain: c };
             let f = FarFieldSummary::from_points(p0, pts.iter(), dbar, rule);
@@ -169,6 +185,11 @@ fn normalised_weights_follow_their_formulas() {
     assert!(
         saturated > 10 && checked - saturated > 10,
         "{saturated} of {checked}"
+    );
+    // And both of `shell-floor`'s.
+    assert!(
+        floored > 10 && checked - floored > 10,
+        "{floored} of {checked} floored"
     );
 }
 

@@ -39,7 +39,7 @@ pub const BASELINE: &[(&str, &str)] = &[
     ("lower_index", "hold"),
     ("solve_order", "descending"),
     ("far_field", "held"),
-    ("far_field_norm", "shell"),
+    ("far_field_norm", "shell-floor"),
     ("far_field_gain", "0.12"),
     ("far_field_weight", "1.0"),
 ];
@@ -82,9 +82,14 @@ pub const VARIANTS: &[Variant] = &[
         what: "the default far-field rule at twice its constant",
     },
     Variant {
+        name: "far-shell",
+        set: &[("far_field_norm", "shell")],
+        what: "the shell rule without the small-swarm floor and easing, c = 0.12: the previous default",
+    },
+    Variant {
         name: "far-saturated",
         set: &[("far_field_norm", "saturated"), ("far_field_gain", "0.35")],
-        what: "the saturated rule (with its core trap, no shell factor), c = 0.35: the previous default",
+        what: "the saturated rule (with its core trap, no shell factor), c = 0.35: an earlier default",
     },
     Variant {
         name: "far-radial",

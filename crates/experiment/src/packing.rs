@@ -62,7 +62,7 @@ pub struct PackingArgs {
 /// The rules compared by default: eq. 9 as written, and each normalisation
 /// near the constant that packs best for it (`docs/decisions.md`).
 pub const DEFAULT_RULES: &str =
-    "none:1,count:1,first-moment:3,second-moment:5,second-moment:6,spread:1.7,spread:2,radial:0.35,radial-core:0.35,radial-depth:0.35,saturated:0.35,shell:0.12";
+    "none:1,count:1,first-moment:3,second-moment:5,second-moment:6,spread:1.7,spread:2,radial:0.35,radial-core:0.35,radial-depth:0.35,saturated:0.35,shell:0.12,shell-floor:0.12";
 
 impl Default for PackingArgs {
     /// The committed study (the same values as the flags' defaults).

@@ -62,7 +62,7 @@ fn track(mut q: [f64; 3], v: [f64; 3], moving: bool, step: f64, horizon: usize) 
 /// rules with a random constant c in [0.5, 20) (which can weigh a few far
 /// agents well above 1).
 pub fn random_far_weight(rng: &mut ChaCha8Rng) -> FarWeight {
-    const RULES: [FarFieldNorm; 9] = [
+    const RULES: [FarFieldNorm; 10] = [
         FarFieldNorm::Count,
         FarFieldNorm::FirstMoment,
         FarFieldNorm::SecondMoment,
@@ -72,8 +72,9 @@ pub fn random_far_weight(rng: &mut ChaCha8Rng) -> FarWeight {
         FarFieldNorm::RadialDepth,
         FarFieldNorm::Saturated,
         FarFieldNorm::Shell,
+        FarFieldNorm::ShellFloor,
     ];
-    match rng.gen_range(0..12) {
+    match rng.gen_range(0..13) {
         k @ 0..=2 => FarWeight::Fixed([1.0, 0.1, 0.02][k]),
         k => FarWeight::Normalised {
             norm: RULES[k - 3],

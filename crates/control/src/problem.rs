@@ -50,12 +50,15 @@ pub struct NeighbourTrack {
 /// Normalised(radial, c)         w_i = c dbar^2 rho_i^4 / sum_{j in F_i} |p_j - pbar_i|^2
 /// Normalised(saturated, c)      w_i = c dbar^2 (kappa(|F_i|) + min(rho_i^2, 2.5)^2) / sum_{j in F_i} |p_j - pbar_i|^2
 /// Normalised(shell, c)          w_i = c dbar^2 min(rho_i^2, 2.5)^2 sigma_i / sum_{j in F_i} |p_j - pbar_i|^2
+/// Normalised(shell-floor, c)    w_i = c dbar^2 min(rho_i^2, 2.5)^2 sigma_i / max(sum_{j in F_i} |p_j - pbar_i|^2, |F_i| dbar^2)
 /// ```
 ///
 /// with `rho_i^2 = |F_i| |p_i - pbar_i|^2 / sum_{j in F_i} |p_j - pbar_i|^2`
 /// (agent i's distance from the far centroid over their rms radius) and
 /// `sigma_i` the shell factor of agent i's distance from the swarm's
-/// barycentre ([`crate::shell`]; [`FarWeight::shell_factor`]).
+/// barycentre ([`crate::shell`]; [`FarWeight::shell_factor`]), under
+/// `shell-floor` the easing `(r_i / r_med)^3` for an agent inside the
+/// median radius whose far set is tighter than a contact.
 ///
 /// (`pbar_i` the far agents' centroid; with `r_j = p_j - p_i`,
 /// `sum |p_j - pbar_i|^2 = sum |r_j|^2 - |sum r_j|^2 / |F_i|`.)
